@@ -1,0 +1,49 @@
+"""The cable material as a JAX pytree."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+
+ArrayLike = Any
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Cable:
+    """Material of an elastic cable (Irvine model, section 1 of the specification).
+
+    Every field may be a Python float or an array that broadcasts against the geometry
+    (one value per cable). The class is a pytree, so it passes through ``jit``, ``vmap``
+    and ``grad``, and derivatives with respect to every field are available.
+
+    Attributes:
+        mu: mass per unit unstrained length, kg/m (> 0).
+        E: Young's modulus, Pa (> 0).
+        A: cross-section area, m^2 (> 0). Only the product ``EA`` enters the model.
+        g: gravitational acceleration, m/s^2 (> 0), 9.81 by default.
+
+    Example:
+        >>> steel = Cable(mu=0.079, E=100e9, A=1.2566e-5)
+        >>> steel.w, steel.EA  # weight per metre (N/m) and axial stiffness (N)
+    """
+
+    mu: ArrayLike
+    E: ArrayLike
+    A: ArrayLike
+    g: ArrayLike = 9.81
+
+    @property
+    def w(self) -> ArrayLike:
+        """Weight per unit unstrained length ``w = mu g``, N/m."""
+        return self.mu * self.g
+
+    @property
+    def EA(self) -> ArrayLike:
+        """Axial stiffness ``E A``, N."""
+        return self.E * self.A
+
+
+FIELDS = ("mu", "E", "A", "g")

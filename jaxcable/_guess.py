@@ -1,0 +1,117 @@
+"""Initial guesses for the root psi of eq. (15.8): the chapter's (15.12)-(15.15) and ours.
+
+Guesses need no more accuracy than the root iteration can use, so they are built from
+cheap operations (no calls that XLA evaluates slowly on CPU in the robust guess).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+#: Basis constants of eq. (15.14): power basis a (k - 1)^b, and acosh basis a acosh(k).
+BASES = {"power": (2.120, 0.413), "acosh": (1.666, None)}
+
+
+def _asinh_pos(t):
+    """``asinh(t)`` for t >= 0, as one log and one sqrt (guess accuracy only)."""
+    return jnp.log(t + jnp.sqrt(t * t + 1.0))
+
+
+def basis_start(k, basis: str):
+    """The basis function of eq. (15.14) (before its fixed-point iterations), for k > 1."""
+    a, b = BASES[basis]
+    km1 = jnp.maximum(k - 1.0, 0.0)
+    if basis == "power":
+        return a * jnp.where(km1 > 0, jnp.where(km1 > 0, km1, 1.0) ** b, 0.0)
+    return a * jnp.arccosh(jnp.maximum(k, 1.0))
+
+
+def chapter_guesses(x_m, z_m, eps, basis: str = "power"):
+    """The chapter's two starting points ``(psi_0, psi_1)`` (Sect. 15.4).
+
+    k > 1 (eq. 15.12): ``psi_0`` from (15.14), three fixed-point iterations of
+    ``psi = asinh(k psi)`` (15.13) from the basis, and ``psi_1`` from the Taylor step
+    (15.15). 0 < k <= 1: ``psi_0 = 0``, ``psi_1 = eps / sqrt(x_m^2 + z_m^2)``.
+    """
+    k = jnp.sqrt(jnp.maximum(1.0 - z_m * z_m, 0.0)) / x_m
+    sag = k > 1.0
+    ks = jnp.where(sag, k, 2.0)
+    psi0 = basis_start(ks, basis)
+    for _ in range(3):
+        psi0 = jnp.arcsinh(ks * psi0)
+    sh, ch = jnp.sinh(psi0), jnp.cosh(psi0)
+    psi1 = psi0 * (1.0 + (ks * psi0 - sh) / (ch * psi0 - sh))
+    taut1 = eps / jnp.sqrt(x_m * x_m + z_m * z_m)
+    return jnp.where(sag, psi0, 0.0), jnp.where(sag, psi1, taut1)
+
+
+def quartic_guess(x_m, eps, rm1, steps: int = 5):
+    """Positive root of the small-psi quartic of section 6 of the specification,
+
+        Q(psi) = x_m^2 psi^4 / 3 + (r^2 - 1) psi^2 - 2 eps psi - eps^2 = 0,
+
+    i.e. ``r^2 + x_m^2 psi^2 / 3 = (1 + eps/psi)^2`` (one positive root, by Descartes).
+
+    Q is convex and increasing right of the root, so Newton from an upper bound descends
+    monotonically onto it. Two upper bounds, the smaller taken:
+    ``sqrt(max(1 - r^2, 0) / a) + (4 eps / a)^(1/3) + eps`` with ``a = x_m^2 / 3`` (each
+    term dominates one balance: inextensible sag, sag with stretch, pure stretch), and
+    ``eps / (r - 1)`` for a stretched chord (r > 1), from ``(1 + eps/psi)^2 >= r^2``.
+    """
+    a = x_m * x_m / 3.0
+    r_minus_1 = rm1 / (jnp.sqrt(1.0 + rm1) + 1.0)
+    stretched = r_minus_1 > 0
+    bound = jnp.sqrt(jnp.maximum(-rm1, 0.0) / a) + jnp.cbrt(4.0 * eps / a) + eps
+    bound_stretch = eps / jnp.where(stretched, r_minus_1, 1.0)
+    psi = jnp.where(stretched, jnp.minimum(bound, bound_stretch), bound)
+    for _ in range(steps):
+        p2 = psi * psi
+        Q = ((a * p2 + rm1) * psi - 2.0 * eps) * psi - eps * eps
+        dQ = (4.0 * a * p2 + 2.0 * rm1) * psi - 2.0 * eps
+        psi = psi - Q / dQ
+    return psi
+
+
+def elastic_k_guess(x_m, z_m, eps, basis: str = "power", steps: int = 3):
+    """Slack-cable guess: eq. (15.12)-(15.14) with the strain of the cable included.
+
+    For large psi, ``tanh(psi) ~ 1`` in (15.8) gives ``sinh(psi) / (eps + psi) = k_eps``
+    with ``k_eps = sqrt(1 - (z_m / (1 + eps))^2) / x_m``, the elastic form of (15.12);
+    with eps = 0 it is the chapter's ``sinh(psi)/psi = k``. It is solved by Newton on
+    ``log(sinh psi) - log(eps + psi) - log(k_eps)``, which is nearly linear for large psi
+    and converges quadratically from the chapter's basis start (15.14), where the
+    chapter's fixed-point iteration (15.13) contracts slowly near k = 1. NaN where
+    ``k_eps <= 1`` (no sag to model).
+    """
+    zr = z_m / (1.0 + eps)
+    k = jnp.sqrt(jnp.maximum(1.0 - zr * zr, 0.0)) / x_m
+    ks = jnp.maximum(k, 1.0 + 1e-6)
+    log_k = jnp.log(ks)
+    psi = _asinh_pos(ks * basis_start(ks, basis))
+    for _ in range(steps):
+        em1 = jnp.expm1(-2.0 * psi)
+        phi = psi + jnp.log(-0.5 * em1) - jnp.log(eps + psi) - log_k
+        dphi = (2.0 + em1) / (-em1) - 1.0 / (eps + psi)  # coth(psi) - 1/(eps + psi)
+        psi = jnp.maximum(psi - phi / dphi, 0.5 * psi)
+    return jnp.where(k > 1.0, psi, jnp.nan)
+
+
+def robust_guess(x_m, z_m, eps, rm1, basis: str = "power"):
+    """Our starting point: the better-modelled of the quartic and the elastic k-guess.
+
+    The quartic drops terms of relative size ~psi^2 / 15 in psi; the k-guess replaces
+    ``tanh(psi)`` by 1 next to eps, which changes the z-term of (15.8) by about
+    ``2 z_m^2 eps (coth(psi) - 1)``, a relative error in psi of that over
+    ``psi df/dpsi ~ (2/3) x_m^2 psi^2 + 2 eps / psi``. The guess with the smaller
+    estimated error is taken.
+    """
+    quartic = quartic_guess(x_m, eps, rm1)
+    slack = elastic_k_guess(x_m, z_m, eps, basis)
+    ok = jnp.isfinite(slack)
+    psi_k = jnp.where(ok, slack, 1.0)
+    em1 = jnp.expm1(-2.0 * psi_k)
+    coth_minus_1 = 2.0 * (1.0 + em1) / (-em1)
+    slope_scale = (2.0 / 3.0) * x_m * x_m * psi_k * psi_k + 2.0 * eps / psi_k
+    k_error = 2.0 * z_m * z_m * eps * coth_minus_1 / slope_scale
+    q_error = quartic * quartic / 15.0
+    return jnp.where(ok & (k_error < q_error), psi_k, quartic)

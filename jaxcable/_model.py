@@ -1,0 +1,187 @@
+"""The Irvine model: eqs. (15.1), (15.4), (15.7)-(15.9) as pure functions of arrays.
+
+Everything here is elementwise and free of control flow, so it jits, vmaps and
+differentiates. Formulas are rearranged (never approximated) so that they neither
+cancel nor overflow anywhere in the valid domain; each rearrangement is noted.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jax import custom_jvp
+
+from ._cable import ArrayLike, Cable
+
+# Below this psi the residual uses the cancellation-free small-psi form, above it the
+# logarithmic form that cannot overflow (both are the same function, eq. 15.8).
+PSI_SPLIT = 1.0
+
+
+def _where_safe(ok, value, fallback=1.0):
+    """First half of the "double where": replace masked-out lanes before a singular op."""
+    return jnp.where(ok, value, fallback)
+
+
+def forward(Fx: ArrayLike, Fz: ArrayLike, L: ArrayLike, cable: Cable):
+    """End position ``(x, z)`` of a cable with tension ``(Fx, Fz)`` at that end, eq. (15.1).
+
+    The O end is at the origin, ``z`` is positive up, gravity points down, and ``Fx > 0``
+    (15.2). ``(Fx, Fz)`` is the tension at the ``(x, z)`` end in N (the cable pulls that
+    support with ``-(Fx, Fz)``); ``L`` is the unstrained length in m.
+
+    The differences of ``asinh`` and of square roots in (15.1) are evaluated in a
+    rearranged form that does not cancel for taut cables (``w L << Fx``):
+    ``asinh(a) - asinh(b) = asinh(a sqrt(1+b^2) - b sqrt(1+a^2))`` and
+    ``sqrt(H^2+V1^2) - sqrt(H^2+V0^2) = (V1^2 - V0^2) / (sqrt(..) + sqrt(..))``.
+
+    Returns:
+        ``(x, z)`` in m, broadcast over the inputs.
+    """
+    w, EA = cable.w, cable.EA
+    wL = w * L
+    a = Fz / Fx
+    b = (Fz - wL) / Fx
+    sa = jnp.hypot(1.0, a)
+    sb = jnp.hypot(1.0, b)
+    same_sign = a * b > 0
+    denom = _where_safe(same_sign, a * sb + b * sa)
+    sinh_diff = jnp.where(same_sign, (wL / Fx) * (a + b) / denom, a * sb - b * sa)
+    x = Fx * L / EA + (Fx / w) * jnp.arcsinh(sinh_diff)
+    T_end = jnp.hypot(Fx, Fz)
+    T_O = jnp.hypot(Fx, Fz - wL)
+    z = (Fz - 0.5 * wL) * L / EA + L * (2.0 * Fz - wL) / (T_end + T_O)
+    return x, z
+
+
+@custom_jvp
+def chord_excess(x: ArrayLike, z: ArrayLike, L: ArrayLike):
+    """``r^2 - 1 = (x^2 + z^2 - L^2) / L^2``, accurate to a few ulp of the result.
+
+    For taut cables the chord ``r L`` is within a few ulp-squared of ``L`` and the plain
+    expression loses all digits; every square is therefore split exactly (Dekker's
+    two-product) and the sum is accumulated in double-length arithmetic.
+    """
+    split = jnp.asarray(134217729.0 if jnp.result_type(x) == jnp.float64 else 4097.0, x.dtype)
+
+    def square(a):
+        c = split * a
+        hi = c - (c - a)
+        lo = a - hi
+        p = a * a
+        e = ((hi * hi - p) + 2.0 * hi * lo) + lo * lo
+        return p, e
+
+    def two_sum(a, b):
+        s = a + b
+        bb = s - a
+        return s, (a - (s - bb)) + (b - bb)
+
+    px, ex = square(x)
+    pz, ez = square(z)
+    pL, eL = square(L)
+    s1, t1 = two_sum(px, pz)
+    s2, t2 = two_sum(s1, -pL)
+    total = s2 + (t1 + t2 + ex + ez - eL)
+    return total / (L * L)
+
+
+@chord_excess.defjvp
+def _chord_excess_jvp(primals, tangents):
+    x, z, L = primals
+    dx, dz, dL = tangents
+    out = chord_excess(x, z, L)
+    dout = 2.0 * (x * dx + z * dz - L * dL) / (L * L) - 2.0 * out * dL / L
+    return out, dout
+
+
+def _sinh_minus_x(psi):
+    """``sinh(psi) - psi`` without cancellation, for 0 <= psi <= PSI_SPLIT (Taylor series)."""
+    p2 = psi * psi
+    # Horner form of sum_{n>=1} psi^(2n+1) / (2n+1)!, truncated where it is exact to an ulp.
+    series = 1.0 / 1307674368000.0 + p2 * (1.0 / 355687428096000.0)  # 1/15!, 1/17!
+    series = 1.0 / 39916800.0 + p2 * (1.0 / 6227020800.0 + p2 * series)  # 1/11!, 1/13!
+    series = 1.0 / 120.0 + p2 * (1.0 / 5040.0 + p2 * (1.0 / 362880.0 + p2 * series))
+    return psi * p2 * (1.0 / 6.0 + p2 * series)
+
+
+def log_sinh(psi):
+    """``log(sinh(psi))`` for psi > 0 as ``psi + log(-expm1(-2 psi) / 2)``: no overflow."""
+    return psi + jnp.log(-0.5 * jnp.expm1(-2.0 * psi))
+
+
+def residual(psi, x_m, z_m, eps, rm1):
+    """The root function of eq. (15.8) as ``log(1 + f(psi))``; see :func:`residual_with_scale`."""
+    return residual_with_scale(psi, x_m, z_m, eps, rm1)[0]
+
+
+def residual_with_scale(psi, x_m, z_m, eps, rm1):
+    """The root function of eq. (15.8), as ``log(1 + f(psi))``: same root, same sign.
+
+    ``f(psi) = (x_m sinh(psi) / (eps + psi))^2 + (z_m / (eps coth(psi) + 1))^2 - 1``.
+
+    ``log(1 + f)`` is strictly increasing in psi > 0 like ``f`` (section 3), equals ``f``
+    to first order at the root, and is nearly linear for slack cables, where ``f`` grows
+    like ``exp(2 psi)``. Two evaluations of the same function:
+
+    * ``psi <= PSI_SPLIT``: ``f = (r^2 - 1) + x_m^2 (2p + p^2) + z_m^2 (q^2 - 2q)`` with
+      ``p = (sinh psi - psi - eps)/(eps + psi)`` and ``q = eps/(eps + tanh psi)``. Every
+      term is small near a taut root and computed to full relative accuracy, given
+      ``rm1 = r^2 - 1`` from :func:`chord_excess`, so the root has full relative accuracy
+      even where ``psi`` is tiny.
+    * ``psi > PSI_SPLIT``: ``log(u^2 + v^2)`` from ``log u`` (``log sinh psi = psi +
+      log1p(-exp(-2 psi)) - log 2``), which cannot overflow.
+
+    Arguments are the normalised geometry ``x_m = x/L``, ``z_m = z/L``, the strain
+    parameter ``eps = w L / (2 EA)`` and ``rm1 = x_m^2 + z_m^2 - 1``.
+
+    Returns:
+        ``(G, scale)``: the residual and the magnitude of the terms it sums, so that
+        ``|G| <= 8 ulp * scale`` means psi is a root to working precision.
+    """
+    small = psi <= PSI_SPLIT
+    em1 = jnp.expm1(-2.0 * psi)  # exp(-2 psi) - 1, in (-1, 0]
+    tanh_psi = -em1 / (2.0 + em1)
+    h = tanh_psi / (eps + tanh_psi)  # v / z_m = 1 / (eps coth psi + 1), in [0, 1)
+
+    psi_s = jnp.where(small, psi, PSI_SPLIT)
+    p = (_sinh_minus_x(psi_s) - eps) / (eps + psi_s)
+    q = eps / (eps + jnp.where(small, tanh_psi, 1.0))
+    x_term = x_m * x_m * (p * (2.0 + p))
+    z_term = z_m * z_m * (q * (q - 2.0))
+    f = rm1 + x_term + z_term
+    f_ok = f > -1.0
+    g_small = jnp.where(f_ok, jnp.log1p(_where_safe(f_ok, f, 0.0)), -jnp.inf)
+
+    psi_l = jnp.where(small, 2.0 * PSI_SPLIT, psi)
+    log_u2 = 2.0 * (jnp.log(x_m) + log_sinh(psi_l) - jnp.log(eps + psi_l))
+    v2 = (z_m * h) ** 2
+    has_v = v2 > 0
+    log_v2 = jnp.where(has_v, jnp.log(_where_safe(has_v, v2)), -jnp.inf)
+    g_large = jnp.logaddexp(log_u2, log_v2)
+    scale_small = (jnp.abs(rm1) + jnp.abs(x_term) + jnp.abs(z_term)) / jnp.where(f_ok, 1.0 + f, 1.0)
+    scale_large = 1.0 + jnp.abs(log_u2)
+    G = jnp.where(small, g_small, g_large)
+    return G, jnp.where(small, scale_small, scale_large)
+
+
+def tanh_chi(psi, z_m, eps):
+    """``tanh(chi) = z_m / (eps coth(psi) + 1)``, eq. (15.9)."""
+    tanh_psi = jnp.tanh(psi)
+    return z_m * tanh_psi / (eps + tanh_psi)
+
+
+def forces_from_psi(psi, x, z, L, w, eps):
+    """End tension ``(Fx, Fz)`` from the root psi of (15.8), by (15.4) with (15.7), (15.9).
+
+    With ``sech(chi) = x_m sinh(psi)/(eps + psi)`` (first line of 15.7) and
+    ``tanh(chi)`` from (15.9), eq. (15.4) ``Fx = w L / (2 cosh(chi) sinh(psi))``,
+    ``Fz = Fx sinh(chi + psi)`` simplifies to
+
+        Fx = w x / (2 (eps + psi)),    Fz = (w L / 2) (1 + (z/L) / (eps + tanh psi)),
+
+    which has no hyperbolic function of chi, cannot overflow for large psi, and keeps full
+    relative accuracy for small psi.
+    """
+    Fx = w * x / (2.0 * (eps + psi))
+    Fz = 0.5 * w * L * (1.0 + (z / L) / (eps + jnp.tanh(psi)))
+    return Fx, Fz

@@ -1,0 +1,234 @@
+"""The root of eq. (15.8): a bracketed secant/Newton loop and its implicit derivative.
+
+``root_psi`` is a ``custom_jvp`` function whose rule applies the implicit function theorem
+to ``G(psi; x_m, z_m, eps, rm1) = 0`` and calls ``root_psi`` again for the primal, so
+``jvp``, ``grad`` and all higher orders go through the rule and autodiff never sees the
+``while_loop``.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._guess import chapter_guesses, robust_guess
+from ._model import residual, residual_with_scale
+from ._solution import Status
+
+METHODS = ("secant", "newton")
+ALGORITHMS = ("robust", "chapter")
+
+
+class RootOptions(NamedTuple):
+    """Static (hashable) options of the root iteration."""
+
+    method: str = "secant"
+    basis: str = "power"
+    algorithm: str = "robust"
+    tol: float | None = None
+    max_iter: int = 25
+
+
+def default_tol(dtype, algorithm: str = "robust") -> float:
+    """Stopping tolerance for ``dtype``: machine epsilon to the power 3/4.
+
+    That is 1.8e-12 in float64 (the chapter's 1e-12) and 6.9e-6 in float32. For the robust
+    algorithm it is relative to psi, for the chapter's it is absolute, as in Algorithm 1.
+    """
+    return float(np.finfo(dtype).eps ** 0.75)
+
+
+def _chapter_f(psi, x_m, z_m, eps):
+    """Eq. (15.8) exactly as printed, for the literal transcription of Algorithm 1."""
+    sh = jnp.sinh(psi)
+    coth = jnp.cosh(psi) / jnp.where(psi == 0, 1.0, sh)
+    z_term = jnp.where(psi == 0, 0.0, z_m / (eps * coth + 1.0))
+    return (x_m * sh / (eps + psi)) ** 2 + z_term**2 - 1.0
+
+
+def _with_slope(fn, psi, *params):
+    return jax.jvp(lambda p: fn(p, *params), (psi,), (jnp.ones_like(psi),))
+
+
+class _State(NamedTuple):
+    psi: jax.Array
+    G: jax.Array
+    slope: jax.Array  # dG/dpsi (Newton) or G at the previous point (secant)
+    psi_prev: jax.Array
+    lo: jax.Array
+    hi: jax.Array
+    iterations: jax.Array
+    done: jax.Array
+
+
+def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):
+    dtype = x_m.dtype
+    tol = opts.tol if opts.tol is not None else default_tol(dtype)
+    noise = 8.0 * float(np.finfo(dtype).eps)
+    newton = opts.method == "newton"
+    params = (x_m, z_m, eps, rm1)
+
+    def evaluate(psi):
+        if newton:
+            (G, scale), (dG, _) = _with_slope(residual_with_scale, psi, *params)
+            return G, scale, dG
+        G, scale = residual_with_scale(psi, *params)
+        return G, scale, None
+
+    def bracket(psi, G, lo, hi):
+        return jnp.where(G < 0, jnp.maximum(lo, psi), lo), jnp.where(G > 0, jnp.minimum(hi, psi), hi)
+
+    psi0 = robust_guess(x_m, z_m, eps, rm1, opts.basis)
+    G0, scale0, dG0 = evaluate(psi0)
+    lo, hi = bracket(psi0, G0, jnp.zeros_like(psi0), jnp.full_like(psi0, jnp.inf))
+    zero = jnp.zeros(psi0.shape, jnp.int32)
+    at_root0 = jnp.abs(G0) <= noise * scale0
+    if newton:
+        state = _State(psi0, G0, dG0, psi0, lo, hi, zero, at_root0)
+    else:
+        # Second secant point close to the guess, so that the first update is nearly a
+        # Newton step: the guesses are accurate, and a wide first secant wastes that.
+        psi1 = psi0 * (1.0 - jnp.sign(G0) * 2.0**-20)
+        G1, scale1, _ = evaluate(psi1)
+        lo, hi = bracket(psi1, G1, lo, hi)
+        at_root1 = ~at_root0 & (jnp.abs(G1) <= noise * scale1)
+        state = _State(
+            jnp.where(at_root0, psi0, psi1),
+            jnp.where(at_root0, G0, G1),
+            G0,
+            psi0,
+            lo,
+            hi,
+            zero,
+            at_root0 | at_root1,
+        )
+
+    def cond(s):
+        return jnp.any(~s.done & (s.iterations < opts.max_iter))
+
+    def body(s):
+        active = ~s.done & (s.iterations < opts.max_iter)
+        if newton:
+            denom = s.slope
+        else:
+            denom = (s.G - s.slope) / (s.psi - s.psi_prev)
+        safe = jnp.isfinite(denom) & (denom > 0)
+        cand = s.psi - s.G / jnp.where(safe, denom, 1.0)
+        # Closed bracket: a step landing on an evaluated end means the root is there.
+        inside = safe & (cand >= s.lo) & (cand <= s.hi)
+        wide = (s.lo > 0) & (s.hi > 4.0 * s.lo)
+        fallback = jnp.where(
+            jnp.isinf(s.hi),
+            4.0 * jnp.maximum(s.lo, s.psi),
+            jnp.where(wide, jnp.sqrt(s.lo * s.hi), 0.5 * (s.lo + s.hi)),
+        )
+        # A converging step may round onto a bracket end; it is accepted, not bisected.
+        small_step = safe & (jnp.abs(cand - s.psi) <= tol * s.psi)
+        new = jnp.where(inside, cand, jnp.where(small_step, jnp.clip(cand, s.lo, s.hi), fallback))
+        G, scale, dG = evaluate(new)
+        lo, hi = bracket(new, G, s.lo, s.hi)
+        tight = jnp.isfinite(hi) & ((hi - lo) <= 4.0 * float(np.finfo(dtype).eps) * hi)
+        done = small_step | (jnp.abs(G) <= noise * scale) | tight
+
+        def keep(a, b):
+            return jnp.where(active, a, b)
+
+        return _State(
+            psi=keep(new, s.psi),
+            G=keep(G, s.G),
+            slope=keep(dG if newton else s.G, s.slope),
+            psi_prev=keep(s.psi, s.psi_prev),
+            lo=keep(lo, s.lo),
+            hi=keep(hi, s.hi),
+            iterations=s.iterations + active.astype(jnp.int32),
+            done=s.done | (active & done),
+        )
+
+    final = jax.lax.while_loop(cond, body, state)
+    return final.psi, final.iterations, final.done
+
+
+def _chapter_loop(x_m, z_m, eps, rm1, opts: RootOptions):
+    """Algorithm 1 as printed (Sect. 15.5): no bracket, absolute tolerance."""
+    dtype = x_m.dtype
+    tol = opts.tol if opts.tol is not None else default_tol(dtype, "chapter")
+    psi0, psi1 = chapter_guesses(x_m, z_m, eps, opts.basis)
+    params = (x_m, z_m, eps)
+    newton = opts.method == "newton"
+    if newton:
+        F1, slope = _with_slope(_chapter_f, psi1, *params)
+    else:
+        F1, slope = _chapter_f(psi1, *params), _chapter_f(psi0, *params)
+    zero = jnp.zeros(psi0.shape, jnp.int32)
+    state = _State(psi1, F1, slope, psi0, psi0, psi0, zero, jnp.zeros(psi0.shape, bool))
+
+    def cond(s):
+        return jnp.any(~s.done & (s.iterations < opts.max_iter))
+
+    def body(s):
+        active = ~s.done & (s.iterations < opts.max_iter)
+        denom = s.slope if newton else (s.G - s.slope) / (s.psi - s.psi_prev)
+        new = s.psi - s.G / denom
+        done = jnp.abs(new - s.psi) < tol
+        if newton:
+            F, dF = _with_slope(_chapter_f, new, *params)
+        else:
+            F, dF = _chapter_f(new, *params), s.G
+
+        def keep(a, b):
+            return jnp.where(active, a, b)
+
+        return s._replace(
+            psi=keep(new, s.psi),
+            G=keep(F, s.G),
+            slope=keep(dF, s.slope),
+            psi_prev=keep(s.psi, s.psi_prev),
+            iterations=s.iterations + active.astype(jnp.int32),
+            done=s.done | (active & done),
+        )
+
+    final = jax.lax.while_loop(cond, body, state)
+    ok = final.done & jnp.isfinite(final.psi) & (final.psi > 0)
+    return final.psi, final.iterations, ok
+
+
+@partial(jax.custom_jvp, nondiff_argnums=(4,))
+def root_psi(x_m, z_m, eps, rm1, opts: RootOptions):
+    """Root psi > 0 of eq. (15.8) for normalised geometry and strain, elementwise.
+
+    Arguments are arrays of one shape and dtype: ``x_m = x/L``, ``z_m = z/L``,
+    ``eps = w L / (2 EA)`` and ``rm1 = x_m^2 + z_m^2 - 1`` (see ``chord_excess``).
+
+    Returns:
+        ``(psi, iterations, status)``: the root, the number of root updates, and a
+        :class:`Status` code (``OK`` or ``NOT_CONVERGED``).
+    """
+    loop = _robust_loop if opts.algorithm == "robust" else _chapter_loop
+    psi, iterations, converged = loop(x_m, z_m, eps, rm1, opts)
+    status = jnp.where(converged, Status.OK, Status.NOT_CONVERGED).astype(jnp.int8)
+    return psi, iterations, status
+
+
+@root_psi.defjvp
+def _root_psi_jvp(opts, primals, tangents):
+    # Implicit function theorem on G(psi(theta); theta) = 0:
+    # dpsi = -(dG/dtheta . dtheta) / (dG/dpsi), with psi from root_psi itself, so that
+    # differentiating this rule again differentiates root_psi through this same rule.
+    psi, iterations, status = root_psi(*primals, opts)
+    ones = jnp.ones_like(psi)
+    zeros = jnp.zeros_like(psi)
+    _, dG_dpsi = jax.jvp(lambda p: residual(p, *primals), (psi,), (ones,))
+    _, dG_theta = jax.jvp(lambda *theta: residual(psi, *theta), primals, tangents)
+    del zeros
+    ok = jnp.isfinite(dG_dpsi) & (dG_dpsi > 0)
+    dpsi = jnp.where(ok, -dG_theta / jnp.where(ok, dG_dpsi, 1.0), 0.0)
+    float0 = jax.dtypes.float0
+    return (psi, iterations, status), (
+        dpsi,
+        np.zeros(iterations.shape, float0),
+        np.zeros(status.shape, float0),
+    )

@@ -1,0 +1,86 @@
+"""The result of :func:`jaxcable.solve`, a pytree, and its status codes."""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+Array = Any
+
+
+class Status(enum.IntEnum):
+    """Per-cable outcome of :func:`jaxcable.solve` (``Solution.status``)."""
+
+    OK = 0  #: converged to the tolerance
+    NOT_CONVERGED = 1  #: ``max_iter`` root updates without meeting the tolerance
+    INVALID_INPUT = 2  #: x <= 0, L <= 0, a material field <= 0, or a NaN/inf input
+
+    @property
+    def word(self) -> str:
+        """Short lower-case name, e.g. ``"ok"``, ``"not_converged"``, ``"invalid_input"``."""
+        return self.name.lower()
+
+
+def status_word(code: int) -> str:
+    """The short name of a status code (``0 -> "ok"``)."""
+    return Status(int(code)).word
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Solution:
+    """Tension of a suspended elastic cable, one entry per cable (arrays broadcast together).
+
+    Sign convention (section 1 of the specification): the O end is at the origin, the
+    other end at ``(x, z)`` with ``z`` up. ``(Fx, Fz)`` is the cable tension at the
+    ``(x, z)`` end in N; the cable pulls that support with ``-(Fx, Fz)``. At the O end the
+    tension is ``(Fx_O, Fz_O) = (Fx, Fz - w L)``, which is also the force on the O support.
+
+    Attributes:
+        Fx: horizontal tension component, N (> 0, constant along the cable).
+        Fz: vertical tension component at the ``(x, z)`` end, N.
+        Fz_O: vertical tension component at the O end, ``Fz - w L``, N.
+        psi: the root of eq. (15.8), ``(alpha - beta)/2`` (15.5); small means taut.
+        chi: ``(alpha + beta)/2`` (15.6), from eq. (15.9); the chord's "inclination".
+        iterations: number of root updates computed (the chapter's iteration count).
+        converged: True where the tolerance was met on valid input.
+        status: :class:`Status` code (``0`` ok, ``1`` not converged, ``2`` invalid input).
+    """
+
+    Fx: Array
+    Fz: Array
+    Fz_O: Array
+    psi: Array
+    chi: Array
+    iterations: Array
+    converged: Array
+    status: Array
+
+    @property
+    def Fx_O(self) -> Array:
+        """Horizontal tension at the O end; equal to ``Fx``, N."""
+        return self.Fx
+
+    @property
+    def T(self) -> Array:
+        """Tension magnitude at the ``(x, z)`` end, N."""
+        return jnp.hypot(self.Fx, self.Fz)
+
+    @property
+    def T_O(self) -> Array:
+        """Tension magnitude at the O end, N."""
+        return jnp.hypot(self.Fx, self.Fz_O)
+
+    @property
+    def alpha(self) -> Array:
+        """``asinh(Fz / Fx) = chi + psi`` (15.5): slope angle parameter at the (x, z) end."""
+        return self.chi + self.psi
+
+    @property
+    def beta(self) -> Array:
+        """``asinh((Fz - w L) / Fx) = chi - psi`` (15.6): slope parameter at the O end."""
+        return self.chi - self.psi

@@ -1,0 +1,6 @@
+"""Test configuration: float64 by default, strict rank promotion (as optimistix/equinox do)."""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_numpy_rank_promotion", "raise")
