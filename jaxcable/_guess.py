@@ -13,8 +13,10 @@ BASES = {"power": (2.120, 0.413), "acosh": (1.666, None)}
 
 
 def _asinh_pos(t):
-    """``asinh(t)`` for t >= 0, as one log and one sqrt (guess accuracy only)."""
-    return jnp.log(t + jnp.sqrt(t * t + 1.0))
+    """``asinh(t)`` for t >= 0, as one log and one sqrt (guess accuracy only); ``log(2 t)``
+    for large t, where ``t * t`` would overflow."""
+    big = t > 1e8
+    return jnp.where(big, jnp.log(2.0 * t), jnp.log(t + jnp.sqrt(jnp.where(big, 0.0, t * t) + 1.0)))
 
 
 def basis_start(k, basis: str):
@@ -114,4 +116,5 @@ def robust_guess(x_m, z_m, eps, rm1, basis: str = "power"):
     slope_scale = (2.0 / 3.0) * x_m * x_m * psi_k * psi_k + 2.0 * eps / psi_k
     k_error = 2.0 * z_m * z_m * eps * coth_minus_1 / slope_scale
     q_error = quartic * quartic / 15.0
-    return jnp.where(ok & (k_error < q_error), psi_k, quartic)
+    use_k = ok & ((k_error < q_error) | ~jnp.isfinite(quartic))
+    return jnp.where(use_k, psi_k, quartic)

@@ -88,5 +88,7 @@ def format_rows(rows: Sequence[dict], dtype_name: str) -> str:
         used = [f"{i}:{c}" for i, c in enumerate(hist) if c]
         lines.append(f"  {r['variant']:30s} " + " ".join(used))
     lines.append("")
-    lines.append("err = max(|x' - x|, |z' - z|) / L for (x', z') = forward(solve(x, z)), eq. (15.1)")
+    lines.append(
+        "err = max(|x' - x|, |z' - z|) / L for (x', z') = forward(solve(x, z)), eq. (15.1)"
+    )
     return "\n".join(lines)

@@ -80,7 +80,9 @@ def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):
         return G, scale, None
 
     def bracket(psi, G, lo, hi):
-        return jnp.where(G < 0, jnp.maximum(lo, psi), lo), jnp.where(G > 0, jnp.minimum(hi, psi), hi)
+        return jnp.where(G < 0, jnp.maximum(lo, psi), lo), jnp.where(
+            G > 0, jnp.minimum(hi, psi), hi
+        )
 
     psi0 = robust_guess(x_m, z_m, eps, rm1, opts.basis)
     G0, scale0, dG0 = evaluate(psi0)

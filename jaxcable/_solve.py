@@ -53,7 +53,9 @@ def prepare_inputs(caller: str, **named: ArrayLike) -> tuple[dict[str, jax.Array
             bad |= ~(host > 0)
             rule = "finite and > 0"
         if bad.any():
-            where = "" if host.ndim == 0 else f" at index {tuple(int(i) for i in np.argwhere(bad)[0])}"
+            where = (
+                "" if host.ndim == 0 else f" at index {tuple(int(i) for i in np.argwhere(bad)[0])}"
+            )
             raise ValueError(
                 f"{caller}: {name} must be {rule}; got {host[bad].ravel()[0]!r}{where}"
             )
@@ -122,8 +124,8 @@ def solve(
 
     Note:
         As ``x -> 0`` the cable hangs vertically: ``Fx -> 0`` like ``w x / (2 (eps + psi))``
-        and psi grows like ``log(1/x)``; the solve stays accurate down to ``x/L ~ 1e-300``,
-        but ``x = 0`` itself is outside the model (15.2) and reported as invalid.
+        and psi grows like ``log(1/x)``; the solve stays accurate down to ``x/L ~ 1e-200``
+        (tested), but ``x = 0`` itself is outside the model (15.2) and reported as invalid.
     """
     check_options(method, basis, algorithm, max_iter)
     arrays, valid = prepare_inputs(

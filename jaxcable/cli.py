@@ -1,10 +1,52 @@
-"""The ``jaxcable`` command line."""
+"""The ``jaxcable`` command line: ``solve`` (one cable, or a CSV/Parquet table of cables),
+``profile`` (a plot of the solved cable) and ``paper`` (the chapter's experiment)."""
 
 from __future__ import annotations
 
 import argparse
+import functools
+import json
+import math
+import os
 import sys
+import time
 from collections.abc import Sequence
+from typing import Any
+
+from ._io import (
+    FORMATS,
+    GEOMETRY,
+    INPUTS,
+    MATERIAL,
+    POSITIVE,
+    RESULTS,
+    UsageError,
+    format_for,
+    open_reader,
+    open_writer,
+    where,
+)
+
+#: The chapter's steel cable (section 6): the default material for one cable / profile.
+STEEL = {"mu": 0.079, "E": 100e9, "A": 4e-6 * math.pi, "g": 9.81}
+_UNITS = {"x": "m", "z": "m", "L": "m", "mu": "kg/m", "E": "Pa", "A": "m^2", "g": "m/s^2"}
+_STATUS_WORDS = ("ok", "not_converged", "invalid_input")  # Status(code).word, code 0, 1, 2
+_DEFAULT_CHUNK = 65536
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``prog: error: ... (see 'prog --help')``), exit 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+_Formatter = argparse.RawDescriptionHelpFormatter
+
+
+# ---------------------------------------------------------------------------------------
+# paper
+# ---------------------------------------------------------------------------------------
 
 
 def _paper(args: argparse.Namespace) -> int:
@@ -19,10 +61,578 @@ def _paper(args: argparse.Namespace) -> int:
     return 0 if all(r["not_converged"] == 0 for r in rows[:2]) else 1
 
 
+# ---------------------------------------------------------------------------------------
+# shared: solver options, flag checks, compiled kernels
+# ---------------------------------------------------------------------------------------
+
+
+def _solve_options(args: argparse.Namespace) -> tuple[tuple[str, Any], ...]:
+    """Options for jaxcable.solve, as a hashable tuple (a static key of the kernels)."""
+    opts = {
+        "method": args.method,
+        "basis": args.basis,
+        "algorithm": args.algorithm,
+        "max_iter": args.max_iter,
+    }
+    if args.tol is not None:
+        opts["tol"] = args.tol
+    return tuple(sorted(opts.items()))
+
+
+def _setup(args: argparse.Namespace):
+    """Enable float64 unless ``--float32``; return the NumPy dtype of the computation."""
+    import jax
+    import numpy as np
+
+    if args.max_iter < 1:
+        raise UsageError(f"--max-iter must be >= 1, got {args.max_iter}")
+    if args.tol is not None and not (math.isfinite(args.tol) and args.tol > 0):
+        raise UsageError(f"--tol must be finite and > 0, got {args.tol!r}")
+    if args.float32:
+        return np.float32
+    jax.config.update("jax_enable_x64", True)
+    return np.float64
+
+
+def _check_flag(name: str, value: float) -> None:
+    """The rules of jaxcable.solve for one flag value (finite; > 0 except z)."""
+    if not math.isfinite(value):
+        raise UsageError(f"--{name} must be finite, got {value!r}")
+    if name in POSITIVE and not value > 0:
+        raise UsageError(f"--{name} must be > 0, got {value!r}")
+
+
+def _material_flags(args: argparse.Namespace, default: dict[str, float]) -> dict[str, float]:
+    material = {}
+    for name in MATERIAL:
+        value = getattr(args, name)
+        if value is None:
+            value = default[name]
+        _check_flag(name, value)
+        material[name] = value
+    return material
+
+
+@functools.cache
+def _table_kernel(options: tuple[tuple[str, Any], ...]):
+    """``jit(solve)`` returning the columns of the output table (one compilation per chunk
+    shape and dtype). jit(solve) is elementwise and gives bit-identical lanes for every
+    batch shape, so padding a chunk changes nothing in the real rows."""
+    import jax
+
+    from ._cable import Cable
+    from ._solve import solve
+
+    def run(x, z, L, mu, E, A, g):
+        s = solve(x, z, L, Cable(mu, E, A, g), **dict(options))
+        return s.Fx, s.Fz, s.Fz_O, s.T, s.T_O, s.iterations, s.status
+
+    return jax.jit(run)
+
+
+@functools.cache
+def _compiled_table_kernel(options: tuple[tuple[str, Any], ...], size: int, dtype_name: str):
+    """:func:`_table_kernel` compiled ahead of time for chunks of ``size`` rows; returns
+    ``(compiled, seconds spent compiling)``."""
+    import jax
+
+    start = time.perf_counter()
+    spec = jax.ShapeDtypeStruct((size,), dtype_name)
+    compiled = _table_kernel(options).lower(*[spec] * len(INPUTS)).compile()
+    return compiled, time.perf_counter() - start
+
+
+@functools.cache
+def _state_kernel(options: tuple[tuple[str, Any], ...]):
+    """``jit(cable_state)`` for one cable (scalar inputs)."""
+    import jax
+
+    from ._cable import Cable
+    from ._profile import cable_state
+
+    def run(x, z, L, mu, E, A, g):
+        return cable_state(x, z, L, Cable(mu, E, A, g), **dict(options))
+
+    return jax.jit(run)
+
+
+def _one_state(values: dict[str, float], options, dtype) -> dict[str, Any]:
+    """cable_state of one cable as a dict of Python scalars."""
+    import jax
+    import numpy as np
+
+    state = _state_kernel(options)(*(dtype(values[k]) for k in INPUTS))
+    out = {f.name: getattr(state, f.name) for f in _fields(state) if f.name != "solution"}
+    out = {k: np.asarray(v).item() for k, v in out.items()}
+    sol = jax.tree_util.tree_map(lambda v: np.asarray(v).item(), state.solution)
+    out["iterations"] = int(sol.iterations)
+    out["status"] = _STATUS_WORDS[int(sol.status)]
+    out["converged"] = bool(sol.converged)
+    return out
+
+
+def _fields(obj):
+    import dataclasses
+
+    return dataclasses.fields(obj)
+
+
+# ---------------------------------------------------------------------------------------
+# solve: one cable
+# ---------------------------------------------------------------------------------------
+
+
+def _g(value: float) -> str:
+    return f"{value:.7g}"
+
+
+def _solve_one(args: argparse.Namespace) -> int:
+    geometry = {}
+    for name in GEOMETRY:
+        value = getattr(args, name)
+        _check_flag(name, value)
+        geometry[name] = value
+    material = _material_flags(args, STEEL)
+    dtype = _setup(args)
+    values = {**geometry, **material}
+    st = _one_state(values, _solve_options(args), dtype)
+    if args.json:
+        record = {"input": values, **st, "dtype": dtype.__name__}
+        print(json.dumps(record, indent=2, allow_nan=True))
+        return 0 if st["status"] == "ok" else 1
+
+    deg = 180.0 / math.pi
+    w, EA = material["mu"] * material["g"], material["E"] * material["A"]
+    given = (
+        ""
+        if any(getattr(args, n) is not None for n in ("mu", "E", "A"))
+        else ("  (default: the chapter's steel cable)")
+    )
+    if st["lowest_interior"]:
+        low_where = "interior"
+    elif st["lowest_s"] == 0:
+        low_where = "at the O end"
+    else:
+        low_where = "at the (x, z) end"
+    max_end = "(x, z) end" if st["T_max_s"] > 0 else "O end"
+    stretch = st["strained_length"] - geometry["L"]
+    lines = [
+        f"cable:    x = {_g(geometry['x'])} m, z = {_g(geometry['z'])} m, "
+        f"L = {_g(geometry['L'])} m  (O end at the origin, z up)",
+        f"material: mu = {_g(material['mu'])} kg/m, E = {_g(material['E'])} Pa, "
+        f"A = {_g(material['A'])} m^2, g = {_g(material['g'])} m/s^2{given}",
+        f"          w = {_g(w)} N/m, EA = {_g(EA)} N",
+        f"status:   {st['status']} ({st['iterations']} iterations, {dtype.__name__})",
+        "",
+        f"{'end tension':<14}{'Fx (N)':>16}{'Fz (N)':>16}{'|T| (N)':>16}{'angle (deg)':>14}",
+        f"{'at (x, z)':<14}{_g(st['Fx']):>16}{_g(st['Fz']):>16}{_g(st['T_end']):>16}"
+        f"{st['angle_end'] * deg:>14.4f}",
+        f"{'at O':<14}{_g(st['Fx_O']):>16}{_g(st['Fz_O']):>16}{_g(st['T_O']):>16}"
+        f"{st['angle_O'] * deg:>14.4f}",
+        "  (tension of the cable, angle of its tangent above the horizontal; the cable pulls",
+        "   the (x, z) support with -(Fx, Fz) and the O support with +(Fx_O, Fz_O))",
+        "",
+        f"lowest point:    x = {_g(st['lowest_x'])} m, z = {_g(st['lowest_z'])} m, "
+        f"s = {_g(st['lowest_s'])} m from O ({low_where})",
+        f"max sag:         {_g(st['sag'])} m below the chord, at x = {_g(st['sag_x'])} m, "
+        f"z = {_g(st['sag_z'])} m (s = {_g(st['sag_s'])} m)",
+        f"strained length: {_g(st['strained_length'])} m (stretch {_g(stretch)} m, "
+        f"{100 * stretch / geometry['L']:.4g} %)",
+        f"max tension:     {_g(st['T_max'])} N at the {max_end}",
+    ]
+    print("\n".join(lines))
+    if st["status"] != "ok":
+        print(f"jaxcable solve: warning: {st['status']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+# ---------------------------------------------------------------------------------------
+# solve: a table
+# ---------------------------------------------------------------------------------------
+
+
+def _check_columns(columns: list[str], name: str, material_flags: dict[str, float | None]):
+    """Usage errors for the header; returns the material values given by flags."""
+    seen = set()
+    for c in columns:
+        if c in seen:
+            raise UsageError(f"{name}: duplicate column {c!r}")
+        seen.add(c)
+    missing = [c for c in GEOMETRY if c not in seen]
+    if missing:
+        raise UsageError(
+            f"{name}: missing column{'s' if len(missing) > 1 else ''} "
+            f"{', '.join(map(repr, missing))} (columns: {', '.join(columns) or 'none'})"
+        )
+    clash = [c for c in RESULTS if c in seen]
+    if clash:
+        raise UsageError(
+            f"{name}: column {clash[0]!r} is also an output column; rename it in the input"
+        )
+    constants = {}
+    for m in MATERIAL:
+        flag = material_flags[m]
+        if m in seen and flag is not None:
+            raise UsageError(f"{name}: {m!r} is both a column and --{m}; give only one")
+        if m not in seen:
+            if flag is None:
+                if m != "g":
+                    raise UsageError(f"{name}: no {m!r} column and no --{m} option")
+                flag = STEEL["g"]
+            _check_flag(m, flag)
+            constants[m] = flag
+    return constants
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return a != "-" and b != "-" and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+class _Progress:
+    """tqdm bar on stderr (bytes for a CSV file, rows otherwise), or nothing."""
+
+    def __init__(self, wanted: bool | None, reader):
+        self.bar = None
+        self.bytes = False
+        if wanted is False or (wanted is None and not _isatty(sys.stderr)):
+            return
+        try:
+            from tqdm import tqdm
+        except ImportError:
+            if wanted:
+                print("jaxcable solve: no progress bar: pip install tqdm", file=sys.stderr)
+            return
+        common = {"file": sys.stderr, "desc": "jaxcable solve", "leave": False}
+        if reader.kind == "csv" and reader.total_bytes:
+            self.bytes = True
+            total = reader.total_bytes
+            self.bar = tqdm(total=total, unit="B", unit_scale=True, unit_divisor=1024, **common)
+        else:
+            total = getattr(reader, "total_rows", None)
+            self.bar = tqdm(total=total, unit=" rows", unit_scale=True, **common)
+
+    def update(self, reader, rows: int) -> None:
+        if self.bar is not None:
+            self.bar.update(reader.position - self.bar.n if self.bytes else rows)
+
+    def say(self, message: str) -> None:
+        if self.bar is not None:
+            self.bar.write(message, file=sys.stderr)
+        else:
+            print(message, file=sys.stderr)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _isatty(stream) -> bool:
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+def _solve_table(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    if args.chunk_size < 1:
+        raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+    if len(args.delimiter) != 1 or args.delimiter.isalnum() or args.delimiter in '.+-_"\r\n':
+        raise UsageError(
+            f"--delimiter must be one character other than a letter, digit, "
+            f"'.', '+', '-', '_', '\"' or a line break; got {args.delimiter!r}"
+        )
+    out_path = "-" if args.output is None else args.output
+    in_fmt = format_for(args.input, args.input_format)
+    out_fmt = format_for(out_path, args.output_format)
+    if _same_file(args.input, out_path):
+        raise UsageError(f"--output {out_path!r} is the input file; choose another path")
+    flags = {m: getattr(args, m) for m in MATERIAL}
+    for m, v in flags.items():
+        if v is not None:
+            _check_flag(m, v)
+    chunk_size = args.chunk_size
+    reader = open_reader(args.input, in_fmt, delimiter=args.delimiter, chunk_size=chunk_size)
+    writer = progress = None
+    try:
+        constants = _check_columns(reader.columns, reader.name, flags)
+        dtype = _setup(args)
+        kernel, compile_seconds = _compiled_table_kernel(
+            _solve_options(args), chunk_size, np.dtype(dtype).name
+        )
+        writer = open_writer(
+            out_path,
+            out_fmt,
+            reader.columns,
+            delimiter=args.delimiter,
+            float_type=np.dtype(dtype).name,
+        )
+        progress = _Progress(False if args.quiet else args.progress, reader)
+        counts = dict.fromkeys(_STATUS_WORDS, 0)
+        start = time.perf_counter()
+
+        def launch(chunk):
+            # Invalid rows and the padding are NaN: solve flags them invalid_input.
+            valid = chunk.valid
+            inputs = []
+            for name in INPUTS:
+                column = np.full(chunk_size, np.nan, dtype)
+                if name in chunk.values:
+                    column[: chunk.size] = np.where(valid, chunk.values[name], np.nan)
+                else:
+                    column[: chunk.size] = np.where(valid, constants[name], np.nan)
+                inputs.append(column)
+            return kernel(*inputs)  # dispatched asynchronously: the next chunk is read meanwhile
+
+        def finish(chunk, outputs):
+            n = chunk.size
+            Fx, Fz, Fz_O, T, T_O, iterations, status = (np.asarray(v)[:n] for v in outputs)
+            iterations = np.where(status == 2, 0, iterations).astype(np.int32)
+            words = np.asarray(_STATUS_WORDS, dtype=object)[status.astype(np.intp)]
+            results = {
+                "Fx": Fx,
+                "Fz": Fz,
+                "Fx_O": Fx,
+                "Fz_O": Fz_O,
+                "T_end": T,
+                "T_O": T_O,
+                "iterations": iterations,
+                "converged": status == 0,
+                "status": words,
+            }
+            for i in np.flatnonzero(status != 0).tolist():
+                here = where(reader, chunk.lines[i])
+                if i in chunk.problems:
+                    message = f"invalid row: {'; '.join(chunk.problems[i])}"
+                elif status[i] == 2:
+                    message = f"invalid row: a value is out of the range of {dtype.__name__}"
+                else:
+                    message = (
+                        f"not converged after {int(iterations[i])} iterations "
+                        "(forces are the last iterate)"
+                    )
+                progress.say(f"{here}: {message}")
+            for code, word in enumerate(_STATUS_WORDS):
+                counts[word] += int(np.count_nonzero(status == code))
+            writer.write(chunk, results)
+            progress.update(reader, n)
+
+        pending = None
+        for chunk in reader:
+            launched = (chunk, launch(chunk))
+            if pending is not None:
+                finish(*pending)
+            pending = launched
+        if pending is not None:
+            finish(*pending)
+    finally:
+        if progress is not None:
+            progress.close()
+        if writer is not None:
+            writer.close()
+        reader.close()
+    total = sum(counts.values())
+    if not args.quiet:
+        seconds = time.perf_counter() - start
+        summary = ", ".join(f"{v} {k}" for k, v in counts.items() if v or k == "ok")
+        print(
+            f"jaxcable solve: {total} rows: {summary} ({seconds:.2f} s, "
+            f"{total / max(seconds, 1e-9):,.0f} rows/s; compilation {compile_seconds:.1f} s)",
+            file=sys.stderr,
+        )
+    return 0 if counts["ok"] == total else 1
+
+
+def _solve(args: argparse.Namespace) -> int:
+    one = [f"--{n}" for n in GEOMETRY if getattr(args, n) is not None]
+    if args.input is None:
+        if len(one) < 3:
+            raise UsageError("give --x, --z and --L for one cable, or --input FILE for a table")
+        if args.output is not None:
+            raise UsageError("--output needs --input (one cable is printed)")
+        return _solve_one(args)
+    if one:
+        raise UsageError(f"{one[0]} describes one cable; with --input, geometry comes from columns")
+    if args.json:
+        raise UsageError("--json is for one cable; with --input, write CSV or Parquet")
+    return _solve_table(args)
+
+
+# ---------------------------------------------------------------------------------------
+# profile
+# ---------------------------------------------------------------------------------------
+
+
+def _profile(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    try:
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise UsageError("profile needs matplotlib: pip install 'jaxcable[plot]'") from None
+    for name in GEOMETRY:
+        for value in getattr(args, name):
+            _check_flag(name, value)
+    try:
+        x, z, L = np.broadcast_arrays(*(np.asarray(getattr(args, n), float) for n in GEOMETRY))
+    except ValueError:
+        raise UsageError(
+            "--x, --z, --L must have the same number of values (or one value each)"
+        ) from None
+    if args.n < 2:
+        raise UsageError(f"--n must be >= 2, got {args.n}")
+    material = _material_flags(args, STEEL)
+    dtype = _setup(args)
+    options = _solve_options(args)
+    from . import plot
+    from ._cable import Cable
+
+    states = [
+        _one_state({"x": a, "z": b, "L": c, **material}, options, dtype)
+        for a, b, c in zip(x.tolist(), z.tolist(), L.tolist(), strict=True)
+    ]
+    fig = Figure(figsize=(args.width, args.height), layout="constrained")
+    ax = fig.subplots()
+    k = x.size
+    labels = None if k == 1 else [f"L = {c:g} m" for c in L.tolist()]
+    plot.cable(
+        ax,
+        x if k > 1 else x.item(),
+        z if k > 1 else z.item(),
+        L if k > 1 else L.item(),
+        Cable(material["mu"], material["E"], material["A"], material["g"]),
+        args.n,
+        labels=labels,
+        sag=args.sag,
+        arrows=not args.no_arrows,
+        **dict(options),
+    )
+    if args.title is not None:
+        ax.set_title(args.title)
+    elif k == 1:
+        ax.set_title(f"x = {x.item():g} m, z = {z.item():g} m, L = {L.item():g} m")
+    try:
+        fig.savefig(args.out, dpi=args.dpi)
+    except ValueError as e:  # unknown image format
+        raise UsageError(f"cannot write {args.out!r}: {e}") from None
+    for i, st in enumerate(states):
+        print(
+            f"cable {i + 1}: x = {x[i]:g} m, z = {z[i]:g} m, L = {L[i]:g} m: "
+            f"T_O = {_g(st['T_O'])} N, T_end = {_g(st['T_end'])} N, "
+            f"sag = {_g(st['sag'])} m, {st['status']}"
+        )
+    print(f"wrote {args.out}")
+    return 0 if all(st["status"] == "ok" for st in states) else 1
+
+
+# ---------------------------------------------------------------------------------------
+# parser
+# ---------------------------------------------------------------------------------------
+
+_MAIN_EPILOG = """\
+examples:
+  jaxcable solve --x 5 --z -2 --L 8 --mu 0.079 --E 100e9 --A 1.2566e-5
+  jaxcable solve --input cables.csv --output tensions.csv
+  jaxcable solve -i geometry.csv --mu 0.079 --E 100e9 --A 1.2566e-5 > tensions.csv
+  jaxcable profile --x 8 --z -2 --L 9.5 --out cable.png
+  jaxcable paper --n 10000
+
+Sign convention: the O end of the cable is at the origin, the other end at (x, z), z up.
+"""
+
+_SOLVE_DESCRIPTION = """\
+Solve the Irvine model (eq. 15.1) for the end tensions of elastic sagging cables.
+
+One cable: --x, --z, --L (and the material, by default the chapter's steel cable)
+print the end tensions (components, magnitudes, angles), the lowest point, the maximum
+sag and the strained length, with units.
+
+A table: --input FILE (CSV, or Parquet by its .parquet/.pq suffix or --input-format;
+'-' is standard input) with a header naming the columns x, z, L (m) and, for the
+material, either columns mu (kg/m), E (Pa), A (m^2), g (m/s^2; default 9.81) or the
+options --mu/--E/--A/--g for every row. A material field given both as a column and as
+an option is an error. Other columns are copied to the output unchanged. The output
+(--output, default standard output) has every input row, in order, with its input
+columns, then:
+  Fx, Fz        tension at the (x, z) end, N (the cable pulls that support with -(Fx, Fz))
+  Fx_O, Fz_O    tension at the O end, N (Fx_O = Fx, Fz_O = Fz - w L)
+  T_end, T_O    tension magnitudes at the two ends, N
+  iterations    root updates used (0 for an invalid row)
+  converged     true / false
+  status        ok, not_converged (forces of the last iterate) or invalid_input (NaN)
+Floats are written in shortest round-trip precision, so the file reads back exactly.
+A row with a missing value, text where a number belongs, or a value breaking a rule
+(x, L, mu, E, A, g finite and > 0; z finite) is reported on stderr as FILE:LINE and the
+rule, is kept in the output with status invalid_input, and the other rows are solved.
+Rows stream in chunks of --chunk-size (bounded memory); a progress bar (tqdm) is shown
+on stderr when it is a terminal. The solver is compiled once per run (a few seconds);
+set JAX_COMPILATION_CACHE_DIR to cache the compilation between runs.
+"""
+
+_SOLVE_EPILOG = """\
+exit status:
+  0  every cable (row) solved: status ok
+  1  some row is invalid_input or not_converged (the others are still written)
+  2  usage error: bad option value, unreadable or malformed file, missing or
+     conflicting columns (one-line message on stderr, nothing solved)
+
+examples:
+  jaxcable solve --x 5 --z -2 --L 8 --mu 0.079 --E 100e9 --A 1.2566e-5
+  jaxcable solve --input examples/data/cables.csv --output tensions.csv
+  cat geometry.csv | jaxcable solve -i - --mu 0.079 --E 100e9 --A 1.2566e-5 | head
+  jaxcable solve -i survey.parquet -o tensions.parquet
+"""
+
+
+def _add_solver_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("solver")
+    g.add_argument(
+        "--method",
+        choices=("secant", "newton"),
+        default="secant",
+        help="root update (default %(default)s)",
+    )
+    g.add_argument(
+        "--basis",
+        choices=("power", "acosh"),
+        default="power",
+        help="initial guess (15.14) (default %(default)s)",
+    )
+    g.add_argument(
+        "--algorithm",
+        choices=("robust", "chapter"),
+        default="robust",
+        help="bracketed robust solver, or the chapter's Algorithm 1 as printed "
+        "(default %(default)s)",
+    )
+    g.add_argument(
+        "--tol", type=float, default=None, help="tolerance on psi (default eps_machine**0.75)"
+    )
+    g.add_argument(
+        "--max-iter", type=int, default=25, help="most root updates per cable (default %(default)s)"
+    )
+    g.add_argument("--float32", action="store_true", help="compute in float32 (default float64)")
+
+
+def _add_material_options(p: argparse.ArgumentParser, default_note: str) -> None:
+    g = p.add_argument_group("material", default_note)
+    g.add_argument("--mu", type=float, metavar="KG_PER_M", help="mass per unstrained length (kg/m)")
+    g.add_argument("--E", type=float, metavar="PA", help="Young's modulus (Pa)")
+    g.add_argument("--A", type=float, metavar="M2", help="cross-section area (m^2)")
+    g.add_argument("--g", type=float, metavar="M_PER_S2", help="gravity (m/s^2, default 9.81)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="jaxcable",
         description="Tension of suspended elastic sagging cables (Irvine model), in JAX.",
+        epilog=_MAIN_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     paper = sub.add_parser(
@@ -40,13 +650,138 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--repeats", type=int, default=5, help="timing repeats (default 5)")
     paper.add_argument("--float32", action="store_true", help="run in float32 (default float64)")
     paper.set_defaults(func=_paper)
+
+    solve = sub.add_parser(
+        "solve",
+        help="end tensions of one cable (--x --z --L) or of a CSV/Parquet table (--input)",
+        description=_SOLVE_DESCRIPTION,
+        epilog=_SOLVE_EPILOG,
+        formatter_class=_Formatter,
+    )
+    one = solve.add_argument_group("one cable (printed)")
+    one.add_argument("--x", type=float, metavar="M", help="horizontal distance O -> end (m), > 0")
+    one.add_argument("--z", type=float, metavar="M", help="height of the end above O (m)")
+    one.add_argument("--L", type=float, metavar="M", help="unstrained length (m), > 0")
+    one.add_argument("--json", action="store_true", help="print all results as JSON")
+    table = solve.add_argument_group("a table of cables")
+    table.add_argument("-i", "--input", metavar="FILE", help="CSV or Parquet table, '-' = stdin")
+    table.add_argument(
+        "-o", "--output", metavar="FILE", help="output table, '-' = stdout (default stdout)"
+    )
+    table.add_argument("--input-format", choices=FORMATS, help="default: from the suffix, csv")
+    table.add_argument("--output-format", choices=FORMATS, help="default: from the suffix, csv")
+    table.add_argument(
+        "--delimiter",
+        default=",",
+        help="CSV field separator, input and output (default '%(default)s')",
+    )
+    table.add_argument(
+        "--chunk-size",
+        type=int,
+        default=_DEFAULT_CHUNK,
+        help="rows solved per compiled call (default %(default)s)",
+    )
+    table.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar on stderr (default: when stderr is a terminal)",
+    )
+    table.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary line")
+    _add_material_options(
+        solve,
+        "one cable: default the chapter's steel cable (mu 0.079 kg/m, E 100 GPa,\n"
+        "A 1.2566e-5 m^2); a table: columns or these options (required)",
+    )
+    _add_solver_options(solve)
+    solve.set_defaults(func=_solve)
+
+    profile = sub.add_parser(
+        "profile",
+        help="plot solved cables (shape, chord, lowest point, end tensions) to an image",
+        description=(
+            "Solve one cable, or a family (several values for --x, --z or --L), and draw\n"
+            "the strained profile, its chord, the lowest point and the end tensions\n"
+            "(jaxcable.plot.cable) to an image file; print the end tensions and sag.\n"
+            "Exit code 1 if a cable did not converge, 2 for a usage error."
+        ),
+        epilog="example:\n  jaxcable profile --x 8 --z -2 --L 8.6 9.5 11 --out family.png\n",
+        formatter_class=_Formatter,
+    )
+    geo = profile.add_argument_group("geometry (one value each, or several for a family)")
+    geo.add_argument(
+        "--x",
+        type=float,
+        nargs="+",
+        required=True,
+        metavar="M",
+        help="horizontal distance O -> end (m), > 0",
+    )
+    geo.add_argument(
+        "--z",
+        type=float,
+        nargs="+",
+        required=True,
+        metavar="M",
+        help="height of the end above O (m)",
+    )
+    geo.add_argument(
+        "--L", type=float, nargs="+", required=True, metavar="M", help="unstrained length (m), > 0"
+    )
+    fig = profile.add_argument_group("figure")
+    fig.add_argument(
+        "-o", "--out", required=True, metavar="FILE", help="image file (.png, .pdf, .svg)"
+    )
+    fig.add_argument("--n", type=int, default=200, help="points per profile (default %(default)s)")
+    fig.add_argument("--sag", action="store_true", help="mark the point of maximum sag")
+    fig.add_argument("--no-arrows", action="store_true", help="do not draw the end tensions")
+    fig.add_argument("--title", help="axes title (default: the geometry of one cable)")
+    fig.add_argument(
+        "--dpi", type=float, default=120, help="resolution of raster images (default %(default)s)"
+    )
+    fig.add_argument(
+        "--width", type=float, default=7.0, help="figure width, inches (default %(default)s)"
+    )
+    fig.add_argument(
+        "--height", type=float, default=5.0, help="figure height, inches (default %(default)s)"
+    )
+    _add_material_options(
+        profile, "default: the chapter's steel cable (mu 0.079 kg/m, E 100 GPa,\nA 1.2566e-5 m^2)"
+    )
+    _add_solver_options(profile)
+    profile.set_defaults(func=_profile)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``jaxcable`` console script; returns the exit code."""
+    """Entry point of the ``jaxcable`` console script; returns the exit code.
+
+    Usage errors (bad option values, unreadable or malformed files, missing or conflicting
+    columns) print one line on stderr and return 2; problems with single rows are data
+    (status column, stderr message, exit code 1).
+    """
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except UsageError as e:
+        print(f"jaxcable {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        if isinstance(e, BrokenPipeError):  # e.g. `jaxcable solve -i big.csv | head`
+            _silence_stdout()
+            return 1
+        name = f" {e.filename!r}" if e.filename else ""
+        print(f"jaxcable {args.command}: error:{name} {e.strerror or e}", file=sys.stderr)
+        return 2
+
+
+def _silence_stdout() -> None:
+    # Python would report the broken pipe again when flushing stdout at exit.
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

@@ -1,0 +1,107 @@
+"""Timing helpers shared by the benchmark scripts.
+
+Methodology: every timed function is jitted and warmed up (compilation excluded), each call
+ends with ``block_until_ready``, and the figure reported is the median of ``repeats`` runs.
+"One core" means the process is pinned to CPU 0 (``os.sched_setaffinity``, the same as
+``taskset -c 0``) before JAX or numba start their thread pools, with XLA's Eigen thread pool
+off (``XLA_FLAGS=--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1``) and
+``NUMBA_NUM_THREADS=1``. :func:`setup` must therefore run before ``import jax``.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+
+ONE_CORE_XLA = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+
+
+def setup(one_core: bool = True, x64: bool = True, devices: int | None = None) -> None:
+    """Pin the process and configure XLA before JAX is imported; then enable x64."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if one_core:
+        if hasattr(os, "sched_setaffinity"):
+            os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+        flags += " " + ONE_CORE_XLA
+        os.environ["NUMBA_NUM_THREADS"] = "1"
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if devices:
+        flags += f" --xla_force_host_platform_device_count={devices}"
+    os.environ["XLA_FLAGS"] = flags.strip()
+    if devices:
+        os.environ.setdefault("JAX_PLATFORMS", "cpu")  # forced host devices are CPU devices
+    os.environ.setdefault("PYTHONBREAKPOINT", "0")  # MoorPy calls breakpoint() on failures
+    import jax
+
+    jax.config.update("jax_enable_x64", x64)
+
+
+def block(tree):
+    """``block_until_ready`` on every array leaf of a pytree (NumPy leaves pass through)."""
+    import jax
+
+    return jax.block_until_ready(tree)
+
+
+def median_time(fn: Callable[[], object], repeats: int = 5, warmup: int = 1) -> float:
+    """Median wall time in seconds of ``fn()`` (blocked until ready) over ``repeats`` runs."""
+    for _ in range(warmup):
+        block(fn())
+    times = []
+    for _ in range(max(1, repeats)):
+        start = time.perf_counter()
+        block(fn())
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def per_call_times(fn: Callable[[int], object], n: int, warmup: int = 3) -> list[float]:
+    """Wall time in seconds of each call ``fn(i)``, i = 0..n-1 (blocked), after warm-up."""
+    for i in range(min(warmup, n)):
+        block(fn(i))
+    out = []
+    for i in range(n):
+        start = time.perf_counter()
+        block(fn(i))
+        out.append(time.perf_counter() - start)
+    return out
+
+
+def machine() -> str:
+    """One line naming the CPU, the cores this process may use, and the JAX backend."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    import jax
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return (
+        f"{cpu}; {cores} core(s) used of {os.cpu_count()}; JAX {jax.__version__} "
+        f"on {jax.devices()[0].platform} x{len(jax.devices())}; Python {platform.python_version()}"
+    )
+
+
+def fmt_time(seconds: float) -> str:
+    """A time per item with a unit that keeps 3 significant digits."""
+    if seconds != seconds:
+        return "n/a"
+    for unit, scale in (("s", 1.0), ("ms", 1e-3), ("us", 1e-6), ("ns", 1e-9)):
+        if seconds >= scale:
+            return f"{seconds / scale:.3g} {unit}"
+    return f"{seconds / 1e-9:.3g} ns"
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    """A GitHub Markdown table."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)

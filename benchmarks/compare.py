@@ -1,0 +1,281 @@
+"""Side by side: jaxcable against what users would otherwise write, on the same inputs.
+
+For the chapter's set and a hard-regime set: time per cable, max and median relative error
+of (Fx, Fz) against a 50-digit mpmath solve of eq. (15.1) (on a subsample), and wrong
+answers (error > 1e-6 or NaN). Ratios are to batched ``jaxcable.solve`` in float64.
+Peers: Algorithm 1 (Sect. 15.5) in pure Python and compiled by numba, ``scipy.optimize.fsolve``
+on (15.1), MoorPy's catenary. Also the cost of ``value_and_grad`` over the batch, of the
+2x2 stiffness per cable, and the latency of one jitted call for a robot's 8 cables.
+
+    python benchmarks/compare.py --n 10000            # one core (default), a few minutes
+    python benchmarks/compare.py --n 50 --quick       # smoke test
+
+Writes ``benchmarks/results/compare.md`` (``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import _common  # noqa: E402
+import _timing  # noqa: E402
+
+
+def _parse(argv):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--n", type=int, default=10_000, help="cables per set")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--repeats", type=int, default=7, help="timing repeats (median)")
+    p.add_argument("--n-ref", type=int, default=300, help="cables per set checked vs mpmath")
+    p.add_argument("--n-slow", type=int, default=200, help="cables per set for MoorPy/fsolve")
+    p.add_argument("--n-python", type=int, default=2000, help="cables for pure Python")
+    p.add_argument("--n-single", type=int, default=1000, help="single-cable jitted calls")
+    p.add_argument("--quick", action="store_true", help="tiny sizes, one repeat (smoke test)")
+    p.add_argument("--all-cores", action="store_true", help="do not pin to one core")
+    p.add_argument("--skip", default="", help="comma list of peers to skip: numba,moorpy,fsolve")
+    p.add_argument("--out", default=os.path.join(_common.RESULTS, "compare.md"))
+    a = p.parse_args(argv)
+    if a.quick:
+        a.repeats = 1
+        a.n_ref, a.n_slow, a.n_python, a.n_single = (
+            min(v, a.n, 10) for v in (a.n_ref, a.n_slow, a.n_python, a.n_single)
+        )
+    a.n_ref = min(a.n_ref, a.n)
+    a.n_slow = min(a.n_slow, a.n)
+    a.n_python = min(a.n_python, a.n)
+    a.n_single = min(a.n_single, a.n)
+    return a
+
+
+def _jax_methods(s, args):
+    """jaxcable timings and answers on set ``s``: dict name -> (seconds per cable, Fx, Fz, m)
+    with ``m`` the number of leading cables the answers cover."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    import jaxcable as jc
+
+    out = {}
+    n = len(s)
+
+    def arrays(dtype):
+        geo = [jnp.asarray(a, dtype) for a in (s.x, s.z, s.L)]
+        cab = jc.Cable(*(jnp.asarray(a, dtype) for a in (s.mu, s.E, s.A, s.g)))
+        return geo, cab
+
+    solve = jax.jit(jc.solve)
+    for dtype, name in ((jnp.float64, "float64"), (jnp.float32, "float32")):
+        geo, cab = arrays(dtype)
+        t = _timing.median_time(lambda geo=geo, cab=cab: solve(*geo, cab), args.repeats)
+        sol = solve(*geo, cab)
+        out[f"jaxcable.solve, batched, {name}"] = (t / n, np.asarray(sol.Fx), np.asarray(sol.Fz), n)
+
+    t = _timing.median_time(lambda: jc.solve_batched(s.x, s.z, s.L, s.cable), args.repeats)
+    sol = jc.solve_batched(s.x, s.z, s.L, s.cable)
+    out["jaxcable.solve_batched (host in/out), float64"] = (t / n, sol.Fx, sol.Fz, n)
+
+    m = args.n_single
+    one = [
+        tuple(float(getattr(s, k)[i]) for k in ("x", "z", "L", "mu", "E", "A", "g"))
+        for i in range(m)
+    ]
+    answers = []
+
+    def call(i):
+        x, z, L, mu, E, A, g = one[i]
+        r = solve(x, z, L, jc.Cable(mu, E, A, g))
+        answers.append(r)
+        return r
+
+    times = _timing.per_call_times(call, m)
+    answers = answers[-m:]
+    out["jaxcable.solve, one jitted call per cable, float64"] = (
+        float(np.median(times)),
+        np.array([float(r.Fx) for r in answers]),
+        np.array([float(r.Fz) for r in answers]),
+        m,
+    )
+
+    # Derivatives over the batch (float64), timed against the forward solve.
+    geo, cab = arrays(jnp.float64)
+
+    def loss(x, z, L):
+        r = jc.solve(x, z, L, cab)
+        return jnp.sum(jnp.hypot(r.Fx, r.Fz))
+
+    vg = jax.jit(jax.value_and_grad(loss, argnums=(0, 1, 2)))
+    t = _timing.median_time(lambda: vg(*geo), args.repeats)
+    out["jax.value_and_grad of a scalar loss over the batch"] = (t / n, None, None, 0)
+
+    def forces(xz, L, mu, E, A, g):
+        r = jc.solve(xz[0], xz[1], L, jc.Cable(mu, E, A, g))
+        return jnp.stack([r.Fx, r.Fz])
+
+    stiff = jax.jit(jax.vmap(jax.jacfwd(forces)))
+    xz = jnp.stack(geo[:2], axis=1)
+    mat = (cab.mu, cab.E, cab.A, cab.g)
+    t = _timing.median_time(lambda: stiff(xz, geo[2], *mat), args.repeats)
+    out["2x2 stiffness d(Fx,Fz)/d(x,z) per cable (vmap of jacfwd)"] = (t / n, None, None, 0)
+    return out
+
+
+def _peer_methods(s, args):
+
+    import _peers
+
+    out = {}
+    w, EA = s.mu * s.g, s.E * s.A
+    skip = set(filter(None, args.skip.split(",")))
+
+    def sub(m):
+        return s.x[:m], s.z[:m], s.L[:m], w[:m], EA[:m]
+
+    m = args.n_python
+    _peers.algorithm1_python(*sub(1))  # warm-up (imports, caches)
+    start = time.perf_counter()
+    r = _peers.algorithm1_python(*sub(m))
+    out["Algorithm 1, pure Python (math)"] = ((time.perf_counter() - start) / m, r[0], r[1], m)
+
+    if "numba" not in skip and _peers.available("numba"):
+        nb = _peers.algorithm1_numba()
+        full = (s.x, s.z, s.L, w, EA)
+        t = _timing.median_time(lambda: nb(*full), args.repeats)
+        r = nb(*full)
+        out["Algorithm 1, numba @njit scalar loop"] = (t / len(s), r[0], r[1], len(s))
+        t = _timing.median_time(lambda: nb(*full, True), args.repeats)
+        r = nb(*full, True)
+        out["Algorithm 1 with Newton, numba @njit scalar loop"] = (t / len(s), r[0], r[1], len(s))
+
+    m = args.n_slow
+    if "fsolve" not in skip and _peers.available("scipy"):
+        _peers.fsolve_batch(*sub(1))
+        start = time.perf_counter()
+        r = _peers.fsolve_batch(*sub(m))
+        out["scipy.optimize.fsolve on (15.1), guess Fx = Fz = wL"] = (
+            (time.perf_counter() - start) / m,
+            r[0],
+            r[1],
+            m,
+        )
+    if "moorpy" not in skip and _peers.available("moorpy"):
+        _peers.moorpy_batch(*sub(1))
+        for tol in (1e-10, 1e-6):
+            start = time.perf_counter()
+            r = _peers.moorpy_batch(*sub(m), tol=tol)
+            out[f"MoorPy catenary, Tol={tol:g}"] = (
+                (time.perf_counter() - start) / m,
+                r[0],
+                r[1],
+                m,
+            )
+    return out
+
+
+def _realtime(args):
+    """Median latency of one jitted solve of 8 cables vs a trivial jitted call."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    import jaxcable as jc
+
+    s = jc.testsets.paper_set(8, args.seed)
+    geo = [jnp.asarray(a) for a in (s.x, s.z, s.L)]
+    cab = jc.Cable(*(jnp.asarray(a) for a in (s.mu, s.E, s.A, s.g)))
+    solve = jax.jit(jc.solve)
+    trivial = jax.jit(lambda v: v + 1.0)
+    calls = 200 if args.quick else 3000
+    t_solve = np.median(_timing.per_call_times(lambda i: solve(*geo, cab), calls, warmup=20))
+    t_triv = np.median(_timing.per_call_times(lambda i: trivial(geo[0]), calls, warmup=20))
+    return float(t_solve), float(t_triv)
+
+
+def main(argv=None) -> str:
+    args = _parse(argv)
+    _timing.setup(one_core=not args.all_cores)
+    import numpy as np
+
+    sets = _common.chapter_and_hard(args.n, args.seed)
+    rows_by_set = {}
+    for set_name, s in sets.items():
+        methods = _jax_methods(s, args)
+        methods.update(_peer_methods(s, args))
+        base = methods["jaxcable.solve, batched, float64"]
+        idx = np.arange(args.n_ref)
+        nb = methods.get("Algorithm 1, numba @njit scalar loop")
+        ref_fx, ref_fz = _common.references(
+            s,
+            idx,
+            base[1][idx],
+            base[2][idx],
+            fallback=None if nb is None else (nb[1][idx], nb[2][idx]),
+        )
+        rows = []
+        for name, (t, Fx, Fz, m) in methods.items():
+            if Fx is None:
+                errs = ("", "", "")
+            else:
+                k = min(m, args.n_ref)
+                e = _common.rel_errors(Fx[:k], Fz[:k], ref_fx[:k], ref_fz[:k])
+                mx, md, wrong, checked = _common.error_summary(e)
+                errs = (_common.fmt_err(mx), _common.fmt_err(md), f"{wrong} / {checked}")
+            rows.append([name, _timing.fmt_time(t), f"{t / base[0]:.3g}x", *errs])
+        rows_by_set[set_name] = (rows, int(np.isnan(ref_fx).sum()))
+
+    t8, t_triv = _realtime(args)
+    header = [
+        "method",
+        "time per cable",
+        "ratio to jaxcable",
+        "max rel. error",
+        "median rel. error",
+        "wrong (>1e-6 or NaN) / checked",
+    ]
+    parts = [
+        "# jaxcable against the alternatives",
+        "",
+        f"Machine: {_timing.machine()}.",
+        f"Command: `python benchmarks/compare.py {' '.join(argv or sys.argv[1:])}`"
+        + (" (all cores)" if args.all_cores else " (pinned to one core)")
+        + ".",
+        "",
+        f"Times are medians of {args.repeats} runs after compilation; errors are the relative "
+        "error of (Fx, Fz) against a 50-digit mpmath solve of eq. (15.1) on the first "
+        f"{args.n_ref} cables of each set. MoorPy and fsolve are timed on the first "
+        f"{args.n_slow} cables, pure Python on the first {args.n_python}, single jitted calls on "
+        f"the first {args.n_single} (median per call).",
+    ]
+    for set_name, (rows, missing) in rows_by_set.items():
+        label = (
+            "the chapter's set (section 6)"
+            if set_name == "chapter"
+            else ("the hard set (all regimes of `jaxcable.testsets.regime_sets`, interleaved)")
+        )
+        parts += ["", f"## {args.n} cables, {label}", "", _timing.markdown_table(header, rows)]
+        if missing:
+            parts.append(f"\n{missing} cables had no mpmath reference and are left out.")
+    parts += [
+        "",
+        "## Real-time latency",
+        "",
+        f"One jitted `solve` of a robot's 8 cables: {_timing.fmt_time(t8)}; a trivial jitted "
+        f"`x + 1.0` on the same 8-vector: {_timing.fmt_time(t_triv)} "
+        f"(ratio {t8 / t_triv:.2f}x, target <= 4x).",
+    ]
+    text = "\n".join(parts) + "\n"
+    print(text)
+    if args.out:
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+        with open(args.out, "w") as fh:
+            fh.write(text)
+    return text
+
+
+if __name__ == "__main__":
+    main()

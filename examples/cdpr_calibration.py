@@ -1,0 +1,219 @@
+"""Calibrating a large cable robot with sagging cables: Irvine model against straight cables.
+
+A true robot differs from its nominal (CAD) model by centimetres in the exit points, by
+winch length offsets and by tens of percent in EA and mu. The platform is driven to
+poses spread over the workspace; a camera measures each equilibrium pose (noise ~1 mm)
+and the winch encoders the cable lengths (noise ~0.3 mm). ``jaxcable.cdpr.calibrate``
+recovers the parameters by minimising the equilibrium residuals with optax, gradients
+through the cable model. The same calibration with straight massless cables is biased by
+the sag it cannot represent.
+
+    python examples/cdpr_calibration.py            # full run (36 poses)
+    python examples/cdpr_calibration.py --small    # quick run for CI
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import pathlib
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from jaxcable import (
+    Cable,  # noqa: E402
+    cdpr,  # noqa: E402
+)
+
+
+def perturbed_robot(nominal: cdpr.CableRobot, seed: int) -> cdpr.CableRobot:
+    """The 'true' robot: anchors off by ~2 cm, offsets ~2 cm, EA and mu by 10-30 %."""
+    rng = np.random.default_rng(seed)
+    m = nominal.num_cables
+    sign = rng.choice([-1.0, 1.0], size=(2, m))
+    EA_factor = 1.0 + sign[0] * rng.uniform(0.1, 0.3, m)
+    mu_factor = 1.0 + sign[1] * rng.uniform(0.1, 0.3, m)
+    c = nominal.cable
+    return dataclasses.replace(
+        nominal,
+        anchors=nominal.anchors + rng.normal(0.0, 0.02, (m, 3)),
+        length_offsets=nominal.length_offsets + rng.normal(0.0, 0.02, m),
+        cable=Cable(mu=c.mu * mu_factor, E=c.E * EA_factor, A=c.A, g=c.g),
+    )
+
+
+@jax.jit
+def _commanded(nominal, targets, reference_tension):
+    def one(pose):
+        T = cdpr.tension_distribution(nominal, pose, reference_tension)
+        return cdpr.lengths_for_tensions(nominal, pose, T)
+
+    return jax.vmap(one)(targets)
+
+
+@jax.jit
+def _settle(robot, lengths, pose0):
+    return jax.vmap(lambda L, p: cdpr.equilibrium(robot, L, p))(lengths, pose0)
+
+
+def simulate(true, nominal, targets, seed, camera_noise=1e-3, encoder_noise=3e-4):
+    """Commanded lengths from the nominal model, true equilibrium poses, noisy readings."""
+    rng = np.random.default_rng(seed + 1)
+    weight = float(nominal.mass * nominal.g)
+    cmd = _commanded(nominal, targets, 0.25 * weight)
+    eq = _settle(true, cmd, targets)
+    assert bool(jnp.all(eq.converged)), "a true equilibrium did not converge"
+    n, m = cmd.shape
+    size = float(jnp.max(jnp.linalg.norm(nominal.attachments, axis=-1)))
+    noise = np.concatenate(
+        [rng.normal(0, camera_noise, (n, 3)), rng.normal(0, camera_noise / size, (n, 3))], 1
+    )
+    return {
+        "commanded": cmd,
+        "true_poses": eq.pose,
+        "poses": eq.pose + noise,
+        "encoders": cmd + rng.normal(0, encoder_noise, (n, m)),
+    }
+
+
+def errors(robot, true):
+    """Parameter errors: anchors (mm, RMS), offsets (mm, RMS), EA and mu (%, RMS)."""
+
+    def rms(a):
+        return float(np.sqrt(np.mean(np.square(a))))
+
+    return {
+        "anchors_mm": 1e3 * rms(np.linalg.norm(robot.anchors - true.anchors, axis=-1)),
+        "offsets_mm": 1e3 * rms(robot.length_offsets - true.length_offsets),
+        "EA_pct": 100 * rms(robot.cable.EA / true.cable.EA - 1),
+        "mu_pct": 100 * rms(robot.cable.mu / true.cable.mu - 1),
+    }
+
+
+def pose_errors(robot, true, lengths, pose0, cable_model):
+    """Position error (mm) of the equilibrium predicted by ``robot`` for ``lengths``."""
+    eq = _settle_model(robot, lengths, pose0, cable_model)
+    truth = _settle(true, lengths, pose0)
+    return 1e3 * np.linalg.norm(np.asarray(eq.pose[:, :3] - truth.pose[:, :3]), axis=-1)
+
+
+def _settle_model(robot, lengths, pose0, cable_model):
+    if cable_model == "irvine":
+        return _settle(robot, lengths, pose0)
+    return _settle_straight(robot, lengths, pose0)
+
+
+@jax.jit
+def _settle_straight(robot, lengths, pose0):
+    return jax.vmap(lambda L, p: cdpr.equilibrium(robot, L, p, cable_model="straight"))(
+        lengths, pose0
+    )
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--small", action="store_true", help="few poses and steps (CI)")
+    ap.add_argument("--out-dir", default="examples/images", help="where to write PNGs")
+    ap.add_argument("--no-plots", action="store_true")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+
+    nominal = cdpr.examples.building_robot()
+    true = perturbed_robot(nominal, args.seed)
+    ws = cdpr.examples.building_workspace()
+    n_fit, n_val = (16, 8) if args.small else (36, 16)
+    steps = 60 if args.small else 200
+    targets = cdpr.examples.grid_poses(ws, n_fit + n_val, seed=args.seed)
+    data = simulate(true, nominal, targets, args.seed)
+    fit = slice(0, n_fit)
+    val = slice(n_fit, n_fit + n_val)
+    print(f"{n_fit} calibration poses, {n_val} validation poses; simulated in "
+          f"{time.perf_counter() - t0:.1f} s")
+
+    results = {"nominal": (nominal, None)}
+    for model in ("irvine", "straight"):
+        t = time.perf_counter()
+        fitted, hist = cdpr.calibrate(
+            nominal, data["poses"][fit], data["encoders"][fit], cable_model=model, steps=steps
+        )
+        results[model] = (fitted, hist)
+        print(f"calibration with {model:8s} cables: loss {float(hist.initial_loss):.3e} -> "
+              f"{float(hist.loss[-1]):.3e} in {time.perf_counter() - t:.1f} s")
+
+    print()
+    print(f"{'parameter errors (RMS)':24s} {'nominal':>10s} {'irvine':>10s} {'straight':>10s}")
+    errs = {k: errors(r, true) for k, (r, _) in results.items()}
+    for key, label in [("anchors_mm", "anchors (mm)"), ("offsets_mm", "length offsets (mm)"),
+                       ("EA_pct", "EA (%)"), ("mu_pct", "mu (%)")]:
+        row = [errs[k][key] for k in ("nominal", "irvine", "straight")]
+        print(f"{label:24s} " + " ".join(f"{v:10.2f}" for v in row))
+    print("(the straight model has no cable weight: its mu is not fitted)")
+
+    pe = {}
+    for k, model in [("nominal", "irvine"), ("irvine", "irvine"), ("straight", "straight")]:
+        pe[k] = pose_errors(results[k][0], true, data["encoders"][val], targets[val], model)
+    print()
+    print("validation: position error of the predicted equilibrium (mm), median / max")
+    for k in pe:
+        print(f"  {k:9s} {np.median(pe[k]):9.2f} {np.max(pe[k]):9.2f}")
+    print(f"total {time.perf_counter() - t0:.1f} s")
+    if not args.no_plots:
+        plots(pathlib.Path(args.out_dir), results, true, pe)
+
+
+def plots(out, results, true, pe):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(5, 3.2), dpi=110)
+    for model in ("irvine", "straight"):
+        h = results[model][1]
+        loss = np.concatenate([[float(h.initial_loss)], np.asarray(h.loss)])
+        ax.semilogy(loss, label=f"{model} cables")
+    ax.set_xlabel("L-BFGS step")
+    ax.set_ylabel("mean squared scaled residual")
+    ax.set_title("Calibration loss")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "cdpr_loss.png")
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 3.2), dpi=110)
+    m = true.num_cables
+    idx = np.arange(m)
+    for k, (dx, marker) in {"nominal": (-0.25, "x"), "irvine": (0.0, "o"),
+                            "straight": (0.25, "s")}.items():
+        err = 1e3 * np.linalg.norm(np.asarray(results[k][0].anchors - true.anchors), axis=-1)
+        ax.plot(idx + dx, err, marker, label=k)
+    ax.set_yscale("log")
+    ax.set_xlabel("cable")
+    ax.set_ylabel("exit point error (mm)")
+    ax.set_title("Recovered vs true exit points")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "cdpr_anchors.png")
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(5, 3.2), dpi=110)
+    ax.boxplot([pe[k] for k in pe], tick_labels=list(pe))
+    ax.set_yscale("log")
+    ax.set_ylabel("position error (mm)")
+    ax.set_title("Predicted equilibrium, validation poses")
+    fig.tight_layout()
+    fig.savefig(out / "cdpr_pose_errors.png")
+    plt.close(fig)
+    print(f"plots written to {out}/cdpr_*.png")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,25 @@
+"""jaxcable: tension of suspended elastic sagging cables (Irvine model) in JAX.
+
+Differentiable, batched and jit-compiled: see :func:`solve` and :func:`forward`.
+"""
+
+from . import testsets as testsets
+from ._batch import solve_batched as solve_batched
+from ._cable import Cable as Cable
+from ._length import length_for_tension as length_for_tension
+from ._length import min_tension as min_tension
+from ._model import forward as forward
+from ._profile import CableState as CableState
+from ._profile import cable_state as cable_state
+from ._profile import profile as profile
+from ._profile import tension_along as tension_along
+from ._root import default_tol as default_tol
+from ._solution import Solution as Solution
+from ._solution import Status as Status
+from ._solution import status_word as status_word
+from ._solve import solve as solve
+from ._spatial import cable_forces_3d as cable_forces_3d
+from ._spatial import stiffness as stiffness
+from ._spatial import stiffness_3d as stiffness_3d
+
+__version__ = "0.1.0"

@@ -1,0 +1,194 @@
+"""``solve_batched``: huge batches in fixed-size chunks, sharded over every device.
+
+:func:`~jaxcable.solve` on one array keeps every intermediate of the root loop alive for
+the whole batch (a few hundred bytes per cable), and ``vmap`` of a ``while_loop`` runs each
+lane until the slowest lane of the array is done. ``solve_batched`` bounds both: the batch
+is cut into chunks of one fixed size (the last one padded), so there is one compilation and
+the working memory is that of one chunk; each chunk is split over a 1-D device mesh with
+``jax.sharding`` and solved by ``jax.shard_map``, so every device runs its own loop on its
+own shard (no cross-device reduction in the loop condition). On CPU, start Python with
+``XLA_FLAGS=--xla_force_host_platform_device_count=<cores>`` to get one device per core;
+on several GPUs or hosts the same code uses JAX's own (multi-host) runtime.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import lru_cache
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from ._cable import ArrayLike, Cable
+from ._solution import Solution, Status
+from ._solve import check_options, prepare_inputs, solve
+
+#: Name of the batch axis of the meshes built here.
+BATCH_AXIS = "batch"
+
+_NAMES = ("x", "z", "L", "mu", "E", "A", "g")
+_FLOAT_FIELDS = ("Fx", "Fz", "Fz_O", "psi", "chi")
+
+
+def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
+    """A 1-D :class:`jax.sharding.Mesh` named ``"batch"`` over ``devices``
+    (default: every device of the default backend, ``jax.devices()``)."""
+    devices = list(jax.devices() if devices is None else devices)
+    if not devices:
+        raise ValueError("batch_mesh: need at least one device")
+    return Mesh(np.array(devices), (BATCH_AXIS,))
+
+
+def shard_batch(array: ArrayLike, mesh: Mesh) -> jax.Array:
+    """Place a 1-D array on ``mesh``, split along its first axis over the ``"batch"`` axis.
+
+    The length must be a multiple of the number of devices of the mesh.
+    """
+    return jax.device_put(array, NamedSharding(mesh, PartitionSpec(BATCH_AXIS)))
+
+
+@lru_cache(maxsize=32)
+def _chunk_solver(mesh: Mesh, opts: tuple, scalar: tuple[bool, ...] = (False,) * 7):
+    """One jitted, sharded solve of a fixed-size chunk; cached so repeated calls with the
+    same mesh and options reuse the compilation. ``scalar[i]`` marks inputs passed as one
+    replicated number (a material constant over the batch) instead of a sharded array."""
+    kwargs = dict(opts)
+    specs = tuple(PartitionSpec() if s else PartitionSpec(BATCH_AXIS) for s in scalar)
+
+    def local(x, z, L, mu, E, A, g):
+        # Runs on one device's shard: its own while_loop, elementwise, no communication.
+        return solve(x, z, L, Cable(mu=mu, E=E, A=A, g=g), **kwargs)
+
+    # check_vma=False: the loop's fresh carries (e.g. zero iteration counts) are not
+    # marked device-varying; every value here is per-lane, so nothing is replicated.
+    sharded = jax.shard_map(
+        local, mesh=mesh, in_specs=specs, out_specs=PartitionSpec(BATCH_AXIS), check_vma=False
+    )
+    # in_shardings let jit place host (NumPy) chunks straight onto their devices.
+    return jax.jit(sharded, in_shardings=tuple(NamedSharding(mesh, p) for p in specs))
+
+
+def solve_batched(
+    x: ArrayLike,
+    z: ArrayLike,
+    L: ArrayLike,
+    cable: Cable,
+    *,
+    chunk_size: int = 65_536,
+    devices: Sequence[jax.Device] | None = None,
+    mesh: Mesh | None = None,
+    **solve_opts,
+) -> Solution:
+    """:func:`~jaxcable.solve` over a large batch, chunked and sharded over devices.
+
+    Computes exactly what ``solve(x, z, L, cable, **solve_opts)`` computes (same formulas,
+    same per-cable results; eq. 15.8 solved per cable, forces by 15.4), but
+
+    * in chunks of ``chunk_size`` cables (the last chunk padded by repeating its last
+      cable), with one compilation for all chunks, so the working memory is that of one
+      chunk whatever the batch size;
+    * with each chunk split over a 1-D device mesh (``mesh``, or one built from
+      ``devices``, default ``jax.devices()``) and solved with ``jax.shard_map``: each device
+      iterates only until its own shard has converged.
+
+    Arguments:
+        x, z, L: end position (m, z up) and unstrained length (m); any shapes that
+            broadcast with each other and with the ``cable`` fields.
+        cable: :class:`Cable`; fields may be scalars or arrays.
+        chunk_size: cables per chunk (rounded up to a multiple of the number of devices;
+            a batch smaller than one chunk is solved as one chunk of its own size).
+        devices: devices for the mesh when ``mesh`` is not given.
+        mesh: a 1-D mesh whose axis is named ``"batch"`` (see :func:`batch_mesh`).
+        **solve_opts: ``method``, ``basis``, ``tol``, ``max_iter``, ``algorithm`` of
+            :func:`~jaxcable.solve`.
+
+    Returns:
+        :class:`Solution` of NumPy arrays in host memory, in the broadcast shape of the
+        inputs, dtype following the inputs as in :func:`~jaxcable.solve`.
+
+    Raises:
+        ValueError: for an unknown option, a bad ``chunk_size`` or mesh, or an input
+            value that :func:`~jaxcable.solve` would reject eagerly.
+    """
+    unknown = set(solve_opts) - {"method", "basis", "tol", "max_iter", "algorithm"}
+    if unknown:
+        raise TypeError(f"solve_batched: unexpected options {sorted(unknown)}")
+    check_options(
+        solve_opts.get("method", "secant"),
+        solve_opts.get("basis", "power"),
+        solve_opts.get("algorithm", "robust"),
+        solve_opts.get("max_iter", 25),
+    )
+    if not (isinstance(chunk_size, int) and chunk_size >= 1):
+        raise ValueError(f"solve_batched: chunk_size must be a positive int, got {chunk_size!r}")
+    if mesh is None:
+        mesh = batch_mesh(devices)
+    elif mesh.axis_names != (BATCH_AXIS,):
+        raise ValueError(f"solve_batched: mesh must be 1-D with axis {BATCH_AXIS!r}")
+    n_dev = mesh.devices.size
+
+    values = (x, z, L, cable.mu, cable.E, cable.A, cable.g)
+    host = [np.asarray(v) for v in values]
+    shape = np.broadcast_shapes(*(h.shape for h in host))
+    dtype = np.dtype(jnp.result_type(*host, float))
+    n = int(np.prod(shape))
+    # Views, no copies: scalar fields stay one number in memory until sliced into a chunk.
+    flat = [np.broadcast_to(h, shape).reshape(-1) for h in host]
+
+    size = max(1, min(chunk_size, n))
+    size = -(-size // n_dev) * n_dev
+    scalar = tuple(h.size == 1 for h in host)
+    fn = _chunk_solver(mesh, tuple(sorted(solve_opts.items())), scalar)
+    constants = [
+        jax.device_put(np.asarray(h.reshape(()), dtype), NamedSharding(mesh, PartitionSpec()))
+        for h, s in zip(host, scalar, strict=True)
+        if s
+    ]
+    out = {k: np.empty(n, dtype) for k in _FLOAT_FIELDS}
+    out["iterations"] = np.empty(n, np.int32)
+    out["converged"] = np.empty(n, bool)
+    out["status"] = np.empty(n, np.int8)
+
+    def launch(start):
+        stop = min(start + size, n)
+        consts = iter(constants)
+        args = []
+        for f, s in zip(flat, scalar, strict=True):
+            if s:
+                args.append(next(consts))
+                continue
+            c = np.asarray(f[start:stop], dtype)
+            if stop - start < size:
+                c = np.pad(c, (0, size - (stop - start)), mode="edge")
+            args.append(c)
+        return start, stop, fn(*args)
+
+    def store(start, stop, sol):
+        for k in out:
+            out[k][start:stop] = np.asarray(getattr(sol, k))[: stop - start]
+
+    # Dispatch is asynchronous: launch the next chunk before copying the previous one back.
+    pending = None
+    for start in range(0, n, size):
+        current = launch(start)
+        if pending is not None:
+            store(*pending)
+        pending = current
+    if pending is not None:
+        store(*pending)
+    bad = np.flatnonzero(out["status"] == Status.INVALID_INPUT)
+    if bad.size:
+        # The jitted solve flagged invalid lanes; let solve()'s own eager checks name the
+        # argument and value of the first one (no separate validation pass is needed).
+        i = int(bad[0])
+        try:
+            prepare_inputs("solve_batched", **{k: f[i] for k, f in zip(_NAMES, flat, strict=True)})
+        except ValueError as err:
+            where = np.unravel_index(i, shape) if shape else ()
+            raise ValueError(f"{err} (at index {tuple(int(j) for j in where)})") from None
+    return Solution(**{k: v.reshape(shape) for k, v in out.items()})
+
+
+__all__ = ["BATCH_AXIS", "batch_mesh", "shard_batch", "solve_batched"]

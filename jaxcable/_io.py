@@ -1,0 +1,539 @@
+"""Batch files for ``jaxcable solve``: streaming CSV/Parquet readers and writers, row checks.
+
+A table of cables is read in chunks of a fixed number of rows, each chunk is checked on the
+host (NumPy) row by row, and the results are written chunk by chunk, so memory stays
+bounded however long the file is. No row is ever dropped: a row that breaks a rule keeps
+its place in the output with NaN forces and ``status = invalid_input``, and a message
+naming its line and the rule is collected for stderr.
+
+CSV needs only the standard library; Parquet needs the optional ``pyarrow``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import math
+import os
+import sys
+from collections.abc import Iterator, Sequence
+from typing import IO, Any
+
+import numpy as np
+
+GEOMETRY = ("x", "z", "L")
+MATERIAL = ("mu", "E", "A", "g")
+INPUTS = GEOMETRY + MATERIAL
+#: Inputs that must be > 0 (as in jaxcable.solve); every input must be finite.
+POSITIVE = frozenset({"x", "L", "mu", "E", "A", "g"})
+RESULTS = ("Fx", "Fz", "Fx_O", "Fz_O", "T_end", "T_O", "iterations", "converged", "status")
+FLOAT_RESULTS = RESULTS[:6]
+FORMATS = ("csv", "parquet")
+_PARQUET_SUFFIXES = (".parquet", ".pq")
+
+
+class UsageError(Exception):
+    """A problem with the command line or with an input file as a whole (exit code 2)."""
+
+
+def format_for(path: str, given: str | None) -> str:
+    """The table format of ``path``: ``given`` if set, else from the suffix (default csv)."""
+    if given is not None:
+        return given
+    return "parquet" if path.lower().endswith(_PARQUET_SUFFIXES) else "csv"
+
+
+def display_name(path: str) -> str:
+    return "<stdin>" if path == "-" else path
+
+
+def _pyarrow():
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise UsageError("Parquet needs pyarrow: pip install pyarrow") from None
+    return pa, pq
+
+
+# ---------------------------------------------------------------------------------------
+# Row checks
+# ---------------------------------------------------------------------------------------
+
+
+def _describe(value: float) -> str:
+    return repr(float(value))
+
+
+def check_column(
+    name: str, values: np.ndarray, unparsed: np.ndarray, problems: dict[int, list[str]]
+) -> None:
+    """Add the broken rules of column ``name`` (float64) to ``problems`` (row -> messages).
+
+    The rules are those of :func:`jaxcable.solve`: finite, and > 0 for x, L, mu, E, A, g.
+    Cells that were not numbers (``unparsed``) are already reported and skipped here.
+    """
+    finite = np.isfinite(values)
+    bad = ~finite
+    if name in POSITIVE:
+        bad |= ~(values > 0)
+    for i in np.flatnonzero(bad & ~unparsed).tolist():
+        rule = "must be finite" if not finite[i] else "must be > 0"
+        problems.setdefault(i, []).append(f"{name} = {_describe(values[i])} {rule}")
+
+
+def parse_text_column(
+    name: str, items: Sequence[str | None], problems: dict[int, list[str]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Parse a column of text cells as float64 (Python ``float`` syntax, surrounding blanks
+    allowed). Returns ``(values, unparsed)``: NaN and True where a cell is empty or not a
+    number, which is recorded in ``problems`` (row index -> messages)."""
+    try:
+        return np.array(list(map(float, items)), dtype=np.float64), np.zeros(len(items), bool)
+    except (ValueError, TypeError):
+        pass  # some cell is not a number: parse cell by cell (rare, so slow is fine)
+    values = np.empty(len(items), np.float64)
+    unparsed = np.zeros(len(items), bool)
+    for i, item in enumerate(items):
+        try:
+            values[i] = float(item)  # type: ignore[arg-type]
+        except (ValueError, TypeError):
+            values[i] = np.nan
+            unparsed[i] = True
+            if item is None or not str(item).strip():
+                message = f"{name} is missing"
+            else:
+                message = f"{name} = {item!r} is not a number"
+            problems.setdefault(i, []).append(message)
+    return values, unparsed
+
+
+# ---------------------------------------------------------------------------------------
+# Chunks
+# ---------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class Chunk:
+    """A block of consecutive rows of the input table.
+
+    Attributes:
+        size: number of rows.
+        lines: where each row is, for messages: the line of the file where the record
+            starts (CSV, header = line 1) or the 1-based row number (Parquet).
+        values: float64 arrays (NaN where a cell is missing or not a number) of the solver
+            inputs found in the table.
+        unparsed: True where a cell of ``values`` could not be read as a number.
+        problems: row index -> list of broken rules.
+        rows: the raw text fields of each row (CSV input), or None.
+        batch: the pyarrow RecordBatch (Parquet input), or None.
+    """
+
+    size: int
+    lines: list[int]
+    values: dict[str, np.ndarray]
+    unparsed: dict[str, np.ndarray]
+    problems: dict[int, list[str]]
+    rows: list[list[str]] | None = None
+    batch: Any = None
+
+    @property
+    def valid(self) -> np.ndarray:
+        ok = np.ones(self.size, bool)
+        ok[list(self.problems)] = False
+        return ok
+
+
+def _finish(chunk: Chunk) -> Chunk:
+    for name, values in chunk.values.items():
+        check_column(name, values, chunk.unparsed[name], chunk.problems)
+    return chunk
+
+
+class _CountingReader(io.RawIOBase):
+    """Binary reader that counts the bytes read (for a progress bar in bytes)."""
+
+    def __init__(self, raw: IO[bytes]):
+        self.raw = raw
+        self.count = 0
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer) -> int:
+        n = self.raw.readinto(buffer)
+        self.count += n or 0
+        return n
+
+
+class CsvReader:
+    """Stream a delimited text table in chunks of ``chunk_size`` rows.
+
+    The first record is the header (names stripped of blanks; a UTF-8 byte-order mark is
+    ignored). Blank lines are skipped. A record with the wrong number of fields is
+    reported and padded with empty cells (or cut, the extra fields named in the message).
+    Bytes that are not UTF-8 pass through unchanged (``surrogateescape``).
+    """
+
+    kind = "csv"
+
+    def __init__(self, path: str, *, delimiter: str = ",", chunk_size: int = 65536):
+        self.name = display_name(path)
+        self.chunk_size = chunk_size
+        self._close = path != "-"
+        self._counter: _CountingReader | None = None
+        self.total_bytes: int | None = None
+        if path == "-":
+            binary = getattr(sys.stdin, "buffer", None)
+        else:
+            binary = _open_input(path)
+            self.total_bytes = _size(path)
+        if binary is not None:
+            self._counter = _CountingReader(binary)
+            text: IO[str] = io.TextIOWrapper(
+                io.BufferedReader(self._counter, 1 << 16),
+                encoding="utf-8-sig",
+                errors="surrogateescape",
+                newline="",
+            )
+        else:  # a text stream without a binary layer (e.g. io.StringIO as sys.stdin)
+            text = sys.stdin
+        self._binary = binary
+        self._text = text
+        self._reader = csv.reader(text, delimiter=delimiter)
+        try:
+            header = next(self._reader, None)
+        except csv.Error as e:
+            self.close()
+            raise UsageError(f"{self.name}:1: malformed header: {e}") from None
+        if not header:
+            self.close()
+            raise UsageError(f"{self.name}: empty input (no header line)")
+        self.columns = [c.strip() for c in header]
+        self.ncol = len(self.columns)
+
+    @property
+    def position(self) -> int | None:
+        """Bytes read so far (None when unknown)."""
+        return None if self._counter is None else self._counter.count
+
+    def close(self) -> None:
+        if self._close and self._binary is not None:
+            self._binary.close()
+
+    def __iter__(self) -> Iterator[Chunk]:
+        index = {name: self.columns.index(name) for name in INPUTS if name in self.columns}
+        ncol, reader, size = self.ncol, self._reader, self.chunk_size
+        rows: list[list[str]] = []
+        lines: list[int] = []
+        bad_width: dict[int, list[str]] = {}
+        previous = reader.line_num
+        while True:
+            try:
+                row = next(reader, None)
+            except csv.Error as e:
+                raise UsageError(f"{self.name}:{reader.line_num}: malformed CSV: {e}") from None
+            if row is None:
+                break
+            line, previous = previous + 1, reader.line_num
+            if not row:
+                continue  # blank line
+            if len(row) != ncol:
+                message = f"expected {ncol} fields, got {len(row)}"
+                if len(row) > ncol:
+                    message += f" (extra: {', '.join(map(repr, row[ncol:]))})"
+                    row = row[:ncol]
+                else:
+                    row = row + [""] * (ncol - len(row))
+                bad_width[len(rows)] = [message]
+            rows.append(row)
+            lines.append(line)
+            if len(rows) == size:
+                yield self._chunk(rows, lines, bad_width, index)
+                rows, lines, bad_width = [], [], {}
+        if rows:
+            yield self._chunk(rows, lines, bad_width, index)
+
+    def _chunk(self, rows, lines, problems, index) -> Chunk:
+        values, unparsed = {}, {}
+        for name, j in index.items():
+            values[name], unparsed[name] = parse_text_column(name, [r[j] for r in rows], problems)
+        return _finish(Chunk(len(rows), lines, values, unparsed, problems, rows=rows))
+
+
+class ParquetReader:
+    """Stream a Parquet table in record batches of ``chunk_size`` rows (needs pyarrow).
+
+    Numeric solver columns are read as float64 (null = missing); text columns are parsed
+    like CSV cells. Standard input is read whole first (Parquet needs to seek).
+    """
+
+    kind = "parquet"
+
+    def __init__(self, path: str, *, chunk_size: int = 65536):
+        pa, pq = _pyarrow()
+        self._pa = pa
+        self.name = display_name(path)
+        self.chunk_size = chunk_size
+        source: Any = path
+        if path == "-":
+            stream = getattr(sys.stdin, "buffer", None)
+            if stream is None:
+                raise UsageError("cannot read Parquet from a text-only standard input")
+            source = io.BytesIO(stream.read())
+        else:
+            _open_input(path).close()
+        try:
+            self._file = pq.ParquetFile(source)
+        except (pa.ArrowException, OSError) as e:
+            raise UsageError(f"{self.name}: not a readable Parquet file ({e})") from None
+        self.schema = self._file.schema_arrow
+        self.columns = list(self.schema.names)
+        self.total_rows = self._file.metadata.num_rows
+        self.total_bytes = None
+        for name in INPUTS:
+            if name in self.columns:
+                t = self.schema.field(name).type
+                if not (pa.types.is_integer(t) or pa.types.is_floating(t)) and not (
+                    pa.types.is_string(t) or pa.types.is_large_string(t)
+                ):
+                    raise UsageError(f"{self.name}: column {name!r} has type {t}, not numbers")
+        self._rows_read = 0
+
+    @property
+    def position(self) -> int:
+        return self._rows_read
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __iter__(self) -> Iterator[Chunk]:
+        pa = self._pa
+        start = 0
+        for batch in self._file.iter_batches(batch_size=self.chunk_size):
+            n = batch.num_rows
+            problems: dict[int, list[str]] = {}
+            values, unparsed = {}, {}
+            for name in INPUTS:
+                if name not in self.columns:
+                    continue
+                column = batch.column(name)
+                if pa.types.is_string(column.type) or pa.types.is_large_string(column.type):
+                    values[name], unparsed[name] = parse_text_column(
+                        name, column.to_pylist(), problems
+                    )
+                    continue
+                null = np.asarray(column.is_null().to_numpy(zero_copy_only=False), bool)
+                data = column.cast(pa.float64()).fill_null(math.nan)
+                values[name] = np.asarray(data.to_numpy(zero_copy_only=False), np.float64)
+                unparsed[name] = null
+                for i in np.flatnonzero(null).tolist():
+                    problems.setdefault(i, []).append(f"{name} is missing")
+            lines = list(range(start + 1, start + n + 1))
+            start += n
+            self._rows_read = start
+            yield _finish(Chunk(n, lines, values, unparsed, problems, batch=batch))
+
+
+def open_reader(
+    path: str, fmt: str, *, delimiter: str = ",", chunk_size: int = 65536
+) -> CsvReader | ParquetReader:
+    """A streaming reader for ``path`` (``-`` is standard input) in format ``fmt``."""
+    if fmt == "parquet":
+        return ParquetReader(path, chunk_size=chunk_size)
+    return CsvReader(path, delimiter=delimiter, chunk_size=chunk_size)
+
+
+def _open_input(path: str) -> IO[bytes]:
+    try:
+        return open(path, "rb")  # noqa: SIM115 (closed by the reader)
+    except OSError as e:
+        raise UsageError(f"cannot read {path!r}: {e.strerror or e}") from None
+
+
+def _size(path: str) -> int | None:
+    try:
+        return os.path.getsize(path) or None
+    except OSError:
+        return None
+
+
+def where(reader: CsvReader | ParquetReader, line: int) -> str:
+    """``name:line`` for CSV, ``name: row N`` for Parquet (for messages)."""
+    if reader.kind == "csv":
+        return f"{reader.name}:{line}"
+    return f"{reader.name}: row {line}"
+
+
+# ---------------------------------------------------------------------------------------
+# Writers
+# ---------------------------------------------------------------------------------------
+
+
+def _result_text(results: dict[str, np.ndarray]) -> list[list[str]]:
+    """Result columns as text; floats in the shortest text that reads back to the same
+    number of their dtype (``repr`` for float64)."""
+    text = {}
+    for name in FLOAT_RESULTS:
+        if name == "Fx_O" and results["Fx_O"] is results["Fx"]:
+            text[name] = text["Fx"]  # the same numbers: format once
+        elif results[name].dtype == np.float32:
+            text[name] = results[name].astype(str).tolist()  # shortest float32 repr
+        else:
+            text[name] = list(map(repr, results[name].astype(np.float64).tolist()))
+    columns = [text[name] for name in FLOAT_RESULTS]
+    columns.append(list(map(str, results["iterations"].tolist())))
+    columns.append(["true" if c else "false" for c in results["converged"].tolist()])
+    columns.append(list(results["status"]))
+    return columns
+
+
+def _cell_text(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+class CsvWriter:
+    """Write the input columns (CSV text as read; Parquet values as text) then the results.
+
+    ``-`` is standard output. Rows are written as each chunk is solved.
+    """
+
+    def __init__(self, path: str, columns: Sequence[str], *, delimiter: str = ","):
+        self.name = "<stdout>" if path == "-" else path
+        self._detach = False
+        self._close = path != "-"
+        if path == "-":
+            binary = getattr(sys.stdout, "buffer", None)
+            if binary is None:
+                stream: IO[str] = sys.stdout
+            else:
+                sys.stdout.flush()
+                stream = io.TextIOWrapper(
+                    binary, encoding="utf-8", errors="surrogateescape", newline=""
+                )
+                self._detach = True
+        else:
+            stream = _open_output(path)
+        self._stream = stream
+        self._delimiter = delimiter
+        self._width = len(columns) - 1  # delimiters in the input part of a plain line
+        self._buffer = io.StringIO()
+        self._quoting = csv.writer(self._buffer, delimiter=delimiter, lineterminator="")
+        csv.writer(stream, delimiter=delimiter, lineterminator="\n").writerow([*columns, *RESULTS])
+
+    def write(self, chunk: Chunk, results: dict[str, np.ndarray]) -> None:
+        if chunk.rows is not None:
+            rows: Any = chunk.rows
+        else:
+            table = chunk.batch.to_pydict()
+            rows = zip(*([_cell_text(v) for v in col] for col in table.values()), strict=True)
+        d, width = self._delimiter, self._width
+        text = [d.join(res) for res in zip(*_result_text(results), strict=True)]
+        lines = []
+        for row, res in zip(rows, text, strict=True):
+            # Joining is ~10x faster than csv.writer; fields that need quotes (a delimiter,
+            # quote or line break inside) are rare and go through csv.writer.
+            line = d.join(row)
+            if line.count(d) != width or '"' in line or "\n" in line or "\r" in line:
+                self._buffer.seek(0)
+                self._buffer.truncate()
+                self._quoting.writerow(row)
+                line = self._buffer.getvalue()
+            lines.append(f"{line}{d}{res}\n")
+        self._stream.write("".join(lines))
+
+    def close(self) -> None:
+        self._stream.flush()
+        if self._detach:
+            self._stream.detach()  # leave sys.stdout open
+        elif self._close:
+            self._stream.close()
+
+
+class ParquetWriter:
+    """Write a Parquet table: the input columns, then the results (float64 forces, int32
+    iterations, bool converged, string status). Input columns keep their Parquet types;
+    from CSV, solver inputs become float64 (null where a cell was not a number) and other
+    columns strings."""
+
+    def __init__(self, path: str, columns: Sequence[str], *, float_type: str = "float64"):
+        pa, pq = _pyarrow()
+        self._pa, self._pq = pa, pq
+        self.name = "<stdout>" if path == "-" else path
+        self._columns = list(columns)
+        self._float = pa.float32() if float_type == "float32" else pa.float64()
+        if path == "-":
+            sink = getattr(sys.stdout, "buffer", None)
+            if sink is None:
+                raise UsageError("cannot write Parquet to a text-only standard output")
+            sys.stdout.flush()
+        else:
+            _open_output(path, binary=True).close()
+            sink = path
+        self._sink = sink
+        self._writer = None
+
+    def write(self, chunk: Chunk, results: dict[str, np.ndarray]) -> None:
+        pa = self._pa
+        if chunk.batch is not None:
+            arrays = list(chunk.batch.columns)
+            names = list(chunk.batch.schema.names)
+        else:
+            arrays, names = [], self._columns
+            for j, name in enumerate(names):
+                if name in chunk.values:
+                    arrays.append(pa.array(chunk.values[name], mask=chunk.unparsed[name]))
+                else:
+                    arrays.append(pa.array([r[j] for r in chunk.rows], pa.string()))
+        for name in FLOAT_RESULTS:
+            arrays.append(pa.array(results[name], self._float))
+        arrays.append(pa.array(results["iterations"], pa.int32()))
+        arrays.append(pa.array(results["converged"], pa.bool_()))
+        arrays.append(pa.array(results["status"], pa.string()))
+        table = pa.Table.from_arrays(arrays, names=[*names, *RESULTS])
+        if self._writer is None:
+            self._writer = self._pq.ParquetWriter(self._sink, table.schema)
+        self._writer.write_table(table)
+
+    def close(self) -> None:
+        if self._writer is None:  # no rows: still write a valid (empty) file
+            pa = self._pa
+            fields = [pa.field(c, pa.string()) for c in self._columns]
+            fields += [pa.field(n, self._float) for n in FLOAT_RESULTS]
+            fields += [
+                pa.field("iterations", pa.int32()),
+                pa.field("converged", pa.bool_()),
+                pa.field("status", pa.string()),
+            ]
+            self._writer = self._pq.ParquetWriter(self._sink, pa.schema(fields))
+        self._writer.close()
+        if self._sink is not None and not isinstance(self._sink, str):
+            self._sink.flush()
+
+
+def open_writer(
+    path: str,
+    fmt: str,
+    columns: Sequence[str],
+    *,
+    delimiter: str = ",",
+    float_type: str = "float64",
+) -> CsvWriter | ParquetWriter:
+    """A writer of ``columns`` + :data:`RESULTS` to ``path`` (``-`` is standard output)."""
+    if fmt == "parquet":
+        return ParquetWriter(path, columns, float_type=float_type)
+    return CsvWriter(path, columns, delimiter=delimiter)
+
+
+def _open_output(path: str, binary: bool = False) -> Any:
+    try:
+        if binary:
+            return open(path, "wb")  # noqa: SIM115
+        return open(path, "w", encoding="utf-8", errors="surrogateescape", newline="")  # noqa: SIM115
+    except OSError as e:
+        raise UsageError(f"cannot write {path!r}: {e.strerror or e}") from None

@@ -1,0 +1,400 @@
+"""The unstrained length that gives a wanted end tension (a winch controller's question).
+
+For a fixed end position ``(x, z)`` and material, the tension magnitude at the ``(x, z)`` end,
+``T(L) = |(Fx, Fz)|`` from :func:`jaxcable.solve`, is not monotone in the unstrained length L:
+it falls from +inf (a short cable stretched over the chord) to a minimum ``T_min`` at a
+length ``L*`` and then grows again, roughly like ``w L``, as a long cable hangs below its
+ends. The working range of a winch is the **taut branch** ``0 < L <= L*``, on which T falls
+strictly; :func:`length_for_tension` inverts T there, for any ``T > T_min``, and
+:func:`min_tension` gives ``(T_min, L*)``.
+
+Both are bracketed, safeguarded Newton iterations in ``s = 1/L`` (on a taut cable
+``T ~ EA (chord s - 1)`` is nearly linear in s) inside one ``lax.while_loop``, each step one
+solve of (15.8) through :func:`jaxcable.solve` with its derivative in L from the solve's
+``custom_jvp``. Their own derivatives come from a ``custom_jvp`` implicit-function rule on
+the residual, so autodiff never sees the loop (same pattern as ``_root.root_psi``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from functools import partial
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._cable import ArrayLike, Cable
+from ._root import default_tol
+from ._solution import Status
+from ._solve import _is_concrete, check_options, prepare_inputs, sanitize, solve
+
+_THETA = ("x", "z", "mu", "E", "A", "g")
+
+
+class _Options(NamedTuple):
+    """Static (hashable) options: the outer loop's and those passed to ``solve``."""
+
+    tol: float | None
+    max_iter: int
+    solve: tuple  # sorted (name, value) pairs for jaxcable.solve
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class LengthSolution:
+    """Result of :func:`length_for_tension` with ``return_info=True`` (arrays broadcast).
+
+    Attributes:
+        L: unstrained length on the taut branch, m (NaN where not found).
+        T: the end tension the solve gives at that length, N.
+        iterations: outer Newton/bisection updates.
+        converged: True where ``|T(L) - T_wanted| <= sqrt(eps_machine) T_wanted``.
+        status: :class:`Status`: ``OK``; ``NOT_CONVERGED`` (``max_iter`` reached);
+            ``INVALID_INPUT`` for invalid input *or* a wanted T at or below ``T_min``.
+    """
+
+    L: Any
+    T: Any
+    iterations: Any
+    converged: Any
+    status: Any
+
+
+def _tension_fn(theta: dict[str, jax.Array], opts: _Options) -> Callable:
+    material = Cable(mu=theta["mu"], E=theta["E"], A=theta["A"], g=theta["g"])
+    solve_opts = dict(opts.solve)
+
+    def tension(L):
+        return solve(theta["x"], theta["z"], L, material, **solve_opts).T
+
+    return tension
+
+
+def _derivs(tension, L, order: int):
+    """``T`` and its L-derivatives up to ``order`` (1 or 2) by nested forward mode."""
+    ones = jnp.ones_like(L)
+
+    def first(L):
+        return jax.jvp(tension, (L,), (ones,))
+
+    if order == 1:
+        return first(L)
+    (T, T_L), (_, T_LL) = jax.jvp(first, (L,), (ones,))
+    return T, T_L, T_LL
+
+
+class _State(NamedTuple):
+    s: jax.Array
+    g: jax.Array
+    g_s: jax.Array
+    lo: jax.Array
+    hi: jax.Array
+    iterations: jax.Array
+    done: jax.Array
+
+
+def _bracketed_newton(evaluate, s0, noise_scale, tol, max_iter):
+    """Root in s > 0 of an increasing (near the root) ``g``, kept inside a bracket.
+
+    ``evaluate(s) -> (g, g_s, above)``: value, slope and whether s lies above the root
+    (which may be decided by more than the sign of g, e.g. off the taut branch). Newton
+    steps are taken when the slope is positive and the step stays in the bracket, else a
+    bisection (geometric while the bracket spans more than a factor 4, growth by 4 while
+    it is open). Stops on a relative step or bracket width below ``tol``, or
+    ``|g| <= 8 eps noise_scale``.
+    """
+    eps = float(np.finfo(s0.dtype).eps)
+
+    def bracket(s, above, lo, hi):
+        return jnp.where(above, lo, jnp.maximum(lo, s)), jnp.where(above, jnp.minimum(hi, s), hi)
+
+    g0, gs0, above0 = evaluate(s0)
+    lo, hi = bracket(s0, above0, jnp.zeros_like(s0), jnp.full_like(s0, jnp.inf))
+    done0 = jnp.abs(g0) <= 8.0 * eps * noise_scale
+    zero = jnp.zeros(s0.shape, jnp.int32)
+    state = _State(s0, g0, gs0, lo, hi, zero, done0)
+
+    def cond(st):
+        return jnp.any(~st.done & (st.iterations < max_iter))
+
+    def body(st):
+        active = ~st.done & (st.iterations < max_iter)
+        ok_slope = jnp.isfinite(st.g_s) & (st.g_s > 0)
+        cand = st.s - st.g / jnp.where(ok_slope, st.g_s, 1.0)
+        inside = ok_slope & (cand > st.lo) & (cand < st.hi)
+        wide = (st.lo > 0) & (st.hi > 4.0 * st.lo)
+        fallback = jnp.where(
+            jnp.isinf(st.hi),
+            4.0 * jnp.maximum(st.lo, st.s),
+            jnp.where(
+                st.lo <= 0,
+                0.25 * st.hi,
+                jnp.where(wide, jnp.sqrt(st.lo * st.hi), 0.5 * (st.lo + st.hi)),
+            ),
+        )
+        new = jnp.where(inside, cand, fallback)
+        g, g_s, above = evaluate(new)
+        lo, hi = bracket(new, above, st.lo, st.hi)
+        small_step = jnp.abs(new - st.s) <= tol * new
+        tight = jnp.isfinite(hi) & ((hi - lo) <= tol * hi)
+        done = small_step | tight | (jnp.abs(g) <= 8.0 * eps * noise_scale)
+
+        def keep(a, b):
+            return jnp.where(active, a, b)
+
+        return _State(
+            s=keep(new, st.s),
+            g=keep(g, st.g),
+            g_s=keep(g_s, st.g_s),
+            lo=keep(lo, st.lo),
+            hi=keep(hi, st.hi),
+            iterations=st.iterations + active.astype(jnp.int32),
+            done=st.done | (active & done),
+        )
+
+    final = jax.lax.while_loop(cond, body, state)
+    return final.s, final.iterations, final.done
+
+
+def _length_loop(theta, T_want, opts: _Options):
+    tension = _tension_fn(theta, opts)
+    dtype = T_want.dtype
+    tol = opts.tol if opts.tol is not None else default_tol(dtype)
+    w = theta["mu"] * theta["g"]
+    EA = theta["E"] * theta["A"]
+    chord = jnp.hypot(theta["x"], theta["z"])
+    # Shallow elastic catenary: the stretched length L0 (1 + T_mean / EA), with the mean
+    # tension about T - w z / 2 (tension grows by w per metre of height), exceeds the chord
+    # by the parabolic sag excess w^2 x^2 chord / (24 T^2).
+    T_mean = jnp.maximum(T_want - 0.5 * w * theta["z"], 0.5 * T_want)
+    sag = (w * theta["x"] / T_want) ** 2 / 24.0
+    s0 = (EA + T_mean) / (chord * EA * (1.0 + sag))
+
+    def evaluate(s):
+        L = 1.0 / s
+        T, T_L = _derivs(tension, L, 1)
+        g = T - T_want
+        # Above the root: too short (T too high) and on the taut branch (T falls with L).
+        return g, -L * L * T_L, (g > 0) & (T_L < 0)
+
+    s, iterations, done = _bracketed_newton(evaluate, s0, T_want, tol, opts.max_iter)
+    L = 1.0 / s
+    T = tension(L)
+    ok = done & (jnp.abs(T - T_want) <= float(np.sqrt(np.finfo(dtype).eps)) * T_want)
+    # A loop that ends without meeting T has closed its bracket on L*: T is below T_min.
+    status = jnp.where(ok, Status.OK, jnp.where(done, Status.INVALID_INPUT, Status.NOT_CONVERGED))
+    return L, iterations, status.astype(jnp.int8)
+
+
+def _min_loop(theta, opts: _Options):
+    tension = _tension_fn(theta, opts)
+    # T is flat at its minimum: a relative error d in L* costs only ~d^2 in T_min, while
+    # dT/dL there is known to a few ulp of T/L only, so aim for sqrt(eps) in L*.
+    tol = opts.tol if opts.tol is not None else float(np.sqrt(np.finfo(theta["x"].dtype).eps))
+    s0 = 1.0 / jnp.hypot(theta["x"], theta["z"])
+
+    def evaluate(s):
+        L = 1.0 / s
+        _, T_L, T_LL = _derivs(tension, L, 2)
+        L2 = L * L
+        g = -L2 * T_L  # dT/ds, zero at the minimum, > 0 on the taut branch
+        g_s = L2 * L * (2.0 * T_L + L * T_LL)
+        return g, g_s, g > 0
+
+    s, iterations, done = _bracketed_newton(evaluate, s0, jnp.zeros_like(s0), tol, opts.max_iter)
+    status = jnp.where(done, Status.OK, Status.NOT_CONVERGED).astype(jnp.int8)
+    return 1.0 / s, iterations, status
+
+
+def _implicit(residual):
+    """Decorate a root loop ``f(theta, opts) -> (y, iterations, status)`` with the
+    implicit-function derivative of ``residual(y, theta, opts) = 0``."""
+
+    def wrap(loop):
+        @partial(jax.custom_jvp, nondiff_argnums=(1,))
+        def root(theta, opts):
+            return loop(theta, opts)
+
+        @root.defjvp
+        def _jvp(opts, primals, tangents):
+            (theta,), (dtheta,) = primals, tangents
+            y, iterations, status = root(theta, opts)
+            _, r_y = jax.jvp(lambda v: residual(v, theta, opts), (y,), (jnp.ones_like(y),))
+            _, r_theta = jax.jvp(lambda th: residual(y, th, opts), (theta,), (dtheta,))
+            ok = jnp.isfinite(r_y) & (r_y != 0)
+            dy = jnp.where(ok, -r_theta / jnp.where(ok, r_y, 1.0), 0.0)
+            float0 = jax.dtypes.float0
+            return (y, iterations, status), (
+                dy,
+                np.zeros(iterations.shape, float0),
+                np.zeros(status.shape, float0),
+            )
+
+        return root
+
+    return wrap
+
+
+def _length_residual(L, theta, opts):
+    return _tension_fn(theta, opts)(L) - theta["T"]
+
+
+@_implicit(_length_residual)
+def _length_root(theta, opts):
+    return _length_loop({k: theta[k] for k in _THETA}, theta["T"], opts)
+
+
+def _min_residual(L, theta, opts):
+    return _derivs(_tension_fn(theta, opts), L, 1)[1]
+
+
+@_implicit(_min_residual)
+def _min_root(theta, opts):
+    return _min_loop(theta, opts)
+
+
+def _options(tol, max_iter, solve_options) -> _Options:
+    check_options(
+        solve_options.get("method", "secant"),
+        solve_options.get("basis", "power"),
+        solve_options.get("algorithm", "robust"),
+        solve_options.get("max_iter", 25),
+    )
+    if not (isinstance(max_iter, int) and max_iter >= 1):
+        raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
+    return _Options(tol, max_iter, tuple(sorted(solve_options.items())))
+
+
+def min_tension(
+    x: ArrayLike,
+    z: ArrayLike,
+    cable: Cable,
+    *,
+    tol: float | None = None,
+    max_iter: int = 64,
+    **solve_options: Any,
+) -> tuple[jax.Array, jax.Array]:
+    """Smallest tension the ``(x, z)`` end can have over all unstrained lengths, and where.
+
+    Minimises ``T(L) = |(Fx, Fz)|`` at the ``(x, z)`` end (solve of (15.8), forces by
+    (15.4)) over ``L > 0`` by a bracketed Newton iteration on ``dT/dL = 0`` (second
+    derivatives by nested forward mode through the solve's ``custom_jvp``).
+
+    For example, an inextensible cable between supports at one height has
+    ``T_min = w x cosh(c) / (2 c) ~ 0.75444 w x`` at ``L* = x sinh(c) / c ~ 1.25774 x``,
+    ``c tanh c = 1``; a cable hanging nearly straight down to the ``(x, z)`` end
+    (``z < 0``, ``x -> 0``) has ``T_min -> 0``.
+
+    Arguments:
+        x, z: end position, m (``x > 0``), broadcasting with the material.
+        cable: :class:`Cable`.
+        tol: relative tolerance on ``1/L*``; default ``sqrt(eps_machine)`` (T is flat at
+            its minimum, so T_min is then exact to rounding).
+        max_iter: most outer updates.
+        **solve_options: passed to :func:`jaxcable.solve`.
+
+    Returns:
+        ``(T_min, L_star)`` in N and m; NaN where the input is invalid or the iteration did
+        not converge. Differentiable: ``dT_min = dT/dtheta`` at ``L*`` (envelope theorem),
+        and ``L*`` by the implicit function theorem on ``dT/dL = 0``.
+    """
+    opts = _options(tol, max_iter, solve_options)
+    arrays, valid = prepare_inputs(
+        "min_tension", x=x, z=z, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
+    )
+    theta = sanitize(arrays, valid)
+    L_star, _, status = _min_root(theta, opts)
+    T_min = _tension_fn(theta, opts)(L_star)
+    good = valid & (status == Status.OK)
+    return jnp.where(good, T_min, jnp.nan), jnp.where(good, L_star, jnp.nan)
+
+
+def length_for_tension(
+    x: ArrayLike,
+    z: ArrayLike,
+    T: ArrayLike,
+    cable: Cable,
+    *,
+    tol: float | None = None,
+    max_iter: int = 64,
+    return_info: bool = False,
+    **solve_options: Any,
+) -> jax.Array | LengthSolution:
+    """Unstrained length L for which the ``(x, z)`` end carries tension magnitude T.
+
+    Solves ``|(Fx, Fz)| = T`` for L, with ``(Fx, Fz)`` the tension at the ``(x, z)`` end from
+    :func:`jaxcable.solve` (the O end at the origin, ``z`` up). The answer is the one on the
+    **taut branch** ``L <= L*``, where the end tension falls strictly from +inf to its
+    minimum ``T_min`` (see :func:`min_tension`); longer cables, whose end tension grows
+    again with their hanging weight, are never returned.
+
+    **Valid range of T:** ``T > T_min(x, z, cable)``. A wanted T at or below it has no
+    taut-branch solution: eager calls raise ``ValueError`` naming ``T`` and quoting
+    ``T_min``; traced calls return NaN with ``status == INVALID_INPUT`` (there the loop
+    closes on L* by bisection, which costs up to ``max_iter`` updates for that lane).
+
+    Method: bracketed Newton in ``s = 1/L`` from the straight elastic cable's
+    ``L0 = chord EA / (EA + T - w z / 2)``; one solve (with its L-derivative) per update.
+    Derivatives (``jvp``, ``grad``, higher orders) by the implicit function theorem on
+    ``T(L; theta) = T``: ``dL = (dT - dT/dtheta . dtheta) / (dT/dL)``, with the partial
+    derivatives from the solve's own ``custom_jvp``. Works under ``jit`` and ``vmap``;
+    dtype follows the inputs.
+
+    Arguments:
+        x, z: end position, m (``x > 0``).
+        T: wanted tension magnitude at the ``(x, z)`` end, N (> 0).
+        cable: :class:`Cable`; inputs broadcast together.
+        tol: relative tolerance on ``1/L``; default ``eps_machine**0.75``.
+        max_iter: most outer updates (typically 3-8 are needed).
+        return_info: return a :class:`LengthSolution` instead of the bare length.
+        **solve_options: passed to :func:`jaxcable.solve`.
+
+    Returns:
+        L in m (NaN where not found), or a :class:`LengthSolution` if ``return_info``.
+
+    Raises:
+        ValueError: (eager) for invalid input as :func:`jaxcable.solve` (and ``T`` not
+            > 0), or a T at or below ``T_min``.
+    """
+    opts = _options(tol, max_iter, solve_options)
+    arrays, valid = prepare_inputs(
+        "length_for_tension", x=x, z=z, T=T, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
+    )
+    if _is_concrete(T) and not bool(np.all(np.asarray(T) > 0)):
+        raise ValueError(f"length_for_tension: T must be > 0, got {T!r}")
+    valid &= arrays["T"] > 0
+    theta = sanitize(arrays, valid)
+    L, iterations, status = _length_root(theta, opts)
+    T_got = _tension_fn(theta, opts)(L)
+    status = jnp.where(valid, status, Status.INVALID_INPUT).astype(jnp.int8)
+    out_of_range = valid & (status == Status.INVALID_INPUT)
+    concrete = all(_is_concrete(a) for a in arrays.values())
+    if concrete and bool(jnp.any(out_of_range)):
+        index = tuple(int(i) for i in np.argwhere(np.asarray(out_of_range))[0])
+        lane = {k: a[index] for k, a in theta.items()}
+        T_min, _ = min_tension(
+            lane["x"],
+            lane["z"],
+            Cable(lane["mu"], lane["E"], lane["A"], lane["g"]),
+            **solve_options,
+        )
+        where = f" at index {index}" if index else ""
+        raise ValueError(
+            f"length_for_tension: T must exceed the minimum end tension T_min = "
+            f"{float(T_min):.6g} N for this geometry (taut branch); got T = "
+            f"{float(lane['T']):.6g} N{where}"
+        )
+    ok = status == Status.OK
+    L = jnp.where(ok, L, jnp.nan)
+    if not return_info:
+        return L
+    return LengthSolution(
+        L=L,
+        T=jnp.where(valid, T_got, jnp.nan),
+        iterations=iterations,
+        converged=ok,
+        status=status,
+    )

@@ -1,0 +1,348 @@
+"""The shape of the cable and the quantities read off it: eqs. of section 7 of the spec.
+
+``profile`` and ``tension_along`` evaluate the parametric Irvine profile at unstrained arc
+length ``s`` for a given end tension; ``cable_state`` goes from geometry to everything an
+engineer reads off the solved cable (end tensions and angles, lowest point, sag, stretched
+length, maximum tension) in one call. Everything is elementwise and free of Python control
+flow on values, so it jits, vmaps and differentiates; the differences in the section-7
+formulas are rearranged (never approximated) so that taut cables (``w L << H``) do not
+cancel.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._cable import ArrayLike, Cable
+from ._solution import Solution
+from ._solve import prepare_inputs, sanitize, solve
+
+Array = Any
+
+
+# ---------------------------------------------------------------------------------------
+# Cancellation-free building blocks (shared by profile, strained length and cable_state).
+# ---------------------------------------------------------------------------------------
+
+
+def asinh_diff(a, b, d):
+    """``asinh(a) - asinh(b)`` for ``a >= b``, given ``d = a - b`` computed accurately.
+
+    Same signs (the taut case, where the plain difference cancels): with
+    ``hi >= lo >= 0`` the two magnitudes (``(a, b)`` or ``(-b, -a)``, by the odd symmetry),
+    ``asinh(hi) - asinh(lo) = log((hi + sqrt(1+hi^2)) / (lo + sqrt(1+lo^2)))
+    = log1p(d (1 + (hi + lo) / (sqrt(1+hi^2) + sqrt(1+lo^2))) / (lo + sqrt(1+lo^2)))``,
+    a sum of positive terms that neither cancels nor overflows. Opposite signs: the plain
+    difference adds two magnitudes and is already exact to rounding.
+    """
+    same_sign = (b >= 0) | (a <= 0)
+    hi = jnp.where(b >= 0, a, -b)
+    lo = jnp.where(b >= 0, b, -a)
+    s_hi = jnp.hypot(1.0, hi)
+    s_lo = jnp.hypot(1.0, lo)
+    same = jnp.log1p(d * (1.0 + (hi + lo) / (s_hi + s_lo)) / (lo + s_lo))
+    return jnp.where(same_sign, same, jnp.arcsinh(a) - jnp.arcsinh(b))
+
+
+def _sinh_minus_x(p):
+    """``sinh(p) - p`` by its Taylor series, exact to an ulp for ``|p| <= 1``."""
+    p2 = p * p
+    series = 1.0 / 1307674368000.0 + p2 * (1.0 / 355687428096000.0)  # 1/15!, 1/17!
+    series = 1.0 / 39916800.0 + p2 * (1.0 / 6227020800.0 + p2 * series)  # 1/11!, 1/13!
+    series = 1.0 / 120.0 + p2 * (1.0 / 5040.0 + p2 * (1.0 / 362880.0 + p2 * series))
+    return p * p2 * (1.0 / 6.0 + p2 * series)
+
+
+def psi_minus_tanh(psi):
+    """``psi - tanh(psi)`` for ``psi >= 0`` without cancellation at small psi.
+
+    For ``psi < 1`` it is ``(psi (cosh psi - 1) - (sinh psi - psi)) / cosh psi`` with
+    ``cosh psi - 1 = 2 sinh(psi/2)^2`` and a series for ``sinh psi - psi``: the two terms
+    are ``~psi^3/2`` and ``~psi^3/6``, so at most a factor 1.5 is lost (the plain
+    difference loses ``3/psi^2``).
+    """
+    small = psi < 1.0
+    p = jnp.where(small, psi, 0.5)
+    cm1 = 2.0 * jnp.sinh(0.5 * p) ** 2
+    series_form = (p * cm1 - _sinh_minus_x(p)) / jnp.cosh(p)
+    return jnp.where(small, series_form, psi - jnp.tanh(psi))
+
+
+def _profile_core(Fx, Fz, L, w, EA, s):
+    """Section 7 at arc length ``s``: ``(x(s), z(s), T(s))``, on valid (sanitised) arrays.
+
+    ``x(s) = H s / EA + (H/w) (asinh(V(s)/H) - asinh(V(0)/H))`` with the difference from
+    :func:`asinh_diff` (``V(s)/H - V(0)/H = w s / H`` exactly), and
+    ``z(s) = (V(0) s + w s^2/2)/EA + (T(s) - T(0))/w = s (V(s) + V(0)) (1/(2 EA) +
+    1/(T(s) + T(0)))``, using ``T(s)^2 - T(0)^2 = w s (V(s) + V(0))``: no difference of
+    nearly equal numbers is left.
+    """
+    H = Fx
+    V0 = Fz - w * L
+    Vs = Fz - w * (L - s)  # exactly Fz at s = L
+    D = asinh_diff(Vs / H, V0 / H, w * s / H)
+    x_s = H * s / EA + (H / w) * D
+    T_s = jnp.hypot(H, Vs)
+    T_0 = jnp.hypot(H, V0)
+    z_s = s * (Vs + V0) * (0.5 / EA + 1.0 / (T_s + T_0))
+    return x_s, z_s, T_s
+
+
+def _tension_integral(Fx, Fz, L, w):
+    """``integral_0^L T(s) ds`` in N m, closed form without cancellation.
+
+    With ``V`` running linearly from ``V0 = Fz - w L`` to ``V1 = Fz`` (``ds = dV / w``),
+    ``integral sqrt(H^2 + V^2) dV = (V T + H^2 asinh(V/H)) / 2``. For ``V0 V1 >= 0`` the
+    difference ``V1 T1 - V0 T0`` is rewritten as
+    ``w L (V1 + V0) (H^2 + V1^2 + V0^2) / (V1 T1 + V0 T0)``; for opposite signs it is a sum
+    of magnitudes already.
+    """
+    H = Fx
+    V1, V0 = Fz, Fz - w * L
+    T1, T0 = jnp.hypot(H, V1), jnp.hypot(H, V0)
+    same_sign = V1 * V0 >= 0
+    denom = jnp.where(same_sign, V1 * T1 + V0 * T0, 1.0)  # != 0 there since V1 - V0 = w L > 0
+    vt_diff = jnp.where(
+        same_sign,
+        w * L * (V1 + V0) * (H * H + V1 * V1 + V0 * V0) / denom,
+        V1 * T1 - V0 * T0,
+    )
+    D = asinh_diff(V1 / H, V0 / H, w * L / H)
+    return 0.5 * vt_diff / w + 0.5 * H * (H / w) * D
+
+
+# ---------------------------------------------------------------------------------------
+# Public functions of a given end tension.
+# ---------------------------------------------------------------------------------------
+
+
+def _prepare(caller, Fx, Fz, L, cable, s):
+    """Broadcast and check ``(Fx, Fz, L, material, s)``; eager errors, traced NaN lanes."""
+    arrays, valid = prepare_inputs(
+        caller, Fx=Fx, Fz=Fz, L=L, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g, s=s
+    )
+    concrete = not any(isinstance(v, jax.core.Tracer) for v in (Fx, L, s))
+    if concrete:
+        Fx_h = np.asarray(arrays["Fx"])
+        if not (Fx_h > 0).all():
+            raise ValueError(
+                f"{caller}: Fx must be > 0 (15.2); got {Fx_h[~(Fx_h > 0)].ravel()[0]!r}"
+            )
+        s_h, L_h = np.asarray(arrays["s"]), np.asarray(arrays["L"])
+        out = ~((s_h >= 0) & (s_h <= L_h))
+        if out.any():
+            raise ValueError(
+                f"{caller}: s must lie in [0, L]; got s = {s_h[out].ravel()[0]!r} "
+                f"with L = {L_h[out].ravel()[0]!r}"
+            )
+    a = arrays
+    valid = valid & (a["Fx"] > 0) & (a["s"] >= 0) & (a["s"] <= a["L"])
+    a = sanitize(arrays, valid)  # stand-ins Fx = Fz = L = s = 1 form a valid cable
+    return a, valid, a["mu"] * a["g"], a["E"] * a["A"]
+
+
+def profile(
+    Fx: ArrayLike, Fz: ArrayLike, L: ArrayLike, cable: Cable, s: ArrayLike
+) -> tuple[jax.Array, jax.Array]:
+    """Position ``(x(s), z(s))`` of the strained cable at unstrained arc length ``s``.
+
+    Section 7 of the spec: with ``H = Fx`` and ``V(s) = Fz - w (L - s)``,
+
+        x(s) = H s / EA + (H / w) (asinh(V(s)/H) - asinh(V(0)/H))
+        z(s) = (V(0) s + w s^2 / 2) / EA + (sqrt(H^2 + V(s)^2) - sqrt(H^2 + V(0)^2)) / w
+
+    so ``(x(0), z(0)) = (0, 0)`` and ``(x(L), z(L))`` is the end position of eq. (15.1).
+    Both differences are evaluated in rearranged forms that do not cancel for taut
+    cables (see :func:`asinh_diff` and ``_profile_core``).
+
+    Arguments:
+        Fx, Fz: tension at the ``(x, z)`` end, N (``Fx > 0``, 15.2), e.g. from
+            :func:`jaxcable.solve`.
+        L: unstrained length, m.
+        cable: :class:`~jaxcable.Cable`.
+        s: unstrained arc length from the O end, m, in ``[0, L]``. All arguments broadcast
+            together (NumPy rules): for ``n`` cables and ``m`` points pass ``Fx[:, None]``,
+            ... and ``s`` of shape ``(n, m)`` (e.g. ``L[:, None] * t[None, :]``).
+
+    Returns:
+        ``(x_s, z_s)`` in m (``z`` up), broadcast shape, dtype of the inputs. Traced
+        invalid lanes (``Fx <= 0``, ``s`` outside ``[0, L]``, non-finite, bad material)
+        are NaN.
+
+    Raises:
+        ValueError: eager inputs breaking the rules above.
+
+    Example:
+        >>> sol = jaxcable.solve(8.0, -2.0, 10.0, cable)
+        >>> xs, zs = jaxcable.profile(sol.Fx, sol.Fz, 10.0, cable, jnp.linspace(0, 10, 50))
+    """
+    a, valid, w, EA = _prepare("profile", Fx, Fz, L, cable, s)
+    x_s, z_s, _ = _profile_core(a["Fx"], a["Fz"], a["L"], w, EA, a["s"])
+    return jnp.where(valid, x_s, jnp.nan), jnp.where(valid, z_s, jnp.nan)
+
+
+def tension_along(
+    Fx: ArrayLike, Fz: ArrayLike, L: ArrayLike, cable: Cable, s: ArrayLike
+) -> jax.Array:
+    """Tension magnitude ``T(s) = sqrt(Fx^2 + (Fz - w (L - s))^2)`` in N (section 7).
+
+    Arguments and broadcasting as in :func:`profile`. ``T(L) = hypot(Fx, Fz)`` at the
+    ``(x, z)`` end and ``T(0) = hypot(Fx, Fz - w L)`` at the O end; ``T`` is convex in
+    ``s`` with its minimum ``Fx`` where ``V(s) = 0``.
+    """
+    a, valid, w, _ = _prepare("tension_along", Fx, Fz, L, cable, s)
+    T = jnp.hypot(a["Fx"], a["Fz"] - w * (a["L"] - a["s"]))
+    return jnp.where(valid, T, jnp.nan)
+
+
+# ---------------------------------------------------------------------------------------
+# Geometry -> everything.
+# ---------------------------------------------------------------------------------------
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class CableState:
+    """Everything read off a solved cable, one entry per cable (a pytree), see :func:`cable_state`.
+
+    Conventions: O end at the origin, ``(x, z)`` end at the given position, ``z`` up;
+    ``s`` is unstrained arc length from O (m); forces in N, lengths in m, angles in rad.
+
+    Attributes:
+        solution: the :class:`~jaxcable.Solution` (``converged``, ``status``, ``psi``...).
+        Fx, Fz: tension at the ``(x, z)`` end; the cable pulls that support with
+            ``-(Fx, Fz)``.
+        Fx_O, Fz_O: tension at the O end (``Fx``, ``Fz - w L``), also the force on the O
+            support.
+        T_end, T_O: tension magnitudes at the ``(x, z)`` end and at O.
+        angle_end, angle_O: angle of the cable tangent to the horizontal,
+            ``atan2(V, H)``, at ``s = L`` and ``s = 0``; positive means the cable rises in
+            the direction of increasing ``s`` (towards the ``(x, z)`` end). The elastic
+            stretch is along the tangent, so the strained tangent is parallel to ``(H, V)``.
+        lowest_s, lowest_x, lowest_z: the lowest point of the cable, the minimum of
+            ``z(s)`` over ``[0, L]``: the interior point ``s* = L - Fz/w`` where ``V = 0``
+            if ``0 < s* < L``, otherwise the lower end (O, ``s = 0``, when ``Fz - w L >= 0``;
+            the ``(x, z)`` end, ``s = L``, when ``Fz <= 0``).
+        lowest_interior: True where the lowest point is interior (``Fz > 0 > Fz - w L``).
+        sag, sag_s, sag_x, sag_z: maximum sag, the largest distance of the cable from its
+            chord (m, positive below the chord, never negative: the cable lies below its
+            chord), at the point where the tangent is parallel to the chord,
+            ``V(s)/H = z/x``. Absolute accuracy: a few ulp of the chord length.
+        strained_length: the stretched length ``integral_0^L (1 + T(s)/EA) ds``, m.
+        T_max, T_max_s: largest tension along the cable and its ``s`` (the end with the
+            larger ``|V|``, since ``T(s)`` is convex).
+    """
+
+    solution: Solution
+    Fx: Array
+    Fz: Array
+    Fx_O: Array
+    Fz_O: Array
+    T_end: Array
+    T_O: Array
+    angle_end: Array
+    angle_O: Array
+    lowest_s: Array
+    lowest_x: Array
+    lowest_z: Array
+    lowest_interior: Array
+    sag: Array
+    sag_s: Array
+    sag_x: Array
+    sag_z: Array
+    strained_length: Array
+    T_max: Array
+    T_max_s: Array
+
+
+def cable_state(
+    x: ArrayLike, z: ArrayLike, L: ArrayLike, cable: Cable, **solve_options: Any
+) -> CableState:
+    """Solve the cable and read off its shape and loads in one call (a pytree of arrays).
+
+    Arguments:
+        x, z, L: end position of the cable and unstrained length, m (as :func:`solve`;
+            broadcast together with the ``Cable`` fields).
+        cable: :class:`~jaxcable.Cable`.
+        **solve_options: passed to :func:`jaxcable.solve` (``method``, ``basis``, ``tol``,
+            ``max_iter``, ``algorithm``).
+
+    Returns:
+        :class:`CableState`. Closed forms throughout (no sampling): with
+        ``eps = w L / (2 EA)`` and psi the root of (15.8), ``Fz`` of (15.4)/(15.9) gives the
+        lowest point ``s* = L - Fz/w = L/2 - (z/2) / (eps + tanh psi)`` and the
+        chord-parallel point ``s = L - (Fz - Fx z/x)/w
+        = L/2 - (z/2) (psi - tanh psi) / ((eps + tanh psi)(eps + psi))``, both free of
+        cancellation for taut cables; positions come from :func:`profile`. Works under
+        ``jit``/``vmap``; gradients with respect to ``x, z, L`` and the material flow
+        through the implicit derivative of :func:`solve`. Invalid lanes are NaN (and
+        ``lowest_interior`` False), with ``solution.status == Status.INVALID_INPUT``.
+
+    Raises:
+        ValueError: as :func:`jaxcable.solve`.
+    """
+    sol = solve(x, z, L, cable, **solve_options)
+    arrays, valid = prepare_inputs(
+        "cable_state", x=x, z=z, L=L, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
+    )
+    a = sanitize(arrays, valid)
+    x, z, L = a["x"], a["z"], a["L"]
+    w, EA = a["mu"] * a["g"], a["E"] * a["A"]
+    eps = 0.5 * w * L / EA
+    # Double where: harmless stand-ins (a valid cable) where solve returned NaN.
+    Fx = jnp.where(valid, sol.Fx, 1.0)
+    Fz = jnp.where(valid, sol.Fz, 0.5 * w * L)
+    psi = jnp.where(valid, sol.psi, 1.0)
+    Fz_O = Fz - w * L
+    tanh_psi = jnp.tanh(psi)
+
+    # Lowest point: V(s*) = 0 (minimum of z(s), dz/ds ~ V); clip to the lower end.
+    s_low_free = 0.5 * L - 0.5 * z / (eps + tanh_psi)
+    interior = (s_low_free > 0) & (s_low_free < L)
+    s_low = jnp.clip(s_low_free, 0.0, L)
+    x_low, z_low, _ = _profile_core(Fx, Fz, L, w, EA, s_low)
+    at_end = s_low_free >= L
+    x_low = jnp.where(at_end, x, jnp.where(interior, x_low, 0.0))
+    z_low = jnp.where(at_end, z, jnp.where(interior, z_low, 0.0))
+
+    # Max sag: d/ds of (x(s) z - z(s) x) is (1/EA + 1/T)(H z - V(s) x), zero where
+    # V(s)/H = z/x and decreasing in s, so a single maximum in (0, L).
+    s_sag = 0.5 * L - 0.5 * z * psi_minus_tanh(psi) / ((eps + tanh_psi) * (eps + psi))
+    s_sag = jnp.clip(s_sag, 0.0, L)
+    x_sag, z_sag, _ = _profile_core(Fx, Fz, L, w, EA, s_sag)
+    sag = (x_sag * z - z_sag * x) / jnp.hypot(x, z)
+
+    strained = L + _tension_integral(Fx, Fz, L, w) / EA
+    T_end, T_O = jnp.hypot(Fx, Fz), jnp.hypot(Fx, Fz_O)
+    end_max = jnp.abs(Fz) >= jnp.abs(Fz_O)
+
+    def out(value):
+        return jnp.where(valid, value, jnp.nan)
+
+    return CableState(
+        solution=sol,
+        Fx=sol.Fx,
+        Fz=sol.Fz,
+        Fx_O=sol.Fx,
+        Fz_O=sol.Fz_O,
+        T_end=out(T_end),
+        T_O=out(T_O),
+        angle_end=out(jnp.arctan2(Fz, Fx)),
+        angle_O=out(jnp.arctan2(Fz_O, Fx)),
+        lowest_s=out(s_low),
+        lowest_x=out(x_low),
+        lowest_z=out(z_low),
+        lowest_interior=valid & interior,
+        sag=out(sag),
+        sag_s=out(s_sag),
+        sag_x=out(x_sag),
+        sag_z=out(z_sag),
+        strained_length=out(strained),
+        T_max=out(jnp.where(end_max, T_end, T_O)),
+        T_max_s=out(jnp.where(end_max, L, 0.0)),
+    )

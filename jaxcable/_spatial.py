@@ -1,0 +1,269 @@
+"""Cables in three dimensions (section 8 of the specification) and end stiffness matrices.
+
+A cable from a fixed exit point P (pulley or anchor) to an attachment point B lies in the
+vertical plane through P and B, so the planar solve of :func:`jaxcable.solve` gives its
+forces once the geometry is expressed in that plane: with ``up`` the unit vector against
+gravity, ``d = B - P``, ``z = d . up``, ``d_h = d - z up``, ``x = |d_h|`` and ``e = d_h / x``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._cable import ArrayLike, Cable
+from ._solution import Solution, Status
+from ._solve import _is_concrete, prepare_inputs, sanitize, solve
+
+_MATERIAL = ("mu", "E", "A", "g")
+
+
+def _vertical_floor(L: jax.Array) -> jax.Array:
+    """The horizontal offset below which a cable is treated as exactly vertical, m.
+
+    ``eps_machine**1.5 * L`` (3.3e-24 L in float64, 4.1e-11 L in float32). Below it, the
+    planar solve is evaluated at this offset instead: the horizontal force ``(Fx/x) d_h``
+    then differs from the exact one by at most ``(Fx/x) x_floor <= w L eps_machine**1.5``,
+    below one rounding unit of forces of order ``w L``. Rounding of ``d - (d . up) up``
+    alone leaves offsets of order ``eps_machine |d|``, so the floor is reached only by
+    geometry that is vertical to a few bits. (A smaller floor, ``eps**2 L``, made the
+    float32 planar solve miss its tolerance; measured.)
+    """
+    eps = float(np.finfo(L.dtype).eps)
+    return L * eps**1.5
+
+
+def _components(name: str, value, caller: str) -> dict[str, Any]:
+    """Split a ``(..., 3)`` point into named components for ``prepare_inputs``; Python
+    sequences stay Python scalars so they do not fix the dtype (weak typing)."""
+    if isinstance(value, (tuple, list)):
+        parts = list(value)
+        if len(parts) != 3:
+            raise ValueError(f"{caller}: {name} must have 3 components, got {len(parts)}")
+        return {f"{name}[{i}]": parts[i] for i in range(3)}
+    if not isinstance(value, np.ndarray):
+        value = jnp.asarray(value)
+    if value.shape[-1:] != (3,):
+        raise ValueError(
+            f"{caller}: {name} must have a last axis of length 3, got shape {value.shape}"
+        )
+    return {f"{name}[{i}]": value[..., i] for i in range(3)}
+
+
+def _inputs_3d(caller: str, P, B, L, cable: Cable, up):
+    """Broadcast P, B, up (..., 3), L and the material to one leading shape; check eager values.
+
+    Returns ``(P, B, L, cable, up, valid)``: sanitised (harmless) values in invalid lanes,
+    ``up`` normalised, and ``valid`` the mask of lanes whose inputs obey the rules of
+    ``prepare_inputs`` (finite; L and material > 0) and have a non-zero ``up``.
+    """
+    named: dict[str, Any] = {}
+    for name, value in (("P", P), ("B", B), ("up", up)):
+        named.update(_components(name, value, caller))
+    named["L"] = L
+    named.update({k: getattr(cable, k) for k in _MATERIAL})
+    arrays, valid = prepare_inputs(caller, **named)
+    up_raw = jnp.stack([arrays[f"up[{i}]"] for i in range(3)], axis=-1)
+    up_norm = jnp.linalg.norm(up_raw, axis=-1)
+    if _is_concrete(up_norm) and not bool(jnp.all(up_norm > 0)):
+        raise ValueError(f"{caller}: up must be a non-zero vector")
+    valid &= up_norm > 0
+    a = sanitize(arrays, valid)
+
+    def point(name):
+        return jnp.stack([a[f"{name}[{i}]"] for i in range(3)], axis=-1)
+
+    u = point("up")
+    u = u / jnp.linalg.norm(u, axis=-1, keepdims=True)  # sanitised lanes hold (1, 1, 1)
+    material = Cable(**{k: a[k] for k in _MATERIAL})
+    return point("P"), point("B"), a["L"], material, u, valid
+
+
+def _forces(P, B, L, cable: Cable, u, solve_options):
+    """Core of :func:`cable_forces_3d` on broadcast, valid inputs."""
+    d = B - P
+    z = jnp.sum(d * u, axis=-1)
+    d_h = d - z[..., None] * u
+    x2 = jnp.sum(d_h * d_h, axis=-1)
+    floor = _vertical_floor(L)
+    # Safe norm ("double where"): |d_h| has no derivative at d_h = 0, and the planar solve
+    # needs x > 0, so below the floor it gets the floor and x itself is held at 0.
+    offset = x2 > floor * floor
+    x = jnp.where(offset, jnp.sqrt(jnp.where(offset, x2, 1.0)), 0.0)
+    x_solve = jnp.where(offset, x, floor)
+    sol = solve(x_solve, z, L, cable, **solve_options)
+    # Fx = w x / (2 (eps + psi)) is proportional to x, so Fx/x is finite at every offset and
+    # the horizontal force Fx e = (Fx/x) d_h needs no unit vector e (undefined at x = 0).
+    k_h = sol.Fx / x_solve
+    horizontal = k_h[..., None] * d_h
+    f_on_B = -(horizontal + sol.Fz[..., None] * u)
+    f_on_P = horizontal + sol.Fz_O[..., None] * u
+    return f_on_B, f_on_P, dataclasses.replace(sol, Fx=k_h * x)
+
+
+def cable_forces_3d(
+    P: ArrayLike,
+    B: ArrayLike,
+    L: ArrayLike,
+    cable: Cable,
+    up: ArrayLike = (0.0, 0.0, 1.0),
+    **solve_options: Any,
+) -> tuple[jax.Array, jax.Array, Solution]:
+    """Forces of a sagging cable between an exit point P and an attachment point B in 3-D.
+
+    The cable hangs in the vertical plane through P and B (section 8 of the specification).
+    With ``up`` normalised, ``d = B - P``, ``z = d . up``, ``d_h = d - z up``, ``x = |d_h|``
+    and ``e = d_h / x``, the planar problem (15.1) is solved with its O end at P and its
+    ``(x, z)`` end at B, and
+
+        f_on_B = -(Fx e + Fz up),        f_on_P = Fx e + (Fz - w L) up,
+
+    so ``f_on_B + f_on_P = -w L up``: the supports carry the cable's weight.
+
+    Arguments:
+        P: exit point (pulley or anchor), m, shape ``(..., 3)``.
+        B: attachment point (platform), m, shape ``(..., 3)``.
+        L: unstrained length, m, broadcasting against the leading axes ``...``.
+        cable: :class:`Cable`; its fields broadcast against the leading axes.
+        up: direction against gravity, shape ``(3,)`` or ``(..., 3)``; any non-zero
+            vector, normalised here. Default ``(0, 0, 1)``.
+        **solve_options: passed to :func:`jaxcable.solve` (``method``, ``basis``, ``tol``,
+            ``max_iter``, ``algorithm``).
+
+    Returns:
+        ``(f_on_B, f_on_P, solution)``: the forces the cable exerts on B and on P in world
+        coordinates (N, shape ``(..., 3)``), and the planar :class:`Solution` (``Fx`` the
+        horizontal tension, ``Fz`` the vertical tension at B, ``Fz_O`` at P). Lanes with
+        invalid traced input (non-finite coordinates, L or a material field <= 0) hold NaN
+        with ``status == Status.INVALID_INPUT``. Works under ``jit``, ``vmap`` and every
+        autodiff transform (through the ``custom_jvp`` of :func:`jaxcable.solve`).
+
+    Raises:
+        ValueError: (eager calls) for a coordinate that is not finite, ``L`` or a material
+            field that is not > 0, a zero ``up``, or a last axis that is not 3 long.
+
+    Note:
+        Vertical limit. As ``x -> 0`` the planar solution has ``Fx = w x / (2 (eps + psi))``
+        (15.4, 15.7) with ``eps = w L / (2 EA)``, so ``Fx/x`` stays finite and the horizontal
+        force ``Fx e = (Fx/x) d_h`` is computed without ``e``; it tends to 0 exactly, and
+        ``Fz`` tends to ``(w L / 2) (1 + (z/L) / (eps + 1))`` for a slack cable (``psi ->
+        inf``) or to the stretched vertical cable's value (finite psi when
+        ``|z| > L (1 + eps)``). Below an offset of ``eps_machine**1.5 * L`` (3.3e-24 L in
+        float64) the planar solve is evaluated at that offset; forces and derivatives are
+        finite there, including at ``x = 0`` (B directly above or below P). For a slack
+        cable the horizontal stiffness ``Fx/x ~ w / (2 log(L/x))`` tends to 0 only
+        logarithmically; it is held at its value at the floor offset below it.
+    """
+    P, B, L, cable, u, valid = _inputs_3d("cable_forces_3d", P, B, L, cable, up)
+    f_on_B, f_on_P, sol = _forces(P, B, L, cable, u, solve_options)
+
+    def out(value):
+        mask = valid if value.ndim == valid.ndim else valid[..., None]
+        return jnp.where(mask, value, jnp.nan)
+
+    status = jnp.where(valid, sol.status, Status.INVALID_INPUT).astype(jnp.int8)
+    sol = Solution(
+        Fx=out(sol.Fx),
+        Fz=out(sol.Fz),
+        Fz_O=out(sol.Fz_O),
+        psi=out(sol.psi),
+        chi=out(sol.chi),
+        iterations=sol.iterations,
+        converged=status == Status.OK,
+        status=status,
+    )
+    return out(f_on_B), out(f_on_P), sol
+
+
+def _jvp_columns(fun, primal: jax.Array, tangents: jax.Array) -> jax.Array:
+    """Directional derivatives of ``fun`` at ``primal`` along each row of ``tangents``.
+
+    The rows are mapped with ``vmap`` while the primal stays unbatched, so the solve inside
+    ``fun`` (and its ``while_loop``) runs once for all directions.
+    """
+    return jax.vmap(lambda t: jax.jvp(fun, (primal,), (t,))[1])(tangents)
+
+
+def stiffness(
+    x: ArrayLike, z: ArrayLike, L: ArrayLike, cable: Cable, **solve_options: Any
+) -> jax.Array:
+    """Stiffness of the ``(x, z)`` end of a planar cable: ``d(Fx, Fz) / d(x, z)``, N/m.
+
+    ``K[..., i, j] = dF_i / dq_j`` with ``F = (Fx, Fz)`` the tension at the ``(x, z)`` end
+    (the :class:`Solution` convention) and ``q = (x, z)`` that end's position, the O end
+    and ``L`` held fixed. The force on the end support is ``-F``, so ``K`` is minus the
+    derivative of that force: a restoring stiffness, positive on the diagonal for a
+    stable cable. This is MoorPy's ``info["stiffnessB"]`` of ``Catenary.catenary``
+    (derivatives of its end-B tensions ``HF, VF`` with respect to ``XF, ZF``), for a line
+    without seabed contact.
+
+    Computed exactly (to rounding) by forward-mode autodiff through the implicit-function
+    ``custom_jvp`` of :func:`jaxcable.solve`: one solve, two tangent directions.
+
+    Arguments:
+        x, z, L, cable: as for :func:`jaxcable.solve` (broadcasting).
+        **solve_options: passed to :func:`jaxcable.solve`.
+
+    Returns:
+        Array of shape ``(..., 2, 2)``; NaN for lanes with invalid traced input.
+
+    Raises:
+        ValueError: for eager invalid input, as :func:`jaxcable.solve`.
+    """
+    arrays, valid = prepare_inputs(
+        "stiffness", x=x, z=z, L=L, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
+    )
+    a = sanitize(arrays, valid)
+    material = Cable(mu=a["mu"], E=a["E"], A=a["A"], g=a["g"])
+
+    def forces(q):
+        sol = solve(q[0], q[1], a["L"], material, **solve_options)
+        return jnp.stack([sol.Fx, sol.Fz])
+
+    q = jnp.stack([a["x"], a["z"]])
+    eye = jnp.eye(2, dtype=q.dtype).reshape((2, 2) + (1,) * q[0].ndim)
+    cols = _jvp_columns(forces, q, jnp.broadcast_to(eye, (2,) + q.shape))  # [j, i, ...]
+    K = jnp.moveaxis(cols, (0, 1), (-1, -2))
+    return jnp.where(valid[..., None, None], K, jnp.nan)
+
+
+def stiffness_3d(
+    P: ArrayLike,
+    B: ArrayLike,
+    L: ArrayLike,
+    cable: Cable,
+    up: ArrayLike = (0.0, 0.0, 1.0),
+    **solve_options: Any,
+) -> jax.Array:
+    """Derivative of the force on the attachment point with respect to its position, N/m.
+
+    ``J[..., i, j] = d f_on_B[i] / d B[j]`` in world coordinates, with ``f_on_B`` of
+    :func:`cable_forces_3d` and P, L held fixed. **Sign:** this is the derivative of the
+    force *on* B, i.e. minus the restoring stiffness: ``J = -K3`` where, with ``e`` and
+    ``up`` as in :func:`cable_forces_3d` and ``K`` the planar :func:`stiffness`,
+
+        K3 = K_xx e e^T + K_xz e up^T + K_zx up e^T + K_zz up up^T + (Fx/x)(I - e e^T - up up^T)
+
+    (the last term: a sideways displacement turns the cable's plane). ``J`` is symmetric
+    for a conservative cable, and negative semi-definite where the cable end is stable.
+
+    Arguments:
+        P, B, L, cable, up, **solve_options: as for :func:`cable_forces_3d`.
+
+    Returns:
+        Array of shape ``(..., 3, 3)``; NaN for lanes with invalid traced input. Finite
+        for B directly above or below P (see the note of :func:`cable_forces_3d`).
+    """
+    P, B, L, cable, u, valid = _inputs_3d("stiffness_3d", P, B, L, cable, up)
+
+    def force(b):
+        return _forces(P, b, L, cable, u, solve_options)[0]
+
+    eye = jnp.eye(3, dtype=B.dtype).reshape((3,) + (1,) * (B.ndim - 1) + (3,))
+    cols = _jvp_columns(force, B, jnp.broadcast_to(eye, (3,) + B.shape))  # [j, ..., i]
+    J = jnp.moveaxis(cols, 0, -1)
+    return jnp.where(valid[..., None, None], J, jnp.nan)

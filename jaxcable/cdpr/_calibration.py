@@ -1,0 +1,378 @@
+"""Calibration of a cable robot from measured poses: gradients through the cable model.
+
+For every measured pose the platform is in static equilibrium, so the wrench computed
+with the measured pose, the encoder lengths and the right robot parameters vanishes. The
+calibration minimises the mean square of these scaled equilibrium residuals (and, if
+force sensors are assumed, of the tension residuals) with optax; no equilibrium solve is
+needed inside the loop, only the cable model and its derivatives.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from .._cable import Cable
+from ._equilibrium import platform_stiffness, scaled_wrench
+from ._robot import CableRobot, cable_tensions, check_cable_model, wrench
+
+ArrayLike = Any
+
+PARAMS = ("anchors", "length_offsets", "EA", "mu")
+METHODS = ("gauss_newton", "lbfgs")
+_LOG_SCALE = 0.1  # EA and mu parameters: one unit is a factor exp(0.1), about 10 %
+_MAX_STEP = 3.0  # Levenberg-Marquardt trust cap: 3 units (3 cm, or a factor 1.35) per step
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class CalibrationHistory:
+    """Progress of :func:`calibrate` (a pytree).
+
+    Attributes:
+        loss: (adam_steps + steps,) loss after each optimiser step.
+        grad_norm: (adam_steps + steps,) norm of the gradient in the scaled parameters.
+        initial_loss: loss of the initial guess.
+    """
+
+    loss: Any
+    grad_norm: Any
+    initial_loss: Any
+
+
+def calibration_residuals(
+    robot: CableRobot,
+    poses: ArrayLike,
+    lengths: ArrayLike,
+    *,
+    measured_tensions: ArrayLike | None = None,
+    tension_weight: float = 1.0,
+    weights: ArrayLike | None = None,
+    cable_model: str = "irvine",
+) -> jax.Array:
+    """Residuals of the calibration for ``n`` measurements, shape ``(n, 6)`` or ``(n, 6 + m)``.
+
+    Row ``k`` is the scaled wrench ``(F / (m g), M / (m g s))`` (see
+    :func:`jaxcable.cdpr.scaled_wrench`) at the measured pose ``poses[k]`` with the encoder
+    lengths ``lengths[k]``, or, with ``weights`` (n, 6, 6), ``weights[k] @ W_k`` with the
+    unscaled wrench ``W_k`` (see :func:`pose_weights`). With ``measured_tensions`` (n, m)
+    (force sensors at the platform end, N) it is followed by
+    ``tension_weight * (T_model - T_measured) / (m g)``.
+    """
+    check_cable_model(cable_model)
+    poses = jnp.asarray(poses)
+    lengths = jnp.asarray(lengths, poses.dtype)
+
+    if weights is None:
+
+        def one(pose, L):
+            return scaled_wrench(robot, pose, L, cable_model=cable_model)
+
+        r = jax.vmap(one)(poses, lengths)
+    else:
+
+        def one(pose, L, C):
+            return C @ wrench(robot, pose, L, cable_model=cable_model)
+
+        r = jax.vmap(one)(poses, lengths, jnp.asarray(weights, poses.dtype))
+    if measured_tensions is None:
+        return r
+    T = jax.vmap(lambda p, L: cable_tensions(robot, p, L, cable_model=cable_model))(
+        poses, lengths
+    )
+    dT = (T - jnp.asarray(measured_tensions, T.dtype)) / (robot.mass * robot.g)
+    return jnp.concatenate([r, tension_weight * dT], axis=-1)
+
+
+def pose_weights(
+    robot: CableRobot,
+    poses: ArrayLike,
+    lengths: ArrayLike,
+    *,
+    pose_unit: float = 1e-3,
+    cable_model: str = "irvine",
+) -> jax.Array:
+    """Weights ``C_k = D K_k^{-1} / pose_unit`` (n, 6, 6) that turn a wrench residual into
+    the pose error it causes, to first order.
+
+    ``K_k`` is :func:`jaxcable.cdpr.platform_stiffness` of ``robot`` at the measured pose
+    ``poses[k]`` and ``D = diag(1, 1, 1, s, s, s)`` with ``s`` the platform size, so
+    ``C_k W_k`` is the displacement (translation, and rotation times ``s``) in units of
+    ``pose_unit`` (m) that would remove the wrench. Camera noise is roughly isotropic in
+    pose, so these residuals weigh the measurements by their information (stiff
+    directions, where a millimetre of camera noise is a large force, count less).
+    """
+    from ._equilibrium import _scales
+
+    _, size = _scales(robot)
+    D = jnp.concatenate([jnp.ones((3,)), jnp.full((3,), size)]) / pose_unit
+
+    def one(pose, L):
+        K = platform_stiffness(robot, pose, L, cable_model=cable_model)
+        return D[:, None] * jnp.linalg.inv(K)
+
+    poses = jnp.asarray(poses)
+    return jax.vmap(one)(poses, jnp.asarray(lengths, poses.dtype))
+
+
+def _unpack(theta, guess: CableRobot, anchor_scale, offset_scale) -> CableRobot:
+    """Robot from the scaled parameters: anchors and offsets as displacements in units of
+    ``anchor_scale`` / ``offset_scale`` (m), EA and mu as log factors on the guess in
+    units of 0.1 (about 10 %)."""
+    anchors, offsets = guess.anchors, guess.length_offsets
+    E, mu = guess.cable.E, guess.cable.mu
+    if "anchors" in theta:
+        anchors = anchors + anchor_scale * theta["anchors"]
+    if "length_offsets" in theta:
+        offsets = offsets + offset_scale * theta["length_offsets"]
+    if "EA" in theta:
+        E = E * jnp.exp(_LOG_SCALE * theta["EA"])  # A fixed: only the product EA enters
+    if "mu" in theta:
+        mu = mu * jnp.exp(_LOG_SCALE * theta["mu"])
+    cable = Cable(mu=mu, E=E, A=guess.cable.A, g=guess.cable.g)
+    return dataclasses.replace(guess, anchors=anchors, length_offsets=offsets, cable=cable)
+
+
+@partial(
+    jax.jit,
+    static_argnames=(
+        "params",
+        "cable_model",
+        "steps",
+        "adam_steps",
+        "learning_rate",
+        "tension_weight",
+        "anchor_scale",
+        "offset_scale",
+        "weighting",
+        "method",
+    ),
+)
+def _run(
+    guess,
+    poses,
+    lengths,
+    measured_tensions,
+    *,
+    params,
+    cable_model,
+    steps,
+    adam_steps,
+    learning_rate,
+    tension_weight,
+    anchor_scale,
+    offset_scale,
+    weighting,
+    method,
+):
+    import optax  # optional dependency (the "fit" extra)
+
+    weights = None
+    if weighting == "pose":
+        weights = pose_weights(guess, poses, lengths, cable_model=cable_model)
+
+    m = jnp.shape(guess.anchors)[0]
+    dtype = jnp.asarray(poses).dtype
+    shapes = {"anchors": (m, 3), "length_offsets": (m,), "EA": (m,), "mu": (m,)}
+    theta0 = {k: jnp.zeros(shapes[k], dtype) for k in params}
+
+    def loss_residuals(theta):
+        robot = _unpack(theta, guess, anchor_scale, offset_scale)
+        return calibration_residuals(
+            robot,
+            poses,
+            lengths,
+            measured_tensions=measured_tensions,
+            tension_weight=tension_weight,
+            weights=weights,
+            cable_model=cable_model,
+        )
+
+    def loss(theta):
+        r = loss_residuals(theta)
+        return jnp.mean(jnp.sum(r * r, axis=-1))
+
+    if method == "gauss_newton":
+        return _levenberg_marquardt(
+            theta0, loss_residuals, steps, guess, anchor_scale, offset_scale
+        )
+
+    def tree_norm(t):
+        return jnp.sqrt(sum(jnp.sum(v * v) for v in jax.tree_util.tree_leaves(t)))
+
+    # Stage 1 (optional): Adam, robust far from the optimum.
+    adam = optax.adam(learning_rate)
+
+    def adam_step(carry, _):
+        theta, state = carry
+        value, grad = jax.value_and_grad(loss)(theta)
+        updates, state = adam.update(grad, state, theta)
+        theta = optax.apply_updates(theta, updates)
+        return (theta, state), (value, tree_norm(grad))
+
+    theta = theta0
+    if adam_steps:
+        (theta, _), (adam_loss, adam_gn) = jax.lax.scan(
+            adam_step, (theta, adam.init(theta)), None, length=adam_steps
+        )
+    # Stage 2: L-BFGS with a zoom line search, fast near the optimum of this smooth
+    # least-squares problem.
+    lbfgs = optax.lbfgs()
+    value_and_grad = optax.value_and_grad_from_state(loss)
+
+    def lbfgs_step(carry, _):
+        theta, state = carry
+        value, grad = value_and_grad(theta, state=state)
+        updates, state = lbfgs.update(
+            grad, state, theta, value=value, grad=grad, value_fn=loss
+        )
+        theta = optax.apply_updates(theta, updates)
+        return (theta, state), (value, tree_norm(grad))
+
+    (theta, _), (lbfgs_loss, lbfgs_gn) = jax.lax.scan(
+        lbfgs_step, (theta, lbfgs.init(theta)), None, length=steps
+    )
+    if adam_steps:
+        loss_hist = jnp.concatenate([adam_loss[1:], lbfgs_loss, loss(theta)[None]])
+        gn_hist = jnp.concatenate([adam_gn, lbfgs_gn])
+    else:
+        loss_hist = jnp.concatenate([lbfgs_loss[1:], loss(theta)[None]])
+        gn_hist = lbfgs_gn
+    initial = adam_loss[0] if adam_steps else lbfgs_loss[0]
+    fitted = _unpack(theta, guess, anchor_scale, offset_scale)
+    return fitted, CalibrationHistory(loss=loss_hist, grad_norm=gn_hist, initial_loss=initial)
+
+
+def _levenberg_marquardt(theta0, residuals, steps, guess, anchor_scale, offset_scale):
+    """Levenberg-Marquardt on the flattened scaled parameters, ``steps`` passes of a scan.
+
+    Each pass: Jacobian by forward mode (one tangent per parameter), the damped normal
+    equations ``(J^T J + lam diag(J^T J)) d = -J^T r``, the step capped at ``_MAX_STEP``
+    units, accepted if the loss drops (then ``lam /= 3``), else ``lam *= 4``.
+    """
+    from jax.flatten_util import ravel_pytree
+
+    flat0, unravel = ravel_pytree(theta0)
+    n_meas = None
+
+    def res(flat):
+        return residuals(unravel(flat)).ravel()
+
+    r0 = res(flat0)
+    n_meas = residuals(theta0).shape[0]
+
+    def sq(r):
+        v = jnp.sum(r * r)
+        return jnp.where(jnp.isfinite(v), v, jnp.inf)
+
+    def step(carry, _):
+        flat, lam, value = carry
+        J, r = jax.jacfwd(lambda f: (res(f), res(f)), has_aux=True)(flat)
+        A = J.T @ J
+        g = J.T @ r
+        diag = jnp.diag(A)
+        damped = A + jnp.diag(lam * diag + 1e-12 * jnp.max(diag))
+        d = -jnp.linalg.solve(damped, g)
+        d = d * jnp.minimum(1.0, _MAX_STEP / jnp.maximum(jnp.max(jnp.abs(d)), 1e-300))
+        d = jnp.where(jnp.all(jnp.isfinite(d)), d, 0.0)
+        new_value = sq(res(flat + d))
+        accept = new_value < value
+        flat = jnp.where(accept, flat + d, flat)
+        value = jnp.where(accept, new_value, value)
+        lam = jnp.where(accept, lam / 3.0, lam * 4.0)
+        return (flat, lam, value), (value / n_meas, jnp.sqrt(g @ g) * 2.0 / n_meas)
+
+    init = (flat0, jnp.asarray(1e-2, flat0.dtype), sq(r0))
+    (flat, _, _), (loss_hist, gn_hist) = jax.lax.scan(step, init, None, length=steps)
+    fitted = _unpack(unravel(flat), guess, anchor_scale, offset_scale)
+    history = CalibrationHistory(loss=loss_hist, grad_norm=gn_hist, initial_loss=sq(r0) / n_meas)
+    return fitted, history
+
+
+def calibrate(
+    robot_guess: CableRobot,
+    measured_poses: ArrayLike,
+    commanded_lengths: ArrayLike,
+    *,
+    params: tuple[str, ...] = PARAMS,
+    measured_tensions: ArrayLike | None = None,
+    tension_weight: float = 1.0,
+    cable_model: str = "irvine",
+    steps: int = 200,
+    adam_steps: int = 0,
+    learning_rate: float = 0.05,
+    anchor_scale: float = 0.01,
+    offset_scale: float = 0.01,
+    weighting: str = "wrench",
+    method: str = "gauss_newton",
+) -> tuple[CableRobot, CalibrationHistory]:
+    """Fit robot parameters to measured equilibrium poses by gradient-based optimisation.
+
+    Minimises ``mean_k |r_k|^2`` over the chosen parameters, with ``r_k`` the residuals of
+    :func:`calibration_residuals`: the scaled wrench at each measured pose with the
+    encoder lengths (zero at the true parameters without noise), and optionally tension
+    residuals. Gradients flow through the cable model (the implicit derivative of
+    :func:`jaxcable.solve`); no equilibrium solve is needed. Parameters are scaled so all
+    are of order one: anchors and length offsets as displacements in units of
+    ``anchor_scale`` and ``offset_scale`` (m), ``EA`` and ``mu`` as log factors (so they
+    stay positive). Optionally ``adam_steps`` of Adam, then ``steps`` of L-BFGS
+    (``optax.lbfgs``, zoom line search), all in one jitted ``lax.scan``.
+
+    Identifiability: the world frame is the measurement (camera) frame and gravity is
+    known, so with poses spread over the workspace anchors and length offsets do not
+    trade off. Fixed (not fitted): the platform attachment points, mass and centre of
+    mass (the weight sets the force scale), ``g``. With ``cable_model="straight"`` the
+    cables have no weight, so ``"mu"`` has no effect and is dropped from ``params``.
+
+    Arguments:
+        robot_guess: the nominal robot (initial guess), fields as in :class:`CableRobot`.
+        measured_poses: (n, 6) measured equilibrium poses (camera), m and rad.
+        commanded_lengths: (n, m) encoder lengths at those poses, m.
+        params: which of ``"anchors"``, ``"length_offsets"``, ``"EA"``, ``"mu"`` to fit.
+        measured_tensions: optional (n, m) measured tensions at the platform end, N.
+        tension_weight: weight of the tension residuals relative to the wrench ones.
+        cable_model: ``"irvine"`` or ``"straight"``.
+        steps: L-BFGS steps. adam_steps: Adam steps before them (0 for none).
+        learning_rate: Adam's learning rate (in scaled units).
+        anchor_scale, offset_scale: parameter scales, m.
+
+    Returns:
+        ``(robot_fitted, history)`` with :class:`CalibrationHistory` (loss per step).
+
+    Raises:
+        ValueError: for an unknown parameter name or cable model.
+    """
+    check_cable_model(cable_model)
+    unknown = [p for p in params if p not in PARAMS]
+    if unknown:
+        raise ValueError(f"params must be among {PARAMS}, got {unknown}")
+    if cable_model == "straight":
+        params = tuple(p for p in params if p != "mu")
+    params = tuple(p for p in PARAMS if p in params)  # canonical order, hashable
+    if not params:
+        raise ValueError("calibrate: nothing to fit")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if weighting not in ("pose", "wrench"):
+        raise ValueError(f"weighting must be 'pose' or 'wrench', got {weighting!r}")
+    poses = jnp.asarray(measured_poses)
+    return _run(
+        robot_guess,
+        poses,
+        jnp.asarray(commanded_lengths, poses.dtype),
+        None if measured_tensions is None else jnp.asarray(measured_tensions, poses.dtype),
+        params=params,
+        cable_model=cable_model,
+        steps=int(steps),
+        adam_steps=int(adam_steps),
+        learning_rate=float(learning_rate),
+        tension_weight=float(tension_weight),
+        anchor_scale=float(anchor_scale),
+        offset_scale=float(offset_scale),
+        weighting=weighting,
+        method=method,
+    )

@@ -1,0 +1,252 @@
+"""Forward kinetostatics: the platform pose where the wrench vanishes, and its stiffness.
+
+``equilibrium`` runs a damped Newton iteration on the 6-D wrench inside one
+``lax.while_loop``; its derivative comes from the implicit function theorem on
+``W(pose; robot, lengths) = 0`` through a ``custom_jvp`` whose rule calls ``equilibrium``
+again for the primal (as ``jaxcable.solve`` does for eq. (15.8)), so autodiff never sees the
+loop and ``jvp``, ``grad``, ``jacfwd``, ``jacrev`` and higher orders all work.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._robot import (
+    CableRobot,
+    _wrench_at,
+    check_cable_model,
+    rotation_matrix,
+    wrench,
+)
+
+ArrayLike = Any
+
+_HALVINGS = 12  # line-search trials: step lengths 1, 1/2, ..., 1/2048
+_MAX_ROTATION_STEP = 0.5  # rad, cap on one Newton step's rotation
+_MAX_TRANSLATION_STEP = 0.25  # fraction of the anchor spread, cap on one step's translation
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Equilibrium:
+    """Result of :func:`equilibrium` (a pytree).
+
+    Attributes:
+        pose: (6,) equilibrium position (m) and rotation vector (rad).
+        converged: True where the scaled residual met the tolerance.
+        iterations: Newton steps taken (int32).
+        residual: final scaled residual norm ``|(F / (m g), M / (m g s))|`` (see
+            :func:`scaled_wrench`).
+    """
+
+    pose: Any
+    converged: Any
+    iterations: Any
+    residual: Any
+
+
+def default_equilibrium_tol(dtype) -> float:
+    """Stopping tolerance on the scaled residual: ``eps**0.625`` (1.6e-10 in float64,
+    4.6e-5 in float32), a little above what the cable solve's own tolerance allows."""
+    return float(np.finfo(dtype).eps ** 0.625)
+
+
+def _scales(robot: CableRobot):
+    """Weight ``m g`` (N) and the platform size ``s`` (m, largest attachment radius, 1 m if
+    all attachments coincide with the origin) used to make the residual dimensionless."""
+    weight = robot.mass * robot.g
+    b = jnp.asarray(robot.attachments)
+    size2 = jnp.max(jnp.sum(b * b, axis=-1))
+    size = jnp.sqrt(jnp.where(size2 > 0, size2, 1.0))
+    return weight, size
+
+
+def scaled_wrench(
+    robot: CableRobot, pose: ArrayLike, lengths: ArrayLike, *, cable_model: str = "irvine"
+) -> jax.Array:
+    """The wrench made dimensionless: ``(F / (m g), M / (m g s))`` with ``s`` the platform
+    size (largest ``|attachments|``), so force and moment errors weigh alike."""
+    weight, size = _scales(robot)
+    W = wrench(robot, pose, lengths, cable_model=cable_model)
+    scale = jnp.concatenate([jnp.full((3,), 1.0), jnp.full((3,), 1.0 / size)]) / weight
+    return W * scale
+
+
+def _anchor_spread(robot):
+    a = jnp.asarray(robot.anchors)
+    c = jnp.mean(a, axis=0)
+    return jnp.max(jnp.sqrt(jnp.sum((a - jnp.broadcast_to(c, a.shape)) ** 2, axis=-1)))
+
+
+class _State(NamedTuple):
+    pose: jax.Array  # accepted iterate
+    r: jax.Array  # scaled residual there
+    norm: jax.Array  # its norm
+    step: jax.Array  # capped Newton step from pose
+    alpha: jax.Array  # current step length on the line
+    steps: jax.Array  # accepted Newton steps (int32)
+    stalled: jax.Array  # line search exhausted, or a non-finite step
+
+
+def _newton(cable_model, tol, max_steps, robot, lengths, pose0):
+    """Damped Newton on the scaled wrench, one model evaluation per loop pass.
+
+    Each pass evaluates the residual and its Jacobian (forward mode) at the trial point
+    ``pose + alpha step``. If the residual norm dropped (Armijo, c = 1e-4) the trial is
+    accepted and the next Newton step, capped at 0.5 rad and a quarter of the anchor
+    spread, is taken from it with ``alpha = 1``; otherwise ``alpha`` is halved, at most
+    ``_HALVINGS - 1`` times. The first pass evaluates ``pose0`` (norm starts at inf). A
+    single evaluation site keeps the compiled loop small.
+    """
+
+    def res(p):
+        return scaled_wrench(robot, p, lengths, cable_model=cable_model)
+
+    spread = _anchor_spread(robot)
+    dtype = pose0.dtype
+    min_alpha = 0.5 ** (_HALVINGS - 1)
+
+    def cond(s):
+        return (s.norm > tol) & (s.steps < max_steps) & ~s.stalled
+
+    def body(s):
+        trial = s.pose + s.alpha * s.step
+        J, r = jax.jacfwd(lambda p: (res(p), res(p)), has_aux=True)(trial)
+        norm = jnp.sqrt(r @ r)
+        norm = jnp.where(jnp.isfinite(norm), norm, jnp.inf)
+        accept = norm <= (1.0 - 1e-4 * s.alpha) * s.norm
+        step = -jnp.linalg.solve(J, r)
+        finite = jnp.all(jnp.isfinite(step))
+        step = jnp.where(finite, step, 0.0)
+        t_norm = jnp.sqrt(step[:3] @ step[:3])
+        r_norm = jnp.sqrt(step[3:] @ step[3:])
+        cap = jnp.minimum(
+            jnp.minimum(1.0, _MAX_TRANSLATION_STEP * spread / jnp.maximum(t_norm, 1e-300)),
+            _MAX_ROTATION_STEP / jnp.maximum(r_norm, 1e-300),
+        )
+        first = jnp.isinf(s.norm)
+        return _State(
+            pose=jnp.where(accept, trial, s.pose),
+            r=jnp.where(accept, r, s.r),
+            norm=jnp.where(accept, norm, s.norm),
+            step=jnp.where(accept, step * cap, s.step),
+            alpha=jnp.where(accept, 1.0, 0.5 * s.alpha).astype(dtype),
+            steps=s.steps + (accept & ~first).astype(jnp.int32),
+            stalled=(~accept & (s.alpha <= min_alpha)) | (accept & ~finite),
+        )
+
+    init = _State(
+        pose=pose0,
+        r=jnp.zeros_like(pose0),
+        norm=jnp.asarray(jnp.inf, dtype),
+        step=jnp.zeros_like(pose0),
+        alpha=jnp.asarray(1.0, dtype),
+        steps=jnp.zeros((), jnp.int32),
+        stalled=jnp.zeros((), bool),
+    )
+    s = jax.lax.while_loop(cond, body, init)
+    return s.pose, s.norm, s.steps
+
+
+@partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _solve_pose(cable_model, tol, max_steps, robot, lengths, pose0):
+    return _newton(cable_model, tol, max_steps, robot, lengths, pose0)
+
+
+@_solve_pose.defjvp
+def _solve_pose_jvp(cable_model, tol, max_steps, primals, tangents):
+    # Implicit function theorem on W(pose; robot, lengths) = 0:
+    # d pose = -J^{-1} (dW/d(robot, lengths) . tangent), J = dW/dpose at the solution.
+    robot, lengths, pose0 = primals
+    d_robot, d_lengths, _ = tangents  # pose0 only picks the branch: zero tangent
+    pose, norm, it = _solve_pose(cable_model, tol, max_steps, robot, lengths, pose0)
+
+    def res(r, l, p):
+        return scaled_wrench(r, p, l, cable_model=cable_model)
+
+    _, dW = jax.jvp(lambda r, l: res(r, l, pose), (robot, lengths), (d_robot, d_lengths))
+    J = jax.jacfwd(lambda p: res(robot, lengths, p))(pose)
+    d_pose = -jnp.linalg.solve(J, dW)
+    zero_it = np.zeros(np.shape(it), dtype=jax.dtypes.float0)
+    return (pose, norm, it), (d_pose, jnp.zeros_like(norm), zero_it)
+
+
+def equilibrium(
+    robot: CableRobot,
+    lengths: ArrayLike,
+    pose0: ArrayLike,
+    *,
+    cable_model: str = "irvine",
+    tol: float | None = None,
+    max_steps: int = 50,
+) -> Equilibrium:
+    """Forward kinetostatic problem: the platform pose where the wrench vanishes.
+
+    Solves ``W(pose) = 0`` (:func:`wrench`, moments about the platform origin) from the
+    start ``pose0`` by damped Newton on the scaled wrench ``(F / (m g), M / (m g s))``
+    (:func:`scaled_wrench`): the Jacobian ``dW/dpose`` by forward-mode autodiff through
+    the cable model, each step capped (0.5 rad, a quarter of the anchor spread) and
+    halved up to 11 times until the residual norm decreases. At most ``max_steps`` steps
+    in one ``lax.while_loop``; failure (too many steps, or a line search that cannot
+    decrease the residual) is reported in ``converged``, never raised.
+
+    Differentiable with respect to ``lengths`` and every field of ``robot`` by the
+    implicit function theorem, ``d pose = -J^{-1} (dW/dtheta) dtheta``, through a
+    ``custom_jvp`` whose rule calls ``equilibrium`` again (so higher orders work);
+    ``pose0`` gets a zero tangent. The derivative is meaningful where ``converged``.
+
+    Arguments:
+        robot: the :class:`CableRobot`.
+        lengths: (m,) commanded cable lengths, m.
+        pose0: (6,) initial pose (position m, rotation vector rad).
+        cable_model: ``"irvine"`` or ``"straight"`` (static).
+        tol: stopping tolerance on the scaled residual norm (default
+            :func:`default_equilibrium_tol` of the dtype: 1.6e-10 in float64).
+        max_steps: most Newton steps.
+
+    Returns:
+        :class:`Equilibrium` (pose, converged, iterations, residual).
+
+    Example:
+        >>> robot = jaxcable.cdpr.examples.lab_robot()
+        >>> L = jaxcable.cdpr.lengths_for_tensions(robot, pose, tensions)
+        >>> eq = jaxcable.cdpr.equilibrium(robot, L, pose)
+    """
+    check_cable_model(cable_model)
+    if not (isinstance(max_steps, int) and max_steps >= 1):
+        raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
+    dtype = jnp.result_type(lengths, pose0, float)
+    lengths = jnp.asarray(lengths, dtype)
+    pose0 = jnp.asarray(pose0, dtype)
+    tol = default_equilibrium_tol(dtype) if tol is None else float(tol)
+    pose, norm, it = _solve_pose(cable_model, tol, max_steps, robot, lengths, pose0)
+    return Equilibrium(pose=pose, converged=norm <= tol, iterations=it, residual=norm)
+
+
+def platform_stiffness(
+    robot: CableRobot, pose: ArrayLike, lengths: ArrayLike, *, cable_model: str = "irvine"
+) -> jax.Array:
+    """The 6x6 stiffness ``K = -dW/d(dp, dtheta)`` of the platform at ``pose``.
+
+    ``W`` is the wrench of :func:`wrench` (force, moment about the platform origin) and
+    the perturbation is a translation ``dp`` (m) and a small rotation ``dtheta`` (rad)
+    about world axes through the platform origin, applied on top of the pose:
+    ``p -> p + dp``, ``R -> exp([dtheta]_x) R``. At zero rotation this equals the
+    derivative with respect to the pose's rotation vector. With this sign a stable
+    equilibrium has a positive definite symmetric part: the wrench resists displacement,
+    ``dW = -K d``. Units: N/m, N, N m/rad blocks.
+    """
+    check_cable_model(cable_model)
+    pose = jnp.asarray(pose)
+    p, R = pose[:3], rotation_matrix(pose[3:])
+
+    def W(delta):
+        return _wrench_at(robot, p + delta[:3], rotation_matrix(delta[3:]) @ R, lengths, cable_model)
+
+    return -jax.jacfwd(W)(jnp.zeros_like(pose))

@@ -1,0 +1,254 @@
+"""A cable-driven parallel robot as a pytree: geometry, cables, platform, and its wrench.
+
+Conventions used throughout :mod:`jaxcable.cdpr`:
+
+* World frame with ``z`` up (``UP = (0, 0, 1)``), gravity along ``-UP``.
+* A pose is a 6-vector ``(p, r)``: ``p`` (m) the position of the origin of the platform
+  frame in the world, ``r`` the rotation vector (rad) of the platform frame, so a point
+  ``b`` of the platform frame sits at ``p + R(r) b`` in the world (Rodrigues).
+* The wrench is the 6-vector ``(F, M)``: the net force (N) on the platform and the net
+  moment (N m) **about the platform origin p** (not the centre of mass).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from .._cable import Cable
+from .._length import length_for_tension
+from .._spatial import cable_forces_3d
+
+ArrayLike = Any
+
+CABLE_MODELS = ("irvine", "straight")
+UP = (0.0, 0.0, 1.0)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class CableRobot:
+    """A cable robot with ``m`` cables, a pytree (every field may be differentiated).
+
+    Attributes:
+        anchors: (m, 3) world positions of the cable exit points P (pulleys), m.
+        attachments: (m, 3) attachment points B in the platform frame, m.
+        cable: :class:`jaxcable.Cable` with fields of shape (m,) (or scalars).
+        mass: platform mass, kg (cables excluded: their weight is in the cable model).
+        com: (3,) platform centre of mass in the platform frame, m.
+        length_offsets: (m,) winch length offsets, m: the unstrained length of cable ``i``
+            is ``lengths[i] + length_offsets[i]`` for commanded (encoder) ``lengths``.
+        g: gravitational acceleration acting on the platform, m/s^2 (use the same value
+            as ``cable.g``).
+    """
+
+    anchors: ArrayLike
+    attachments: ArrayLike
+    cable: Cable
+    mass: ArrayLike
+    com: ArrayLike
+    length_offsets: ArrayLike
+    g: ArrayLike = 9.81
+
+    @property
+    def num_cables(self) -> int:
+        """Number of cables ``m``."""
+        return jnp.shape(self.anchors)[0]
+
+
+def check_cable_model(cable_model: str) -> None:
+    """Raise ``ValueError`` for an unknown (static) cable model name."""
+    if cable_model not in CABLE_MODELS:
+        raise ValueError(f"cable_model must be one of {CABLE_MODELS}, got {cable_model!r}")
+
+
+def rotation_matrix(rotvec: ArrayLike) -> jax.Array:
+    """Rotation matrix of a rotation vector (Rodrigues), shape (3,) -> (3, 3).
+
+    ``R = I + a K + b K^2`` with ``K`` the cross-product matrix of ``r``, ``a = sin(t)/t``,
+    ``b = 2 sin^2(t/2)/t^2`` (no cancellation) and ``t = |r|``. Below ``t^2 = 1e-8`` the
+    Taylor series is used, behind a double ``where``, so values and all derivatives are
+    finite (and exact) at zero rotation.
+    """
+    r = jnp.asarray(rotvec)
+    t2 = r @ r
+    small = t2 < 1e-8
+    t = jnp.sqrt(jnp.where(small, 1.0, t2))
+    a = jnp.where(small, 1.0 - t2 / 6.0, jnp.sin(t) / t)
+    b = jnp.where(small, 0.5 - t2 / 24.0, 2.0 * (jnp.sin(0.5 * t) / t) ** 2)
+    zero = jnp.zeros_like(r[0])
+    K = jnp.stack(
+        [
+            jnp.stack([zero, -r[2], r[1]]),
+            jnp.stack([r[2], zero, -r[0]]),
+            jnp.stack([-r[1], r[0], zero]),
+        ]
+    )
+    return jnp.eye(3, dtype=K.dtype) + a * K + b * (K @ K)
+
+
+def _straight_forces(P, B, L, cable):
+    """Elastic straight massless spring: tension ``EA (d - L)/L`` along the chord, zero when
+    slack (``d <= L``). Returns the force on the platform at B, (m, 3)."""
+    d = B - P
+    dist2 = jnp.sum(d * d, axis=-1)
+    ok = dist2 > 0
+    dist = jnp.sqrt(jnp.where(ok, dist2, 1.0))
+    T = jnp.maximum(cable.EA * (dist - L) / L, 0.0)
+    T = jnp.where(ok, T, 0.0)
+    return -(T / dist)[:, None] * d
+
+
+def _world_attachments(robot: CableRobot, p, R):
+    b = jnp.asarray(robot.attachments)
+    return jnp.broadcast_to(p, b.shape) + b @ R.T
+
+
+def cable_forces(
+    robot: CableRobot, pose: ArrayLike, lengths: ArrayLike, *, cable_model: str = "irvine"
+) -> tuple[jax.Array, jax.Array]:
+    """Force of each cable on the platform and the world attachment points.
+
+    Arguments:
+        robot: the :class:`CableRobot`.
+        pose: (6,) position (m) and rotation vector (rad).
+        lengths: (m,) commanded lengths, m (``robot.length_offsets`` is added).
+        cable_model: ``"irvine"`` (elastic sagging cable, :func:`jaxcable.cable_forces_3d`)
+            or ``"straight"`` (massless straight elastic spring, zero force when slack).
+
+    Returns:
+        ``(f_on_B, B)``: (m, 3) forces on the platform (N) and (m, 3) world points (m).
+    """
+    check_cable_model(cable_model)
+    pose = jnp.asarray(pose)
+    R = rotation_matrix(pose[3:])
+    return _forces_at(robot, pose[:3], R, lengths, cable_model)
+
+
+def _forces_at(robot, p, R, lengths, cable_model):
+    B = _world_attachments(robot, p, R)
+    L = jnp.asarray(lengths) + jnp.asarray(robot.length_offsets)
+    P = jnp.broadcast_to(jnp.asarray(robot.anchors), B.shape)
+    if cable_model == "irvine":
+        f_on_B, _, _ = cable_forces_3d(P, B, L, robot.cable, up=UP)
+    else:
+        f_on_B = _straight_forces(P, B, L, robot.cable)
+    return f_on_B, B
+
+
+def _wrench_at(robot, p, R, lengths, cable_model):
+    """Wrench for a platform position ``p`` and rotation matrix ``R`` (see :func:`wrench`)."""
+    f, B = _forces_at(robot, p, R, lengths, cable_model)
+    up = jnp.asarray(UP, f.dtype)
+    arm = B - jnp.broadcast_to(p, B.shape)
+    weight = -robot.mass * robot.g * up
+    com_arm = R @ jnp.asarray(robot.com)
+    force = jnp.sum(f, axis=0) + weight
+    moment = jnp.sum(jnp.cross(arm, f), axis=0) + jnp.cross(com_arm, weight)
+    return jnp.concatenate([force, moment])
+
+
+def wrench(
+    robot: CableRobot, pose: ArrayLike, lengths: ArrayLike, *, cable_model: str = "irvine"
+) -> jax.Array:
+    """Net wrench on the platform from all cables and gravity, shape (6,).
+
+    ``W = (sum_i f_i + m g (-up),  sum_i (B_i - p) x f_i + (R c) x m g (-up))``: the force
+    (N) and the moment (N m) about the platform origin ``p`` (the position part of the
+    pose), with ``f_i`` the force of cable ``i`` on the platform at its world attachment
+    point ``B_i = p + R b_i`` and ``c`` the centre of mass in the platform frame. The
+    platform is in static equilibrium where ``W = 0``.
+
+    Arguments:
+        robot: the :class:`CableRobot`.
+        pose: (6,) position (m) and rotation vector (rad).
+        lengths: (m,) commanded cable lengths, m (``robot.length_offsets`` is added).
+        cable_model: ``"irvine"`` or ``"straight"`` (static; see :func:`cable_forces`).
+    """
+    check_cable_model(cable_model)
+    pose = jnp.asarray(pose)
+    return _wrench_at(robot, pose[:3], rotation_matrix(pose[3:]), lengths, cable_model)
+
+
+def cable_tensions(
+    robot: CableRobot, pose: ArrayLike, lengths: ArrayLike, *, cable_model: str = "irvine"
+) -> jax.Array:
+    """Tension magnitude of each cable at its platform end B, (m,), N (0 for a slack
+    straight cable, with a zero derivative there)."""
+    f, _ = cable_forces(robot, pose, lengths, cable_model=cable_model)
+    T2 = jnp.sum(f * f, axis=-1)
+    ok = T2 > 0
+    return jnp.where(ok, jnp.sqrt(jnp.where(ok, T2, 1.0)), 0.0)
+
+
+def lengths_for_tensions(
+    robot: CableRobot, pose: ArrayLike, tensions: ArrayLike, *, cable_model: str = "irvine"
+) -> jax.Array:
+    """Commanded lengths that give each cable the tension magnitude ``tensions`` at B.
+
+    Each cable is treated in its vertical plane through P and B (specification Sect. 8):
+    ``x`` is the horizontal distance from the exit point P to B and ``z`` the height of B
+    above P; the planar O end is at P and the (x, z) end at B, so
+    :func:`jaxcable.length_for_tension` returns the unstrained length with
+    ``hypot(Fx, Fz) = T`` at B. For ``cable_model="straight"``, ``L = EA d / (EA + T)``
+    with ``d = |B - P|``. The winch offsets are subtracted, so the result can be passed to
+    :func:`wrench` as ``lengths``.
+
+    Arguments:
+        robot: the :class:`CableRobot`.
+        pose: (6,) position (m) and rotation vector (rad).
+        tensions: (m,) tension magnitudes at the platform, N (> 0).
+        cable_model: ``"irvine"`` or ``"straight"``.
+
+    Returns:
+        (m,) commanded lengths, m. The directions of the forces follow from the cable
+        model, so the wrench at ``pose`` vanishes only if the tensions were chosen for it.
+    """
+    check_cable_model(cable_model)
+    pose = jnp.asarray(pose)
+    B = _world_attachments(robot, pose[:3], rotation_matrix(pose[3:]))
+    P = jnp.broadcast_to(jnp.asarray(robot.anchors), B.shape)
+    d = B - P
+    T = jnp.broadcast_to(jnp.asarray(tensions, d.dtype), d.shape[:1])
+    if cable_model == "irvine":
+        up = jnp.asarray(UP, d.dtype)
+        z = d @ up
+        dh = d - z[:, None] * up[None, :]
+        x = jnp.sqrt(jnp.sum(dh * dh, axis=-1))
+        L = length_for_tension(x, z, T, robot.cable)
+    else:
+        dist = jnp.sqrt(jnp.sum(d * d, axis=-1))
+        EA = robot.cable.EA
+        L = EA * dist / (EA + T)
+    return L - jnp.asarray(robot.length_offsets)
+
+
+def tension_distribution(
+    robot: CableRobot, pose: ArrayLike, reference_tension: ArrayLike
+) -> jax.Array:
+    """A tension distribution that holds the platform at ``pose``, straight-cable estimate.
+
+    With the structure matrix ``A`` (6 x m) of the unit chord directions from B to P (and
+    their moments about the platform origin), returns the ``T`` closest to
+    ``reference_tension * 1`` with ``A T = -W_gravity``:
+    ``T = t 1 + A^+ (-W_gravity - A t 1)`` (minimum-norm correction). The chord is not the
+    tangent of a sagging cable, so the result balances the weight only approximately for
+    the Irvine model; it is meant for choosing commanded lengths (with
+    :func:`lengths_for_tensions`) that keep every cable in tension. Not guaranteed
+    positive: raise ``reference_tension`` if some entry is small. Returns (m,), N.
+    """
+    pose = jnp.asarray(pose)
+    p, R = pose[:3], rotation_matrix(pose[3:])
+    B = _world_attachments(robot, p, R)
+    d = jnp.broadcast_to(jnp.asarray(robot.anchors), B.shape) - B
+    u = d / jnp.sqrt(jnp.sum(d * d, axis=-1, keepdims=True))
+    arm = B - jnp.broadcast_to(p, B.shape)
+    A = jnp.concatenate([u, jnp.cross(arm, u)], axis=-1).T
+    up = jnp.asarray(UP, u.dtype)
+    weight = -robot.mass * robot.g * up
+    W_g = jnp.concatenate([weight, jnp.cross(R @ jnp.asarray(robot.com), weight)])
+    t = jnp.full(u.shape[:1], reference_tension, u.dtype)
+    return t + jnp.linalg.pinv(A) @ (-W_g - A @ t)

@@ -1,0 +1,126 @@
+"""solve_batched: chunked == unchunked bit for bit, sharded == one device, round trips."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxcable as jc
+from jaxcable._batch import batch_mesh, solve_batched
+
+FIELDS = ("Fx", "Fz", "Fz_O", "psi", "chi", "iterations", "converged", "status")
+
+
+def _mixed_set(n_each=40, seed=3):
+    """The chapter's set and every hard regime, with per-cable material."""
+    sets = jc.testsets.all_sets(n_each, seed)
+    cols = {k: np.concatenate([getattr(s, k) for s in sets.values()]) for k in jc.testsets.STEEL}
+    geo = {k: np.concatenate([getattr(s, k) for s in sets.values()]) for k in ("x", "z", "L")}
+    return geo, jc.Cable(**cols)
+
+
+_solve_jit = jax.jit(jc.solve)
+
+
+def test_chunked_equals_unchunked_bit_for_bit():
+    geo, cable = _mixed_set()
+    n = geo["x"].size
+    whole = _solve_jit(geo["x"], geo["z"], geo["L"], cable)
+    # 64 does not divide n: the last chunk is padded.
+    assert n % 64 != 0
+    chunked = solve_batched(geo["x"], geo["z"], geo["L"], cable, chunk_size=64)
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(chunked, name), np.asarray(getattr(whole, name)))
+    assert isinstance(chunked.Fx, np.ndarray) and chunked.Fx.dtype == np.float64
+
+
+def test_round_trip_and_shape():
+    # Independent check: the forward model (15.1) maps the tension back to the geometry.
+    s = jc.testsets.paper_set(240, seed=5)
+    shape = (2, 120)
+    x, z, L = (a.reshape(shape) for a in (s.x, s.z, s.L))
+    steel = jc.Cable(0.079, 100e9, 4e-6 * np.pi)  # scalar fields: passed replicated
+    sol = solve_batched(x, z, L, steel, chunk_size=100)
+    assert sol.Fx.shape == shape and sol.converged.all()
+    xb, zb = jc.forward(jnp.asarray(sol.Fx), jnp.asarray(sol.Fz), jnp.asarray(L), steel)
+    np.testing.assert_allclose(np.asarray(xb), x, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(zb), z, rtol=1e-9, atol=1e-12)
+
+
+def test_float32_follows_inputs():
+    s = jc.testsets.paper_set(50, seed=1)
+    f32 = [a.astype(np.float32) for a in (s.x, s.z, s.L, s.mu, s.E, s.A)]
+    sol = solve_batched(*f32[:3], jc.Cable(*f32[3:], g=np.float32(9.81)), chunk_size=32)
+    assert sol.Fx.dtype == np.float32
+    ref = solve_batched(s.x, s.z, s.L, s.cable)
+    np.testing.assert_allclose(sol.Fx, ref.Fx, rtol=1e-4)
+
+
+def test_options_and_errors():
+    s = jc.testsets.paper_set(20, seed=2)
+    newton = solve_batched(s.x, s.z, s.L, s.cable, method="newton", chunk_size=8)
+    secant = solve_batched(s.x, s.z, s.L, s.cable, chunk_size=8)
+    np.testing.assert_allclose(newton.Fx, secant.Fx, rtol=1e-10)
+    bad = s.x.copy()
+    bad[13] = -1.0
+    with pytest.raises(ValueError, match=r"x must be finite and > 0.*\(at index \(13,\)\)"):
+        solve_batched(bad, s.z, s.L, s.cable, chunk_size=8)
+    with pytest.raises(ValueError, match="chunk_size"):
+        solve_batched(s.x, s.z, s.L, s.cable, chunk_size=0)
+    with pytest.raises(ValueError, match="method"):
+        solve_batched(s.x, s.z, s.L, s.cable, method="bisect")
+    with pytest.raises(TypeError, match="unexpected"):
+        solve_batched(s.x, s.z, s.L, s.cable, chunks=3)
+
+
+_TWO_DEVICES = textwrap.dedent(
+    """
+    import jax, numpy as np
+    jax.config.update("jax_enable_x64", True)
+    import jaxcable as jc
+    from jaxcable._batch import _chunk_solver, batch_mesh, solve_batched
+    assert len(jax.devices()) == 2, jax.devices()
+    sets = jc.testsets.all_sets(30, 7)
+    cat = {k: np.concatenate([getattr(s, k) for s in sets.values()])
+           for k in ("x", "z", "L", "mu", "E", "A", "g")}
+    cable = jc.Cable(cat["mu"], cat["E"], cat["A"], cat["g"])
+    args = (cat["x"], cat["z"], cat["L"], cable)
+    two = solve_batched(*args, chunk_size=100)
+    one = solve_batched(*args, chunk_size=100, devices=jax.devices()[:1])
+    for k in ("Fx", "Fz", "Fz_O", "psi", "chi", "iterations", "converged", "status"):
+        assert np.array_equal(getattr(two, k), getattr(one, k), equal_nan=True), k
+    # The chunk really is split over both devices.
+    mesh = batch_mesh()
+    out = _chunk_solver(mesh, ())(*(np.ascontiguousarray(a[:100]) for a in
+                                    (cat["x"], cat["z"], cat["L"], cat["mu"], cat["E"],
+                                     cat["A"], cat["g"])))
+    assert len(out.Fx.sharding.device_set) == 2
+    assert len(out.Fx.addressable_shards) == 2
+    print("OK", len(two.Fx), int((~two.converged).sum()))
+    """
+)
+
+
+def test_sharded_over_two_devices_equals_one_device():
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = (
+        env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"
+    ).strip()
+    env["JAX_PLATFORMS"] = "cpu"
+    run = subprocess.run(
+        [sys.executable, "-c", _TWO_DEVICES], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert run.stdout.startswith("OK")
+
+
+def test_batch_mesh():
+    mesh = batch_mesh()
+    assert mesh.axis_names == ("batch",) and mesh.devices.size == len(jax.devices())
+    with pytest.raises(ValueError):
+        batch_mesh([])

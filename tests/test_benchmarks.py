@@ -1,0 +1,127 @@
+"""Smoke tests of the benchmark scripts at tiny sizes (no timing is asserted).
+
+Each script runs in a subprocess, as a user runs it, and must exit 0 and write its
+Markdown table. numba (compile time) and MoorPy are skipped here; their wrappers are checked
+against jaxcable directly below when installed.
+"""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BENCH = os.path.join(ROOT, "benchmarks")
+
+
+def _run(script, *args, tmp_path):
+    env = dict(os.environ, PYTHONBREAKPOINT="0", MPLBACKEND="Agg")
+    run = subprocess.run(
+        [sys.executable, os.path.join(BENCH, script), *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+        cwd=tmp_path,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    return run.stdout
+
+
+def test_compare_smoke(tmp_path):
+    out = tmp_path / "compare.md"
+    text = _run(
+        "compare.py",
+        "--n",
+        "16",
+        "--quick",
+        "--skip",
+        "numba,moorpy",
+        "--n-ref",
+        "4",
+        "--out",
+        str(out),
+        tmp_path=tmp_path,
+    )
+    md = out.read_text()
+    assert md == text.rstrip("\n") + "\n" or md.strip() in text
+    assert "| jaxcable.solve, batched, float64 |" in md and "Real-time latency" in md
+    assert "Algorithm 1, pure Python" in md
+
+
+def test_paper_smoke(tmp_path):
+    _run("paper.py", "--n", "16", "--quick", "--out-dir", str(tmp_path), tmp_path=tmp_path)
+    assert "cables/s" in (tmp_path / "paper.md").read_text()
+    assert (tmp_path / "paper_times.png").stat().st_size > 1000
+
+
+def test_iterations_smoke(tmp_path):
+    out = tmp_path / "it.md"
+    _run(
+        "iterations.py", "--n", "6", "--quick", "--n-ref", "2", "--out", str(out), tmp_path=tmp_path
+    )
+    md = out.read_text()
+    for name in ("chapter", "taut", "mooring", "robust secant", "chapter newton"):
+        assert name in md
+
+
+def test_scaling_smoke(tmp_path):
+    out = tmp_path / "sc.md"
+    _run("scaling.py", "--max-n", "300", "--quick", "--out", str(out), tmp_path=tmp_path)
+    assert "peak RSS" in out.read_text()
+
+
+# The peers are compared with an independent solution: the mpmath reference of (15.1).
+sys.path.insert(0, BENCH)
+
+
+def _cases(n=6):
+    import jaxcable as jc
+
+    s = jc.testsets.paper_set(n, seed=11)
+    return s.x, s.z, s.L, s.mu * s.g, s.E * s.A
+
+
+def _reference(x, z, L, w, EA):
+    import _peers
+
+    from jaxcable.reference import reference_tension
+
+    out = []
+    for i in range(len(x)):
+        # Start from the pure-Python answer perturbed by 1e-4: mpmath must do the work.
+        fx, fz, _, _ = _peers.algorithm1(x[i], z[i], L[i], w[i], EA[i])
+        ref = reference_tension(x[i], z[i], L[i], w[i], EA[i], (fx * 1.0001, fz * 0.9999))
+        out.append([float(v) for v in ref])
+    return np.array(out).T
+
+
+def test_peers_match_reference():
+    import _peers
+
+    args = _cases()
+    ref = _reference(*args)
+    fx, fz, its, ok = _peers.algorithm1_python(*args)
+    assert ok.all()
+    np.testing.assert_allclose(fx, ref[0], rtol=1e-9)
+    np.testing.assert_allclose(fz, ref[1], rtol=1e-9)
+    fx, fz, _, ok = _peers.algorithm1_python(*args, newton=True)
+    np.testing.assert_allclose(fz, ref[1], rtol=1e-9)
+    # The printed eq. (15.1) of the fsolve peer maps the reference back to the geometry.
+    xb, zb = _peers.forward_np(ref[0], ref[1], args[2], args[3], args[4])
+    np.testing.assert_allclose(xb, args[0], rtol=1e-9)
+    np.testing.assert_allclose(zb, args[1], rtol=1e-9, atol=1e-12)
+
+
+def test_moorpy_sign_convention():
+    pytest.importorskip("moorpy")
+    import _peers
+
+    args = _cases(3)
+    ref = _reference(*args)
+    os.environ.setdefault("PYTHONBREAKPOINT", "0")
+    fx, fz = _peers.moorpy_batch(*args, tol=1e-10)
+    np.testing.assert_allclose(fx, ref[0], rtol=1e-8)
+    np.testing.assert_allclose(fz, ref[1], rtol=1e-8)

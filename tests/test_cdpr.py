@@ -1,0 +1,164 @@
+"""Tests of jaxcable.cdpr: equilibrium, its derivatives, stiffness, lengths, calibration."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from jaxcable import Cable, cdpr
+
+# Module-level jitted functions, shared by all tests (both example robots have 8 cables,
+# so they share every compilation).
+EQ = jax.jit(cdpr.equilibrium)
+EQ_STRAIGHT = jax.jit(lambda r, L, p: cdpr.equilibrium(r, L, p, cable_model="straight"))
+WRENCH = jax.jit(cdpr.wrench)
+LENGTHS = jax.jit(
+    lambda r, p, T: cdpr.lengths_for_tensions(r, p, cdpr.tension_distribution(r, p, T))
+)
+
+
+def _robot_and_pose(name):
+    robot = getattr(cdpr.examples, f"{name}_robot")()
+    ws = getattr(cdpr.examples, f"{name}_workspace")()
+    c = np.array([0.5 * ws["x"][1], 0.3 * ws["y"][0], np.mean(ws["z"])])
+    return robot, jnp.array([*c, 0.0, 0.0, 0.0])
+
+
+def _lengths(robot, pose):
+    return LENGTHS(robot, pose, 0.5 * robot.mass * robot.g)
+
+
+@pytest.mark.parametrize("name", ["building", "lab"])
+def test_equilibrium_residual(name):
+    robot, target = _robot_and_pose(name)
+    L = _lengths(robot, target)
+    size = float(jnp.max(jnp.linalg.norm(robot.attachments, axis=-1)))
+    start = target + jnp.array([0.02, -0.01, 0.03, 0.02, -0.01, 0.01]) * size
+    eq = EQ(robot, L, start)
+    assert bool(eq.converged)
+    W = np.asarray(cdpr.wrench(robot, eq.pose, L))  # eager, independent of the loop
+    weight = float(robot.mass * robot.g)
+    assert np.linalg.norm(W[:3]) <= 1e-9 * weight
+    assert np.linalg.norm(W[3:]) <= 1e-9 * weight * size
+
+
+def test_equilibrium_gradients_match_finite_differences():
+    robot, target = _robot_and_pose("building")
+    L = _lengths(robot, target)
+    eq0 = EQ(robot, L, target)
+
+    def pose_of(L, anchors):
+        r = dataclasses.replace(robot, anchors=anchors)
+        return cdpr.equilibrium(r, L, eq0.pose).pose
+
+    dL, dA = jax.jit(jax.jacfwd(pose_of, argnums=(0, 1)))(L, robot.anchors)
+    h = 1e-5
+    for i in (0, 3):
+        e = jnp.zeros_like(L).at[i].set(h)
+        fd = (EQ(robot, L + e, eq0.pose).pose - EQ(robot, L - e, eq0.pose).pose) / (2 * h)
+        np.testing.assert_allclose(dL[:, i], fd, rtol=1e-5, atol=1e-7)
+    for i, k in ((1, 2), (6, 0)):
+        e = jnp.zeros_like(robot.anchors).at[i, k].set(h)
+        up = EQ(dataclasses.replace(robot, anchors=robot.anchors + e), L, eq0.pose).pose
+        dn = EQ(dataclasses.replace(robot, anchors=robot.anchors - e), L, eq0.pose).pose
+        np.testing.assert_allclose(dA[:, i, k], (up - dn) / (2 * h), rtol=1e-5, atol=1e-7)
+
+
+def test_irvine_matches_straight_cables_when_stiff_and_light():
+    robot, target = _robot_and_pose("lab")
+    stiff = dataclasses.replace(
+        robot, cable=Cable(mu=jnp.full(8, 1e-7), E=jnp.full(8, 1e13), A=jnp.full(8, 1e-6))
+    )
+    T = cdpr.tension_distribution(stiff, target, 0.25 * robot.mass * robot.g)
+    L = cdpr.lengths_for_tensions(stiff, target, T, cable_model="straight")
+    a = EQ(stiff, L, target)
+    b = EQ_STRAIGHT(stiff, L, target)
+    assert bool(a.converged) and bool(b.converged)
+    # The straight model is exact here (T from the straight structure matrix): the target.
+    np.testing.assert_allclose(b.pose, target, atol=1e-9)
+    np.testing.assert_allclose(a.pose, b.pose, atol=1e-6)
+
+
+def test_sag_matters_for_the_building_robot():
+    robot, target = _robot_and_pose("building")
+    L = _lengths(robot, target)
+    a, b = EQ(robot, L, target), EQ_STRAIGHT(robot, L, target)
+    assert np.linalg.norm(np.asarray(a.pose[:3] - b.pose[:3])) > 0.01  # centimetres
+
+
+def test_platform_stiffness_matches_finite_differences():
+    robot, target = _robot_and_pose("building")
+    L = _lengths(robot, target)
+    pose = target.at[3:].set(jnp.array([0.05, -0.03, 0.1]))
+    K = np.asarray(cdpr.platform_stiffness(robot, pose, L))
+    h = 1e-6
+    base = Rotation.from_rotvec(np.array(pose[3:]))
+    for j in range(6):
+        cols = []
+        for s in (1.0, -1.0):
+            d = np.zeros(6)
+            d[j] = s * h
+            rot = (Rotation.from_rotvec(d[3:]) * base).as_rotvec()  # world-frame rotation
+            p = np.concatenate([np.array(pose[:3]) + d[:3], rot])
+            cols.append(np.asarray(WRENCH(robot, jnp.asarray(p), L)))
+        fd = -(cols[0] - cols[1]) / (2 * h)
+        np.testing.assert_allclose(K[:, j], fd, rtol=1e-5, atol=1e-6 * np.abs(K).max())
+
+
+def test_rotation_matrix_matches_scipy_and_is_smooth_at_zero():
+    for r in ([0.3, -0.2, 0.5], [1e-5, 2e-5, -1e-5], [0.0, 0.0, 2.5]):
+        R = cdpr.rotation_matrix(jnp.array(r))
+        np.testing.assert_allclose(R, Rotation.from_rotvec(r).as_matrix(), atol=1e-14)
+    J = jax.jacfwd(cdpr.rotation_matrix)(jnp.zeros(3))
+    H = jax.hessian(lambda r: cdpr.rotation_matrix(r)[0, 1])(jnp.zeros(3))
+    assert np.all(np.isfinite(J)) and np.all(np.isfinite(H))
+    np.testing.assert_allclose(J[0, 1], [0.0, 0.0, -1.0], atol=1e-15)  # dR/dr = [e]_x
+
+
+@pytest.mark.parametrize("model", ["irvine", "straight"])
+def test_lengths_for_tensions_round_trip(model):
+    robot, target = _robot_and_pose("building")
+    robot = dataclasses.replace(robot, length_offsets=jnp.linspace(-0.02, 0.03, 8))
+    T = jnp.linspace(300.0, 1500.0, 8)
+    L = cdpr.lengths_for_tensions(robot, target, T, cable_model=model)
+    back = cdpr.cable_tensions(robot, target, L, cable_model=model)
+    # length_for_tension stops at a relative 1.8e-12 in 1/L; T amplifies that by ~EA/T.
+    np.testing.assert_allclose(back, T, rtol=1e-8)
+
+
+def test_reduced_calibration_recovers_parameters():
+    # Noise-free equilibria of a perturbed building robot at 12 poses, with tension
+    # sensors; the nominal robot is the initial guess. Tolerances: anchors 1 mm,
+    # offsets 1 mm, EA and mu 1 %.
+    nominal = cdpr.examples.building_robot()
+    rng = np.random.default_rng(1)
+    c = nominal.cable
+    true = dataclasses.replace(
+        nominal,
+        anchors=nominal.anchors + rng.normal(0, 0.02, (8, 3)),
+        length_offsets=jnp.asarray(rng.normal(0, 0.02, 8)),
+        cable=Cable(mu=c.mu * rng.uniform(0.8, 1.2, 8), E=c.E * rng.uniform(0.8, 1.2, 8),
+                    A=c.A, g=c.g),
+    )
+    targets = cdpr.examples.grid_poses(cdpr.examples.building_workspace(), 12, seed=3)
+    cmd = jax.vmap(lambda p: _lengths(nominal, p))(targets)
+    eq = jax.vmap(lambda L, p: EQ(true, L, p))(cmd, targets)
+    assert bool(jnp.all(eq.converged))
+    T = jax.vmap(lambda p, L: cdpr.cable_tensions(true, p, L))(eq.pose, cmd)
+    fit, hist = cdpr.calibrate(nominal, eq.pose, cmd, measured_tensions=T, steps=25)
+    assert float(hist.loss[-1]) < 1e-6 * float(hist.initial_loss)
+    np.testing.assert_allclose(fit.anchors, true.anchors, atol=1e-3)
+    np.testing.assert_allclose(fit.length_offsets, true.length_offsets, atol=1e-3)
+    np.testing.assert_allclose(fit.cable.EA, true.cable.EA, rtol=1e-2)
+    np.testing.assert_allclose(fit.cable.mu, true.cable.mu, rtol=1e-2)
+
+
+def test_bad_options_raise():
+    robot, target = _robot_and_pose("lab")
+    with pytest.raises(ValueError, match="cable_model"):
+        cdpr.wrench(robot, target, jnp.ones(8), cable_model="catenary")
+    with pytest.raises(ValueError, match="params"):
+        cdpr.calibrate(robot, target[None], jnp.ones((1, 8)), params=("mass",))

@@ -1,0 +1,140 @@
+"""length_for_tension and min_tension: round trips through solve, limits, derivatives."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from scipy.optimize import brentq
+
+import jaxcable
+from jaxcable import Cable, Status, testsets
+
+STEEL = Cable(mu=0.079, E=100e9, A=4e-6 * np.pi)
+
+solve = jax.jit(jaxcable.solve)
+min_tension = jax.jit(jaxcable.min_tension)
+length_info = jax.jit(lambda x, z, T, c: jaxcable.length_for_tension(x, z, T, c, return_info=True))
+
+
+def _taut_branch_sets(n, seed):
+    """Every regime set, restricted to the taut branch L < L* (the documented domain)."""
+    names = ["chapter", "upward", "horizontal", "taut", "soft", "mooring", "tiny"]
+    sets = testsets.all_sets(n, seed)
+    fields = ("x", "z", "L", "mu", "E", "A", "g")
+    s = {f: np.concatenate([getattr(sets[k], f) for k in names]) for f in fields}
+    _, L_star = min_tension(s["x"], s["z"], Cable(s["mu"], s["E"], s["A"], s["g"]))
+    keep = np.asarray(s["L"] < np.asarray(L_star))
+    return {f: v[keep] for f, v in s.items()}
+
+
+def test_round_trip_across_regimes():
+    s = _taut_branch_sets(60, seed=2)
+    assert s["x"].shape[0] > 100
+    cable = Cable(s["mu"], s["E"], s["A"], s["g"])
+    T = np.asarray(solve(s["x"], s["z"], s["L"], cable).T)
+    info = length_info(s["x"], s["z"], T, cable)
+    assert np.all(np.asarray(info.converged))
+    np.testing.assert_allclose(np.asarray(info.L), s["L"], rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(info.T), T, rtol=1e-10)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    x=st.floats(0.05, 30.0),
+    angle=st.floats(-1.5, 1.5),
+    stretch=st.floats(-0.3, 2e-3),
+    EA=st.floats(1e3, 1e7),
+    mu=st.floats(1e-3, 3.0),
+)
+def test_round_trip_property(x, angle, stretch, EA, mu):
+    """L -> solve -> T -> length_for_tension -> L on the taut branch; above it, the length
+    found gives the same T and lies on the taut branch."""
+    z = x * np.tan(angle)
+    chord = np.hypot(x, z)
+    L = chord * (1.0 - stretch)
+    cable = Cable(mu, EA, 1.0)
+    T_min, L_star = (float(v) for v in min_tension(x, z, cable))
+    T = float(solve(x, z, L, cable).T)
+    assume(T > T_min * (1 + 1e-6))
+    info = length_info(x, z, T, cable)
+    assert bool(info.converged)
+    if L < L_star:
+        np.testing.assert_allclose(float(info.L), L, rtol=1e-8)
+    else:  # the slack-branch length has a taut-branch twin with the same end tension
+        assert float(info.L) <= L_star * (1 + 1e-6)
+        np.testing.assert_allclose(float(info.T), T, rtol=1e-10)
+
+
+def test_min_tension_analytic_and_dense_sampling():
+    # Nearly inextensible cable, ends at one height: c tanh c = 1 (see the docstring).
+    c = brentq(lambda c: c * np.tanh(c) - 1.0, 0.5, 2.0)
+    x = 4.0
+    stiff = Cable(0.079, 1e20, 1.0)
+    T_min, L_star = min_tension(np.array([x]), np.array([0.0]), stiff)
+    w = float(stiff.w)
+    np.testing.assert_allclose(float(T_min[0]), w * x * np.cosh(c) / (2 * c), rtol=1e-10)
+    np.testing.assert_allclose(float(L_star[0]), x * np.sinh(c) / c, rtol=1e-7)
+    # Elastic cables: no length on a dense grid has a smaller end tension.
+    xs, zs = np.array([3.0, 0.5, 2.0]), np.array([-2.0, 4.0, -0.1])
+    soft = Cable(0.5, 2e3, 1.0)
+    T_min, L_star = (np.asarray(v) for v in min_tension(xs, zs, soft))
+    for i in range(3):
+        grid = np.asarray(L_star[i]) * np.linspace(0.9, 1.1, 2001)
+        T_grid = np.asarray(
+            solve(np.full_like(grid, xs[i]), np.full_like(grid, zs[i]), grid, soft).T
+        )
+        assert T_min[i] <= T_grid.min() * (1 + 1e-12)
+        assert T_min[i] >= T_grid.min() * (1 - 1e-6)
+
+
+def test_out_of_range_tension():
+    with pytest.raises(ValueError, match="T must exceed the minimum end tension T_min"):
+        jaxcable.length_for_tension(3.0, -2.0, 0.5, STEEL)
+    with pytest.raises(ValueError, match="T must be > 0"):
+        jaxcable.length_for_tension(3.0, -2.0, -1.0, STEEL)
+    with pytest.raises(ValueError, match="x"):
+        jaxcable.length_for_tension(-3.0, -2.0, 10.0, STEEL)
+    # Traced: the out-of-range lane is NaN and flagged, the other lane is unaffected.
+    info = length_info(np.array([3.0, 3.0]), np.array([-2.0, -2.0]), np.array([0.5, 50.0]), STEEL)
+    assert np.isnan(float(info.L[0])) and int(info.status[0]) == Status.INVALID_INPUT
+    assert int(info.status[1]) == Status.OK
+    T = float(solve(3.0, -2.0, float(info.L[1]), STEEL).T)
+    np.testing.assert_allclose(T, 50.0, rtol=1e-12)
+
+
+def test_derivatives_match_finite_differences():
+    """grad of L in (x, z, T, mu, E) against central differences of the eager function."""
+    args = np.array([3.0, -2.0, 40.0, 0.079, 1e6])
+
+    def L_of(a):
+        return jaxcable.length_for_tension(a[0], a[1], a[2], Cable(a[3], a[4], 1.0))
+
+    grad = np.asarray(jax.jit(jax.grad(L_of))(jnp.asarray(args)))
+    L_jit = jax.jit(L_of)
+    for i in range(args.size):
+        h = 1e-5 * abs(args[i])
+        up, down = args.copy(), args.copy()
+        up[i] += h
+        down[i] -= h
+        fd = (float(L_jit(up)) - float(L_jit(down))) / (2 * h)
+        np.testing.assert_allclose(grad[i], fd, rtol=1e-6, atol=1e-12)
+    # Second order through the same implicit rule (forward over reverse).
+    hess = np.asarray(jax.jit(jax.hessian(L_of))(jnp.asarray(args)))
+    h = 1e-4 * args[2]
+    e2 = np.eye(5)[2] * h
+    g_up = np.asarray(jax.jit(jax.grad(L_of))(jnp.asarray(args + e2)))
+    g_dn = np.asarray(jax.jit(jax.grad(L_of))(jnp.asarray(args - e2)))
+    np.testing.assert_allclose(hess[2], (g_up - g_dn) / (2 * h), rtol=1e-5, atol=1e-14)
+
+
+def test_float32_round_trip_and_vmap():
+    x = jnp.asarray([3.0, 5.0, 1.0], jnp.float32)
+    z = jnp.asarray([-2.0, 1.0, -0.5], jnp.float32)
+    L = jnp.asarray([3.6, 5.1, 1.1], jnp.float32)
+    cable = Cable(jnp.float32(0.079), jnp.float32(100e9), jnp.float32(4e-6 * np.pi))
+    T = jaxcable.solve(x, z, L, cable).T
+    L_back = jax.jit(jax.vmap(lambda a, b, t: jaxcable.length_for_tension(a, b, t, cable)))(x, z, T)
+    assert L_back.dtype == jnp.float32
+    np.testing.assert_allclose(np.asarray(L_back), np.asarray(L), rtol=1e-5)

@@ -1,0 +1,194 @@
+"""Robustness (issue 3): every regime converges, bounded worst case, accuracy, bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import relative_force_error
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import jaxcable
+from jaxcable._model import chord_excess, residual
+from jaxcable.reference import reference_tension
+
+SETS = jaxcable.testsets.all_sets(2_000, seed=5)
+SOLVE = jax.jit(jaxcable.solve, static_argnames=("method",))
+
+
+@pytest.mark.parametrize("method", ["secant", "newton"])
+@pytest.mark.parametrize("name", list(SETS))
+def test_every_regime_converges_with_bounded_worst_case(name, method):
+    s = SETS[name]
+    sol = SOLVE(s.x, s.z, s.L, s.cable, method=method)
+    assert bool(jnp.all(sol.converged)), name
+    worst = int(sol.iterations.max())
+    assert worst <= (5 if name == "chapter" else 8), (name, worst)
+    x, z = jaxcable.forward(sol.Fx, sol.Fz, s.L, s.cable)
+    err = np.maximum(np.abs(np.asarray(x) - s.x), np.abs(np.asarray(z) - s.z)) / s.L
+    assert err.max() <= 1e-12, (name, err.max())
+
+
+@pytest.mark.parametrize("name", list(SETS))
+def test_tension_against_50_digit_reference(name):
+    s = SETS[name]
+    idx = np.random.default_rng(0).choice(len(s), 12, replace=False)
+    sol = SOLVE(
+        s.x[idx],
+        s.z[idx],
+        s.L[idx],
+        jax.tree_util.tree_map(lambda a: a[idx], s.cable),
+        method="secant",
+    )
+    w, EA = s.mu[idx] * s.g[idx], s.E[idx] * s.A[idx]
+    for j, i in enumerate(idx):
+        start = (float(sol.Fx[j]) * (1 + 1e-7), float(sol.Fz[j]) + 1e-7 * float(sol.T[j]))
+        Fx, Fz = reference_tension(s.x[i], s.z[i], s.L[i], w[j], EA[j], start, dps=40)
+        err = relative_force_error(sol.Fx[j], sol.Fz[j], float(Fx), float(Fz))
+        assert err <= 1e-11, (name, i, err)
+
+
+@st.composite
+def cables(draw):
+    """Any valid cable of the stated domain: inclination, chord/L from slack to stretched,
+    soft to stiff, tiny to mooring-size."""
+    L = draw(st.floats(1e-3, 2e3))
+    angle = draw(st.floats(-np.pi / 2, np.pi / 2))
+    ratio = draw(st.one_of(st.floats(1e-4, 1.0), st.floats(0.9999, 1.0003)))
+    eps = 10.0 ** draw(st.floats(-14, 0))
+    w = 10.0 ** draw(st.floats(-4, np.log10(3e3)))
+    x = max(L * ratio * np.cos(angle), 1e-6 * L)
+    z = L * ratio * np.sin(angle)
+    return x, z, L, w, w * L / (2 * eps)
+
+
+@settings(max_examples=150, deadline=None)
+@given(cables())
+def test_property_converges_round_trips_and_gradients_are_finite(case):
+    x, z, L, w, EA = case
+    cable = jaxcable.Cable(w / 9.81, EA, 1.0)
+    sol = SOLVE(x, z, L, cable, method="secant")
+    assert bool(sol.converged) and int(sol.iterations) <= 8
+    xr, zr = jaxcable.forward(sol.Fx, sol.Fz, L, cable)
+    assert abs(float(xr) - x) <= 1e-12 * L and abs(float(zr) - z) <= 1e-12 * L
+    grads = GRAD_FX(jnp.array([x, z, L, w / 9.81, EA]))
+    assert bool(jnp.all(jnp.isfinite(grads)))
+
+
+def _fx_of(values):
+    x, z, L, mu, EA = values
+    return jaxcable.solve(x, z, L, jaxcable.Cable(mu, EA, 1.0)).Fx
+
+
+GRAD_FX = jax.jit(jax.grad(_fx_of))
+
+
+@settings(max_examples=100, deadline=None)
+@given(cables(), st.lists(st.floats(1e-8, 50.0), min_size=2, max_size=2, unique=True))
+def test_property_residual_is_strictly_increasing(case, psis):
+    x, z, L, w, EA = case
+    eps = w * L / (2 * EA)
+    lo, hi = sorted(psis)
+    rm1 = chord_excess(jnp.float64(x), jnp.float64(z), jnp.float64(L))
+    g_lo, g_hi = (residual(jnp.float64(p), x / L, z / L, eps, rm1) for p in (lo, hi))
+    assert float(g_lo) < float(g_hi)
+
+
+def test_taut_limit_and_k_equals_one_have_finite_gradients():
+    L = 10.0
+    for ratio in (1 - 1e-4, 1 - 1e-12, 1.0, 1 + 1e-12, 1 + 3e-4):
+        for angle in (0.0, 0.7, -1.4):
+            x, z = L * ratio * np.cos(angle), L * ratio * np.sin(angle)
+            g = GRAD_FX(jnp.array([x, z, L, 0.079, 1.2566e6]))
+            assert bool(jnp.all(jnp.isfinite(g))), (ratio, angle, g)
+    # k = 1 exactly: the chord equals L horizontally (the two guess branches meet)
+    g = GRAD_FX(jnp.array([3.0, 4.0, 5.0, 0.079, 1.2566e6]))
+    assert bool(jnp.all(jnp.isfinite(g)))
+
+
+def test_no_overflow_for_extremely_slack_cables():
+    for x_over_L in (1e-6, 1e-30, 1e-200):
+        sol = SOLVE(x_over_L * 10.0, -1.0, 10.0, jaxcable.Cable(0.079, 1e11, 1e-5), method="secant")
+        assert bool(sol.converged) and np.isfinite(float(sol.Fx)) and float(sol.Fx) > 0
+
+
+@pytest.mark.parametrize(
+    ("name", "bad"),
+    [
+        ("x", 0.0),
+        ("x", -1.0),
+        ("L", 0.0),
+        ("z", np.nan),
+        ("mu", -0.1),
+        ("E", 0.0),
+        ("A", np.inf),
+        ("g", 0.0),
+    ],
+)
+def test_eager_invalid_input_raises_naming_the_argument(name, bad):
+    args = {"x": 5.0, "z": -2.0, "L": 8.0, "mu": 0.079, "E": 1e11, "A": 1e-5, "g": 9.81}
+    args[name] = bad
+    with pytest.raises(ValueError, match=rf"\b{name} must be"):
+        jaxcable.solve(
+            args["x"],
+            args["z"],
+            args["L"],
+            jaxcable.Cable(args["mu"], args["E"], args["A"], args["g"]),
+        )
+
+
+def test_invalid_lanes_under_jit_are_data_and_leave_others_bit_identical():
+    x = np.array([5.0, 0.0, 5.0, -1.0, 5.0, 5.0])
+    z = np.array([-2.0, -2.0, np.nan, -2.0, -2.0, -2.0])
+    L = np.array([8.0, 8.0, 8.0, 8.0, 8.0, -8.0])
+    cable = jaxcable.Cable(0.079, 1e11, 1e-5)
+    sol = SOLVE(x, z, L, cable, method="secant")
+    good = np.array([True, False, False, False, True, False])
+    assert np.array_equal(np.asarray(sol.converged), good)
+    assert np.all(np.asarray(sol.status)[~good] == jaxcable.Status.INVALID_INPUT)
+    assert np.all(np.isnan(np.asarray(sol.Fx)[~good]))
+    alone = SOLVE(x[good], z[good], L[good], cable, method="secant")
+    assert np.array_equal(np.asarray(sol.Fx)[good], np.asarray(alone.Fx))
+    assert np.array_equal(np.asarray(sol.Fz)[good], np.asarray(alone.Fz))
+
+    def loss(L, x, z):
+        s = jaxcable.solve(x, z, L, cable)
+        return jnp.sum(jnp.where(s.converged, s.Fx, 0.0))
+
+    g = jax.jit(jax.grad(loss))(L, x, z)
+    assert bool(jnp.all(jnp.isfinite(g))) and np.all(np.asarray(g)[~good] == 0)
+
+
+def test_float32_with_x64_disabled_has_no_nan_anywhere():
+    """A fresh process with x64 off: every regime converges, finite, float32 accuracy."""
+    script = textwrap.dedent(
+        """
+        import json, jax, jax.numpy as jnp, numpy as np, jaxcable
+        assert not jax.config.jax_enable_x64
+        out = {}
+        for name, s in jaxcable.testsets.all_sets(500, seed=2).items():
+            sol = jax.jit(jaxcable.solve)(s.x, s.z, s.L, s.cable)
+            fin = np.isfinite(np.asarray(sol.Fx)) & np.isfinite(np.asarray(sol.Fz))
+            x, z = jaxcable.forward(sol.Fx, sol.Fz, s.L.astype(np.float32), s.cable)
+            rt = np.max(np.maximum(np.abs(np.asarray(x) - s.x), np.abs(np.asarray(z) - s.z)) / s.L)
+            conv = int(np.asarray(sol.converged).sum())
+            out[name] = [str(sol.Fx.dtype), int(fin.sum()), conv, float(rt)]
+        print(json.dumps(out))
+        """
+    )
+    import json
+
+    env = {"JAX_ENABLE_X64": "0", "JAX_PLATFORMS": "cpu", "PATH": "", "HOME": "/tmp"}
+    res = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env=env, check=True
+    )
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    for name, (dtype, finite, converged, rt) in out.items():
+        assert dtype == "float32" and finite == 500 and converged == 500, (name, out[name])
+        assert rt < 1e-5, (name, rt)

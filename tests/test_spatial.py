@@ -1,0 +1,290 @@
+"""3-D cable forces and stiffness matrices (section 8 of the specification)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxcable
+from jaxcable import Cable, testsets
+
+STEEL = Cable(mu=0.079, E=100e9, A=4e-6 * np.pi)
+EPS64 = float(np.finfo(np.float64).eps)
+
+forces_3d = jax.jit(jaxcable.cable_forces_3d)
+solve = jax.jit(jaxcable.solve)
+stiffness = jax.jit(jaxcable.stiffness)
+stiffness_3d = jax.jit(jaxcable.stiffness_3d)
+
+
+def _total(P, B, L, up):
+    f_B, f_P, _ = jaxcable.cable_forces_3d(P, B, L, STEEL, up)
+    return jnp.sum(f_B * f_B) + jnp.sum(f_P)
+
+
+grad_total = jax.jit(jax.grad(_total, argnums=1))
+
+
+def random_frames(rng, n):
+    """Random unit ``up`` vectors and a random unit horizontal direction ``e`` for each."""
+    up = rng.normal(size=(n, 3))
+    up /= np.linalg.norm(up, axis=1, keepdims=True)
+    e = rng.normal(size=(n, 3))
+    e -= np.sum(e * up, axis=1, keepdims=True) * up
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    return up, e
+
+
+def mixed_set(n, seed):
+    sets = testsets.all_sets(n, seed)
+    names = ["chapter", "upward", "horizontal", "near_vertical", "slack", "soft", "mooring"]
+    parts = [sets[k] for k in names]
+
+    def cat(field):
+        return np.concatenate([getattr(p, field) for p in parts])
+
+    return {f: cat(f) for f in ("x", "z", "L", "mu", "E", "A", "g")}
+
+
+def test_agrees_with_rotated_planar_solve():
+    rng = np.random.default_rng(1)
+    s = mixed_set(40, seed=3)
+    n = s["x"].shape[0]
+    cable = Cable(mu=s["mu"], E=s["E"], A=s["A"], g=s["g"])
+    up, e = random_frames(rng, n)
+    # A random length for up (it is normalised) and a random exit point.
+    scale = rng.uniform(0.2, 5.0, size=(n, 1))
+    P = rng.uniform(-20.0, 20.0, size=(n, 3))
+    B = P + s["x"][:, None] * e + s["z"][:, None] * up
+    # Reference: the planar solve at the offsets the points really have (long double).
+    d = B.astype(np.longdouble) - P.astype(np.longdouble)
+    upl = up.astype(np.longdouble)
+    z_ref = np.sum(d * upl, axis=1)
+    dh = d - z_ref[:, None] * upl
+    x_ref = np.sqrt(np.sum(dh * dh, axis=1))
+    e_ref = (dh / x_ref[:, None]).astype(np.float64)
+    x_ref, z_ref = x_ref.astype(np.float64), z_ref.astype(np.float64)
+    sol = solve(x_ref, z_ref, s["L"], cable)
+    want_B = -(np.asarray(sol.Fx)[:, None] * e_ref + np.asarray(sol.Fz)[:, None] * up)
+    want_P = np.asarray(sol.Fx)[:, None] * e_ref + np.asarray(sol.Fz_O)[:, None] * up
+
+    f_B, f_P, sol3 = forces_3d(P, B, s["L"], cable, up * scale)
+    assert np.all(np.asarray(sol3.converged))
+    # Rounding of the 3-D geometry moves (x, z) by a few ulp of |P| + |B|; the force moves
+    # by the stiffness times that: scale the tolerance by it.
+    K = np.abs(np.asarray(stiffness(x_ref, z_ref, s["L"], cable))).max(axis=(1, 2))
+    size = np.abs(P).max(axis=1) + np.abs(B).max(axis=1)
+    tol = 64 * EPS64 * (np.linalg.norm(want_B, axis=1) + c_w(cable) * s["L"] + K * size)
+    assert np.all(np.linalg.norm(np.asarray(f_B) - want_B, axis=1) <= tol)
+    assert np.all(np.linalg.norm(np.asarray(f_P) - want_P, axis=1) <= tol)
+    # The supports carry the weight of the cable.
+    weight = -(s["mu"] * s["g"] * s["L"])[:, None] * up
+    np.testing.assert_allclose(np.asarray(f_B + f_P), weight, rtol=1e-9, atol=0)
+
+
+def c_w(cable):
+    return np.asarray(cable.mu) * np.asarray(cable.g)
+
+
+@pytest.mark.parametrize("slack", [True, False])
+def test_vertical_limit(slack):
+    """B directly above or below P (offsets 0 .. 1e-9 m): finite, continuous, and equal to the
+    planar solve at that offset (at 1e-40 L for an exactly vertical cable)."""
+    rng = np.random.default_rng(7 + slack)
+    n = 24
+    up, e = random_frames(rng, n)
+    L = rng.uniform(0.5, 20.0, n)
+    sign = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)  # B above P, then below
+    z = sign * L * (rng.uniform(0.1, 0.95, n) if slack else 1.0 + rng.uniform(1e-6, 1e-4, n))
+    offset = np.concatenate([np.zeros(n // 3), 10.0 ** rng.uniform(-30, -9, n - n // 3)])
+    P = np.zeros((n, 3)) if slack else rng.uniform(-3.0, 3.0, (n, 3))
+    # Axis-aligned frames for the exact-zero offsets so that d_h is exactly 0 there.
+    up[: n // 3] = np.array([0.0, 0.0, 1.0])
+    e[: n // 3] = np.array([1.0, 0.0, 0.0])
+    B = P + offset[:, None] * e + z[:, None] * up
+    f_B, f_P, sol3 = forces_3d(P, B, L, STEEL, up)
+    assert np.all(np.isfinite(np.asarray(f_B))) and np.all(np.asarray(sol3.converged))
+    z3 = np.sum((B - P) * up, axis=1)
+    x_planar = np.maximum(offset, 1e-40 * L)
+    sol = solve(x_planar, z3, L, STEEL)
+    wL = float(STEEL.w) * L  # the scale of the vertical forces (Fz can cancel to ~0)
+    for got, want in ((sol3.Fz, sol.Fz), (sol3.Fz_O, sol.Fz_O)):
+        got, want = np.asarray(got), np.asarray(want)
+        assert np.all(np.abs(got - want) <= 1e-10 * (np.abs(want) + wL))
+    horizontal = np.asarray(f_B) + np.asarray(sol3.Fz)[:, None] * up
+    assert np.all(np.linalg.norm(horizontal, axis=1) <= 1e-8 * np.abs(np.asarray(sol.Fz)) + 1e-300)
+    assert np.all(np.asarray(sol3.Fx)[: n // 3] == 0.0)
+    # Continuity: a further 1e-9 m sideways changes the force by at most that times the
+    # lateral stiffness Fx/x, which is below (tension / chord) for a stretched cable and
+    # below w/2 for a slack one (Fx/x = w / (2 (eps + psi))).
+    B_off = B + 1e-9 * e
+    f_B_off = np.asarray(forces_3d(P, B_off, L, STEEL, up)[0])
+    change = np.linalg.norm(f_B_off - np.asarray(f_B), axis=1)
+    tension = np.maximum(np.linalg.norm(np.asarray(f_B), axis=1), np.linalg.norm(f_P, axis=1))
+    assert np.all(change <= 2e-9 * (tension / np.abs(z) + float(STEEL.w)))
+    # Finite derivatives: the stiffness, and reverse mode through the 3-D map.
+    J = np.asarray(stiffness_3d(P, B, L, STEEL, up))
+    assert np.all(np.isfinite(J))
+
+    grad = np.asarray(grad_total(P, B, L, up))
+    assert np.all(np.isfinite(grad))
+
+
+def test_vertical_limit_float32():
+    P = jnp.zeros((3, 3), jnp.float32)
+    B = jnp.array([[0.0, 0.0, -2.0], [1e-9, 0.0, -2.0], [0.0, 0.0, 3.0]], jnp.float32)
+    L = jnp.full(3, 2.5, jnp.float32)
+    cable = Cable(jnp.float32(0.079), jnp.float32(100e9), jnp.float32(4e-6 * np.pi))
+    f_B, f_P, sol = forces_3d(P, B, L, cable)
+    assert f_B.dtype == jnp.float32 and sol.Fz.dtype == jnp.float32
+    assert np.all(np.isfinite(np.asarray(f_B))) and np.all(np.asarray(sol.converged))
+    J = stiffness_3d(P, B, L, cable)
+    assert J.dtype == jnp.float32 and np.all(np.isfinite(np.asarray(J)))
+    ref = solve(np.array([1e-40, 1e-9, 1e-40]), np.array([-2.0, -2.0, 3.0]), np.full(3, 2.5), STEEL)
+    np.testing.assert_allclose(np.asarray(sol.Fz), np.asarray(ref.Fz), rtol=1e-5)
+
+
+def test_gradient_matches_finite_differences():
+    """Reverse-mode gradient of a scalar of both forces vs central differences in B, P, L."""
+    rng = np.random.default_rng(11)
+    up, e = random_frames(rng, 1)
+    P = jnp.asarray(rng.uniform(-2, 2, 3))
+    B = P + 3.0 * jnp.asarray(e[0]) - 1.5 * jnp.asarray(up[0])
+    L = jnp.asarray(3.6)
+    weights = jnp.asarray(rng.normal(size=(2, 3)))
+    upj = jnp.asarray(up[0])
+
+    @jax.jit
+    def scalar(P, B, L):
+        fb, fp, _ = jaxcable.cable_forces_3d(P, B, L, STEEL, upj)
+        return jnp.sum(weights[0] * fb) + jnp.sum(weights[1] * fp)
+
+    grads = jax.jit(jax.grad(scalar, argnums=(0, 1, 2)))(P, B, L)
+    h = 1e-6
+    for k, arg in enumerate((P, B, L)):
+        flat = np.atleast_1d(np.asarray(arg))
+        for i in range(flat.size):
+            step = np.zeros_like(flat)
+            step[i] = h
+            args = [P, B, L]
+            shape = np.shape(arg)
+            args[k] = jnp.asarray((flat + step).reshape(shape))
+            up_v = scalar(*args)
+            args[k] = jnp.asarray((flat - step).reshape(shape))
+            fd = (up_v - scalar(*args)) / (2 * h)
+            np.testing.assert_allclose(np.atleast_1d(grads[k])[i], fd, rtol=1e-6, atol=1e-6)
+
+
+def test_stiffness_finite_differences_and_symmetry():
+    sets = testsets.all_sets(30, seed=5)
+    s = {
+        f: np.concatenate([getattr(sets[k], f) for k in ("chapter", "upward", "slack", "soft")])
+        for f in ("x", "z", "L", "mu", "E", "A", "g")
+    }
+    cable = Cable(mu=s["mu"], E=s["E"], A=s["A"], g=s["g"])
+    K = np.asarray(stiffness(s["x"], s["z"], s["L"], cable))
+    assert K.shape == (s["x"].shape[0], 2, 2)
+    # Steps well inside the scales on which the forces vary: x (slack, near-vertical) and
+    # the chord's distance from L (near-taut).
+    gap = np.abs(s["L"] - np.hypot(s["x"], s["z"]))
+    h = 1e-3 * np.minimum(np.minimum(s["x"], s["L"]), np.maximum(gap, 1e-7 * s["L"]))
+
+    def F(x, z):
+        sol = solve(x, z, s["L"], cable)
+        return np.stack([np.asarray(sol.Fx), np.asarray(sol.Fz)], axis=-1)
+
+    # Fourth-order central differences (Richardson) in x and in z.
+    for j, (dx, dz) in enumerate(((h, 0 * h), (0 * h, h))):
+        fd = (
+            8 * (F(s["x"] + dx, s["z"] + dz) - F(s["x"] - dx, s["z"] - dz))
+            - (F(s["x"] + 2 * dx, s["z"] + 2 * dz) - F(s["x"] - 2 * dx, s["z"] - 2 * dz))
+        ) / (12 * h[:, None])
+        scale = np.abs(K).max(axis=(1, 2))[:, None]
+        assert np.all(np.abs(K[:, :, j] - fd) <= 1e-6 * scale)
+    # A conservative cable has a symmetric stiffness (an independent physical property).
+    scale = np.abs(K).max(axis=(1, 2))
+    assert np.all(np.abs(K[:, 0, 1] - K[:, 1, 0]) <= 1e-8 * scale)
+
+
+def test_stiffness_matches_moorpy():
+    catenary = pytest.importorskip("moorpy.Catenary").catenary
+    cases = [(2.0, -1.0, 2.5), (5.0, 2.0, 6.0), (3.0, -4.0, 5.001), (10.0, -1.0, 10.2)]
+    K = np.asarray(stiffness(*(np.array(c) for c in zip(*cases, strict=True)), STEEL))
+    for (x, z, L), K_i in zip(cases, K, strict=True):
+        *_, info = catenary(
+            x, z, L, float(STEEL.EA), float(STEEL.w), CB=-1e4, Tol=1e-12, MaxIter=200
+        )
+        np.testing.assert_allclose(K_i, info["stiffnessB"], rtol=1e-6)
+
+
+def test_stiffness_3d_finite_differences_and_planar_form():
+    rng = np.random.default_rng(13)
+    n = 6
+    up, e = random_frames(rng, n)
+    side = np.cross(up, e)
+    P = rng.uniform(-5, 5, (n, 3))
+    x = rng.uniform(0.5, 4.0, n)
+    z = rng.uniform(-4.0, 2.0, n)
+    L = np.hypot(x, z) * rng.uniform(1.0, 1.3, n)
+    B = P + x[:, None] * e + z[:, None] * up
+    J = np.asarray(stiffness_3d(P, B, L, STEEL, up))
+    # Central differences of the force on B.
+    h = 1e-6
+    fd = np.empty_like(J)
+    for j in range(3):
+        step = np.zeros(3)
+        step[j] = h
+        plus = np.asarray(forces_3d(P, B + step, L, STEEL, up)[0])
+        minus = np.asarray(forces_3d(P, B - step, L, STEEL, up)[0])
+        fd[:, :, j] = (plus - minus) / (2 * h)
+    scale = np.abs(J).max(axis=(1, 2))[:, None, None]
+    assert np.all(np.abs(J - fd) <= 1e-6 * scale)
+    np.testing.assert_allclose(J, np.swapaxes(J, 1, 2), rtol=0, atol=1e-9 * scale.max())
+    # The closed form of the docstring from the planar stiffness.
+    K = np.asarray(stiffness(x, z, L, STEEL))
+    Fx = np.asarray(solve(x, z, L, STEEL).Fx)
+
+    def outer(a, b):
+        return a[:, :, None] * b[:, None, :]
+
+    K3 = (
+        K[:, 0, 0, None, None] * outer(e, e)
+        + K[:, 0, 1, None, None] * outer(e, up)
+        + K[:, 1, 0, None, None] * outer(up, e)
+        + K[:, 1, 1, None, None] * outer(up, up)
+        + (Fx / x)[:, None, None] * outer(side, side)
+    )
+    np.testing.assert_allclose(J, -K3, rtol=0, atol=1e-10 * scale.max())
+
+
+def test_broadcasting_vmap_and_batch_agree():
+    rng = np.random.default_rng(17)
+    P = rng.uniform(-1, 1, (4, 3))
+    B = rng.uniform(-1, 1, (4, 3)) + np.array([3.0, 0.0, -2.0])
+    L = np.full(4, 4.5)
+    f_B, f_P, _ = forces_3d(P, B, L, STEEL)
+    # One exit point for all four, a scalar L, and the material as arrays: same answers.
+    f_B1, _, _ = forces_3d(P[0], B, 4.5, Cable(np.full(4, 0.079), 100e9, STEEL.A))
+    single = jax.jit(jax.vmap(lambda p, b: jaxcable.cable_forces_3d(p, b, 4.5, STEEL)[0]))
+    P_same = np.broadcast_to(P[0], P.shape)
+    np.testing.assert_allclose(np.asarray(single(P_same, B)), np.asarray(f_B1), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(single(P, B)), np.asarray(f_B), rtol=1e-12)
+    assert f_P.shape == (4, 3)
+
+
+def test_invalid_input():
+    with pytest.raises(ValueError, match="B\\[1\\]"):
+        jaxcable.cable_forces_3d(np.zeros(3), np.array([1.0, np.nan, 0.0]), 2.0, STEEL)
+    with pytest.raises(ValueError, match="L"):
+        jaxcable.cable_forces_3d(np.zeros(3), np.ones(3), -2.0, STEEL)
+    with pytest.raises(ValueError, match="up"):
+        jaxcable.cable_forces_3d(np.zeros(3), np.ones(3), 2.0, STEEL, up=(0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="last axis"):
+        jaxcable.cable_forces_3d(np.zeros(2), np.ones(3), 2.0, STEEL)
+    # Traced: the bad lane is NaN with INVALID_INPUT, the other lane is unaffected.
+    B = np.array([[1.0, 0.0, -1.0], [1.0, np.nan, -1.0]])
+    f_B, _, sol = forces_3d(np.zeros((2, 3)), B, np.array([2.0, 2.0]), STEEL)
+    assert np.all(np.isfinite(np.asarray(f_B[0]))) and np.all(np.isnan(np.asarray(f_B[1])))
+    assert [jaxcable.status_word(c) for c in np.asarray(sol.status)] == ["ok", "invalid_input"]
+    J = stiffness_3d(np.zeros((2, 3)), B, np.array([2.0, 2.0]), STEEL)
+    assert np.all(np.isfinite(np.asarray(J[0]))) and np.all(np.isnan(np.asarray(J[1])))
