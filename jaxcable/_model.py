@@ -128,8 +128,8 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1):
       term is small near a taut root and computed to full relative accuracy, given
       ``rm1 = r^2 - 1`` from :func:`chord_excess`, so the root has full relative accuracy
       even where ``psi`` is tiny.
-    * ``psi > PSI_SPLIT``: ``log(u^2 + v^2)`` from ``log u`` (``log sinh psi = psi +
-      log1p(-exp(-2 psi)) - log 2``), which cannot overflow.
+    * ``psi > PSI_SPLIT``: ``log(u^2 + v^2) = 2 psi + log((u^2 + v^2) exp(-2 psi))``, one
+      logarithm of terms that cannot overflow.
 
     Arguments are the normalised geometry ``x_m = x/L``, ``z_m = z/L``, the strain
     parameter ``eps = w L / (2 EA)`` and ``rm1 = x_m^2 + z_m^2 - 1``.
@@ -152,14 +152,16 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1):
     f_ok = f > -1.0
     g_small = jnp.where(f_ok, jnp.log1p(_where_safe(f_ok, f, 0.0)), -jnp.inf)
 
+    # log(u^2 + v^2) = 2 psi + log(u^2 exp(-2 psi) + v^2 exp(-2 psi)): one log, and
+    # u^2 exp(-2 psi) = (x_m (1 - exp(-2 psi)) / (2 (eps + psi)))^2 cannot overflow.
     psi_l = jnp.where(small, 2.0 * PSI_SPLIT, psi)
-    log_u2 = 2.0 * (jnp.log(x_m) + log_sinh(psi_l) - jnp.log(eps + psi_l))
-    v2 = (z_m * h) ** 2
-    has_v = v2 > 0
-    log_v2 = jnp.where(has_v, jnp.log(_where_safe(has_v, v2)), -jnp.inf)
-    g_large = jnp.logaddexp(log_u2, log_v2)
+    e2 = jnp.exp(-2.0 * psi_l)  # not 1 + em1, which has lost its digits for large psi
+    h_l = jnp.where(small, 1.0, h)
+    u2_scaled = (x_m * (1.0 - e2) / (2.0 * (eps + psi_l))) ** 2
+    v2_scaled = (z_m * h_l) ** 2 * e2
+    g_large = 2.0 * psi_l + jnp.log(u2_scaled + v2_scaled)
     scale_small = (jnp.abs(rm1) + jnp.abs(x_term) + jnp.abs(z_term)) / jnp.where(f_ok, 1.0 + f, 1.0)
-    scale_large = 1.0 + jnp.abs(log_u2)
+    scale_large = 1.0 + 4.0 * psi_l
     G = jnp.where(small, g_small, g_large)
     return G, jnp.where(small, scale_small, scale_large)
 

@@ -124,7 +124,7 @@ def solve(
 
     Note:
         As ``x -> 0`` the cable hangs vertically: ``Fx -> 0`` like ``w x / (2 (eps + psi))``
-        and psi grows like ``log(1/x)``; the solve stays accurate down to ``x/L ~ 1e-200``
+        and psi grows like ``log(1/x)``; the solve stays accurate down to ``x/L ~ 1e-100``
         (tested), but ``x = 0`` itself is outside the model (15.2) and reported as invalid.
     """
     check_options(method, basis, algorithm, max_iter)

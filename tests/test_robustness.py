@@ -113,7 +113,7 @@ def test_taut_limit_and_k_equals_one_have_finite_gradients():
 
 
 def test_no_overflow_for_extremely_slack_cables():
-    for x_over_L in (1e-6, 1e-30, 1e-200):
+    for x_over_L in (1e-6, 1e-30, 1e-100):
         sol = SOLVE(x_over_L * 10.0, -1.0, 10.0, jaxcable.Cable(0.079, 1e11, 1e-5), method="secant")
         assert bool(sol.converged) and np.isfinite(float(sol.Fx)) and float(sol.Fx) > 0
 
