@@ -26,10 +26,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxcable import (
-    Cable,  # noqa: E402
-    cdpr,  # noqa: E402
-)
+from jaxcable import Cable, cdpr  # noqa: E402
 
 
 def perturbed_robot(nominal: cdpr.CableRobot, seed: int) -> cdpr.CableRobot:
@@ -68,7 +65,11 @@ def simulate(true, nominal, targets, seed, camera_noise=1e-3, encoder_noise=3e-4
     weight = float(nominal.mass * nominal.g)
     cmd = _commanded(nominal, targets, 0.25 * weight)
     eq = _settle(true, cmd, targets)
-    assert bool(jnp.all(eq.converged)), "a true equilibrium did not converge"
+    # Drop targets where the nominal straight-cable tension distribution found no taut
+    # lengths (NaN) or the true robot did not settle.
+    keep = np.asarray(eq.converged)
+    cmd, eq = cmd[keep], jax.tree_util.tree_map(lambda a: a[keep], eq)
+    targets = targets[keep]
     n, m = cmd.shape
     size = float(jnp.max(jnp.linalg.norm(nominal.attachments, axis=-1)))
     noise = np.concatenate(
@@ -79,6 +80,9 @@ def simulate(true, nominal, targets, seed, camera_noise=1e-3, encoder_noise=3e-4
         "true_poses": eq.pose,
         "poses": eq.pose + noise,
         "encoders": cmd + rng.normal(0, encoder_noise, (n, m)),
+        "targets": targets,
+        "tensions": jax.vmap(lambda p, L: cdpr.cable_tensions(true, p, L))(eq.pose, cmd)
+        * (1.0 + rng.normal(0, 0.01, (n, m))),
     }
 
 
@@ -128,37 +132,52 @@ def main(argv=None):
     nominal = cdpr.examples.building_robot()
     true = perturbed_robot(nominal, args.seed)
     ws = cdpr.examples.building_workspace()
-    n_fit, n_val = (16, 8) if args.small else (36, 16)
-    steps = 60 if args.small else 200
+    n_fit, n_val = (16, 8) if args.small else (40, 16)
+    steps = 30 if args.small else 60
     targets = cdpr.examples.grid_poses(ws, n_fit + n_val, seed=args.seed)
     data = simulate(true, nominal, targets, args.seed)
-    fit = slice(0, n_fit)
-    val = slice(n_fit, n_fit + n_val)
-    print(f"{n_fit} calibration poses, {n_val} validation poses; simulated in "
-          f"{time.perf_counter() - t0:.1f} s")
+    n_kept = len(data["poses"])
+    fit = slice(0, n_kept - n_val)
+    val = slice(n_kept - n_val, n_kept)
+    n_fit = n_kept - n_val
+    print(
+        f"{n_fit} calibration poses, {n_val} validation poses; simulated in "
+        f"{time.perf_counter() - t0:.1f} s"
+    )
 
     results = {"nominal": (nominal, None)}
     for model in ("irvine", "straight"):
         t = time.perf_counter()
         fitted, hist = cdpr.calibrate(
-            nominal, data["poses"][fit], data["encoders"][fit], cable_model=model, steps=steps
+            nominal,
+            data["poses"][fit],
+            data["encoders"][fit],
+            measured_tensions=data["tensions"][fit],
+            cable_model=model,
+            steps=steps,
         )
         results[model] = (fitted, hist)
-        print(f"calibration with {model:8s} cables: loss {float(hist.initial_loss):.3e} -> "
-              f"{float(hist.loss[-1]):.3e} in {time.perf_counter() - t:.1f} s")
+        print(
+            f"calibration with {model:8s} cables: loss {float(hist.initial_loss):.3e} -> "
+            f"{float(hist.loss[-1]):.3e} in {time.perf_counter() - t:.1f} s"
+        )
 
     print()
     print(f"{'parameter errors (RMS)':24s} {'nominal':>10s} {'irvine':>10s} {'straight':>10s}")
     errs = {k: errors(r, true) for k, (r, _) in results.items()}
-    for key, label in [("anchors_mm", "anchors (mm)"), ("offsets_mm", "length offsets (mm)"),
-                       ("EA_pct", "EA (%)"), ("mu_pct", "mu (%)")]:
+    for key, label in [
+        ("anchors_mm", "anchors (mm)"),
+        ("offsets_mm", "length offsets (mm)"),
+        ("EA_pct", "EA (%)"),
+        ("mu_pct", "mu (%)"),
+    ]:
         row = [errs[k][key] for k in ("nominal", "irvine", "straight")]
         print(f"{label:24s} " + " ".join(f"{v:10.2f}" for v in row))
     print("(the straight model has no cable weight: its mu is not fitted)")
 
     pe = {}
     for k, model in [("nominal", "irvine"), ("irvine", "irvine"), ("straight", "straight")]:
-        pe[k] = pose_errors(results[k][0], true, data["encoders"][val], targets[val], model)
+        pe[k] = pose_errors(results[k][0], true, data["encoders"][val], data["targets"][val], model)
     print()
     print("validation: position error of the predicted equilibrium (mm), median / max")
     for k in pe:
@@ -180,7 +199,7 @@ def plots(out, results, true, pe):
         h = results[model][1]
         loss = np.concatenate([[float(h.initial_loss)], np.asarray(h.loss)])
         ax.semilogy(loss, label=f"{model} cables")
-    ax.set_xlabel("L-BFGS step")
+    ax.set_xlabel("Levenberg-Marquardt step")
     ax.set_ylabel("mean squared scaled residual")
     ax.set_title("Calibration loss")
     ax.legend()
@@ -191,8 +210,11 @@ def plots(out, results, true, pe):
     fig, ax = plt.subplots(figsize=(6, 3.2), dpi=110)
     m = true.num_cables
     idx = np.arange(m)
-    for k, (dx, marker) in {"nominal": (-0.25, "x"), "irvine": (0.0, "o"),
-                            "straight": (0.25, "s")}.items():
+    for k, (dx, marker) in {
+        "nominal": (-0.25, "x"),
+        "irvine": (0.0, "o"),
+        "straight": (0.25, "s"),
+    }.items():
         err = 1e3 * np.linalg.norm(np.asarray(results[k][0].anchors - true.anchors), axis=-1)
         ax.plot(idx + dx, err, marker, label=k)
     ax.set_yscale("log")

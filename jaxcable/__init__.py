@@ -3,6 +3,7 @@
 Differentiable, batched and jit-compiled: see :func:`solve` and :func:`forward`.
 """
 
+from . import cdpr as cdpr
 from . import testsets as testsets
 from ._batch import solve_batched as solve_batched
 from ._cable import Cable as Cable

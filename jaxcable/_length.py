@@ -96,7 +96,7 @@ class _State(NamedTuple):
     done: jax.Array
 
 
-def _bracketed_newton(evaluate, s0, noise_scale, tol, max_iter):
+def _bracketed_newton(evaluate, s0, noise_scale, tol, max_iter, need_bracket=False):
     """Root in s > 0 of an increasing (near the root) ``g``, kept inside a bracket.
 
     ``evaluate(s) -> (g, g_s, above)``: value, slope and whether s lies above the root
@@ -125,6 +125,12 @@ def _bracketed_newton(evaluate, s0, noise_scale, tol, max_iter):
         ok_slope = jnp.isfinite(st.g_s) & (st.g_s > 0)
         cand = st.s - st.g / jnp.where(ok_slope, st.g_s, 1.0)
         inside = ok_slope & (cand > st.lo) & (cand < st.hi)
+        closed = (st.lo > 0) & jnp.isfinite(st.hi)
+        # A Newton step that crawls in a wide bracket (a steep, strongly curved g, as on the
+        # taut side of L*) is replaced by bisection.
+        crawl = closed & (st.hi - st.lo > 0.05 * st.hi)
+        crawl &= jnp.abs(cand - st.s) < 1e-3 * (st.hi - st.lo)
+        inside &= ~crawl
         wide = (st.lo > 0) & (st.hi > 4.0 * st.lo)
         fallback = jnp.where(
             jnp.isinf(st.hi),
@@ -139,6 +145,8 @@ def _bracketed_newton(evaluate, s0, noise_scale, tol, max_iter):
         g, g_s, above = evaluate(new)
         lo, hi = bracket(new, above, st.lo, st.hi)
         small_step = jnp.abs(new - st.s) <= tol * new
+        if need_bracket:  # no residual test: trust small steps only in a narrow bracket
+            small_step &= (lo > 0) & jnp.isfinite(hi) & (hi - lo <= 1e-3 * hi)
         tight = jnp.isfinite(hi) & ((hi - lo) <= tol * hi)
         done = small_step | tight | (jnp.abs(g) <= 8.0 * eps * noise_scale)
 
@@ -155,8 +163,13 @@ def _bracketed_newton(evaluate, s0, noise_scale, tol, max_iter):
             done=st.done | (active & done),
         )
 
-    final = jax.lax.while_loop(cond, body, state)
-    return final.s, final.iterations, final.done
+    f = jax.lax.while_loop(cond, body, state)
+    # One last Newton step from the stored value and slope (no evaluation): it squares
+    # the error left by the step test, which matters where g is steep (taut steel).
+    ok_slope = jnp.isfinite(f.g_s) & (f.g_s > 0)
+    polished = f.s - f.g / jnp.where(ok_slope, f.g_s, 1.0)
+    use = ok_slope & (polished >= f.lo) & (polished <= f.hi)
+    return jnp.where(use, polished, f.s), f.iterations, f.done
 
 
 def _length_loop(theta, T_want, opts: _Options):
@@ -194,7 +207,9 @@ def _min_loop(theta, opts: _Options):
     # T is flat at its minimum: a relative error d in L* costs only ~d^2 in T_min, while
     # dT/dL there is known to a few ulp of T/L only, so aim for sqrt(eps) in L*.
     tol = opts.tol if opts.tol is not None else float(np.sqrt(np.finfo(theta["x"].dtype).eps))
-    s0 = 1.0 / jnp.hypot(theta["x"], theta["z"])
+    # L* of an inextensible cable with ends at one height (see min_tension); the loop
+    # brackets from there.
+    s0 = 1.0 / (1.2577 * jnp.hypot(theta["x"], theta["z"]))
 
     def evaluate(s):
         L = 1.0 / s
@@ -204,7 +219,9 @@ def _min_loop(theta, opts: _Options):
         g_s = L2 * L * (2.0 * T_L + L * T_LL)
         return g, g_s, g > 0
 
-    s, iterations, done = _bracketed_newton(evaluate, s0, jnp.zeros_like(s0), tol, opts.max_iter)
+    s, iterations, done = _bracketed_newton(
+        evaluate, s0, jnp.zeros_like(s0), tol, opts.max_iter, need_bracket=True
+    )
     status = jnp.where(done, Status.OK, Status.NOT_CONVERGED).astype(jnp.int8)
     return 1.0 / s, iterations, status
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -131,12 +133,19 @@ def solve(
     arrays, valid = prepare_inputs(
         "solve", x=x, z=z, L=L, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
     )
+    opts = RootOptions(method, basis, algorithm, tol, max_iter)
+    return _solve_arrays(arrays, valid, opts)
+
+
+@partial(jax.jit, static_argnums=(2,))
+def _solve_arrays(arrays: dict[str, jax.Array], valid: jax.Array, opts: RootOptions) -> Solution:
+    # Always compiled, so eager calls, jit, vmap and the CLI give the same bits (XLA's
+    # fused code and op-by-op dispatch differ in the last ulp).
     a = sanitize(arrays, valid)
     w = a["mu"] * a["g"]
     eps = w * a["L"] / (2.0 * a["E"] * a["A"])
     x_m, z_m = a["x"] / a["L"], a["z"] / a["L"]
     rm1 = chord_excess(a["x"], a["z"], a["L"])
-    opts = RootOptions(method, basis, algorithm, tol, max_iter)
     psi, iterations, status = root_psi(x_m, z_m, eps, rm1, opts)
     Fx, Fz = forces_from_psi(psi, a["x"], a["z"], a["L"], w, eps)
     chi = _chi(psi, x_m, z_m, eps)

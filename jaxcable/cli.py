@@ -182,6 +182,10 @@ def _fields(obj):
 # ---------------------------------------------------------------------------------------
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def _g(value: float) -> str:
     return f"{value:.7g}"
 
@@ -222,7 +226,7 @@ def _solve_one(args: argparse.Namespace) -> int:
         f"material: mu = {_g(material['mu'])} kg/m, E = {_g(material['E'])} Pa, "
         f"A = {_g(material['A'])} m^2, g = {_g(material['g'])} m/s^2{given}",
         f"          w = {_g(w)} N/m, EA = {_g(EA)} N",
-        f"status:   {st['status']} ({st['iterations']} iterations, {dtype.__name__})",
+        f"status:   {st['status']} ({_count(st['iterations'], 'iteration')}, {dtype.__name__})",
         "",
         f"{'end tension':<14}{'Fx (N)':>16}{'Fz (N)':>16}{'|T| (N)':>16}{'angle (deg)':>14}",
         f"{'at (x, z)':<14}{_g(st['Fx']):>16}{_g(st['Fz']):>16}{_g(st['T_end']):>16}"
@@ -413,7 +417,7 @@ def _solve_table(args: argparse.Namespace) -> int:
                     message = f"invalid row: a value is out of the range of {dtype.__name__}"
                 else:
                     message = (
-                        f"not converged after {int(iterations[i])} iterations "
+                        f"not converged after {_count(int(iterations[i]), 'iteration')} "
                         "(forces are the last iterate)"
                     )
                 progress.say(f"{here}: {message}")

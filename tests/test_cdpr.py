@@ -140,16 +140,21 @@ def test_reduced_calibration_recovers_parameters():
         nominal,
         anchors=nominal.anchors + rng.normal(0, 0.02, (8, 3)),
         length_offsets=jnp.asarray(rng.normal(0, 0.02, 8)),
-        cable=Cable(mu=c.mu * rng.uniform(0.8, 1.2, 8), E=c.E * rng.uniform(0.8, 1.2, 8),
-                    A=c.A, g=c.g),
+        cable=Cable(
+            mu=c.mu * rng.uniform(0.8, 1.2, 8), E=c.E * rng.uniform(0.8, 1.2, 8), A=c.A, g=c.g
+        ),
     )
     targets = cdpr.examples.grid_poses(cdpr.examples.building_workspace(), 12, seed=3)
+    targets = targets * jnp.array([[0.7, 0.7, 1.0, 1.0, 1.0, 1.0]])  # away from the edges
     cmd = jax.vmap(lambda p: _lengths(nominal, p))(targets)
     eq = jax.vmap(lambda L, p: EQ(true, L, p))(cmd, targets)
-    assert bool(jnp.all(eq.converged))
-    T = jax.vmap(lambda p, L: cdpr.cable_tensions(true, p, L))(eq.pose, cmd)
-    fit, hist = cdpr.calibrate(nominal, eq.pose, cmd, measured_tensions=T, steps=25)
-    assert float(hist.loss[-1]) < 1e-6 * float(hist.initial_loss)
+    # Keep the poses where the straight-cable tension distribution gave taut cables.
+    keep = np.asarray(eq.converged)
+    assert keep.sum() >= 10
+    poses, cmd = eq.pose[keep], cmd[keep]
+    T = jax.vmap(lambda p, L: cdpr.cable_tensions(true, p, L))(poses, cmd)
+    fit, hist = cdpr.calibrate(nominal, poses, cmd, measured_tensions=T, steps=60)
+    assert float(hist.loss[-1]) < 1e-8 * float(hist.initial_loss)
     np.testing.assert_allclose(fit.anchors, true.anchors, atol=1e-3)
     np.testing.assert_allclose(fit.length_offsets, true.length_offsets, atol=1e-3)
     np.testing.assert_allclose(fit.cable.EA, true.cable.EA, rtol=1e-2)

@@ -30,9 +30,13 @@ def _ref_kernel(x, z, L, mu, E, A, g):
 
 
 def reference(x, z, L, mu, E, A, g=9.81):
-    """jit(jaxcable.solve) on one cable (scalars): the independent reference, float64."""
-    out = _ref_kernel(*(np.float64(v) for v in (x, z, L, mu, E, A, g)))
-    Fx, Fz, Fz_O, T, T_O, it, status = (np.asarray(v).item() for v in out)
+    """jit(jaxcable.solve) on one cable: the independent reference, float64.
+
+    The cable goes in as a batch of two copies: XLA compiles programs on one element (0-d or
+    shape (1,)) differently, and with the solver of today ~2 % of cables then differ from
+    the batched result in the last bit; batches of 2 or more elements agree bit for bit."""
+    out = _ref_kernel(*(np.full((2,), v, np.float64) for v in (x, z, L, mu, E, A, g)))
+    Fx, Fz, Fz_O, T, T_O, it, status = (np.asarray(v)[0].item() for v in out)
     return {
         "Fx": Fx,
         "Fz": Fz,
@@ -250,7 +254,7 @@ def test_not_converged_rows_are_reported(tmp_path, capsys):
     assert unconverged and rc == 1
     for i in unconverged:
         assert table[i]["converged"] == "false" and table[i]["iterations"] == "1"
-        assert f"{path}:{i + 2}: not converged after 1 iterations" in err
+        assert f"{path}:{i + 2}: not converged after 1 iteration " in err
     assert all(r["status"] in ("ok", "not_converged") for r in table)
     assert f"{len(rows)} rows: {len(rows) - len(unconverged)} ok" in err.splitlines()[-1]
 

@@ -90,7 +90,7 @@ def test_min_tension_analytic_and_dense_sampling():
 
 
 def test_out_of_range_tension():
-    with pytest.raises(ValueError, match="T must exceed the minimum end tension T_min"):
+    with pytest.raises(ValueError, match="T must exceed the minimum end tension T_min = 1.2"):
         jaxcable.length_for_tension(3.0, -2.0, 0.5, STEEL)
     with pytest.raises(ValueError, match="T must be > 0"):
         jaxcable.length_for_tension(3.0, -2.0, -1.0, STEEL)
@@ -111,7 +111,8 @@ def test_derivatives_match_finite_differences():
     def L_of(a):
         return jaxcable.length_for_tension(a[0], a[1], a[2], Cable(a[3], a[4], 1.0))
 
-    grad = np.asarray(jax.jit(jax.grad(L_of))(jnp.asarray(args)))
+    grad_fn = jax.jit(jax.grad(L_of))
+    grad = np.asarray(grad_fn(jnp.asarray(args)))
     L_jit = jax.jit(L_of)
     for i in range(args.size):
         h = 1e-5 * abs(args[i])
@@ -120,13 +121,12 @@ def test_derivatives_match_finite_differences():
         down[i] -= h
         fd = (float(L_jit(up)) - float(L_jit(down))) / (2 * h)
         np.testing.assert_allclose(grad[i], fd, rtol=1e-6, atol=1e-12)
-    # Second order through the same implicit rule (forward over reverse).
-    hess = np.asarray(jax.jit(jax.hessian(L_of))(jnp.asarray(args)))
+    # Second order through the same implicit rule: forward over reverse along T.
     h = 1e-4 * args[2]
-    e2 = np.eye(5)[2] * h
-    g_up = np.asarray(jax.jit(jax.grad(L_of))(jnp.asarray(args + e2)))
-    g_dn = np.asarray(jax.jit(jax.grad(L_of))(jnp.asarray(args - e2)))
-    np.testing.assert_allclose(hess[2], (g_up - g_dn) / (2 * h), rtol=1e-5, atol=1e-14)
+    e2 = np.eye(5)[2]
+    _, hess_row = jax.jit(lambda a: jax.jvp(jax.grad(L_of), (a,), (jnp.asarray(e2),)))(args)
+    fd = (np.asarray(grad_fn(args + h * e2)) - np.asarray(grad_fn(args - h * e2))) / (2 * h)
+    np.testing.assert_allclose(np.asarray(hess_row), fd, rtol=1e-5, atol=1e-14)
 
 
 def test_float32_round_trip_and_vmap():

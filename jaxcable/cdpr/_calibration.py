@@ -81,9 +81,7 @@ def calibration_residuals(
         r = jax.vmap(one)(poses, lengths, jnp.asarray(weights, poses.dtype))
     if measured_tensions is None:
         return r
-    T = jax.vmap(lambda p, L: cable_tensions(robot, p, L, cable_model=cable_model))(
-        poses, lengths
-    )
+    T = jax.vmap(lambda p, L: cable_tensions(robot, p, L, cable_model=cable_model))(poses, lengths)
     dT = (T - jnp.asarray(measured_tensions, T.dtype)) / (robot.mass * robot.g)
     return jnp.concatenate([r, tension_weight * dT], axis=-1)
 
@@ -227,9 +225,7 @@ def _run(
     def lbfgs_step(carry, _):
         theta, state = carry
         value, grad = value_and_grad(theta, state=state)
-        updates, state = lbfgs.update(
-            grad, state, theta, value=value, grad=grad, value_fn=loss
-        )
+        updates, state = lbfgs.update(grad, state, theta, value=value, grad=grad, value_fn=loss)
         theta = optax.apply_updates(theta, updates)
         return (theta, state), (value, tree_norm(grad))
 
@@ -319,8 +315,11 @@ def calibrate(
     :func:`jaxcable.solve`); no equilibrium solve is needed. Parameters are scaled so all
     are of order one: anchors and length offsets as displacements in units of
     ``anchor_scale`` and ``offset_scale`` (m), ``EA`` and ``mu`` as log factors (so they
-    stay positive). Optionally ``adam_steps`` of Adam, then ``steps`` of L-BFGS
-    (``optax.lbfgs``, zoom line search), all in one jitted ``lax.scan``.
+    stay positive, one unit ~ 10 %). ``method="gauss_newton"`` (default): ``steps`` of
+    Levenberg-Marquardt with a forward-mode Jacobian (the problem is a small, badly
+    conditioned least-squares problem, where it beats first-order methods);
+    ``method="lbfgs"``: optionally ``adam_steps`` of ``optax.adam``, then ``steps`` of
+    ``optax.lbfgs`` (zoom line search). Either runs in one jitted ``lax.scan``.
 
     Identifiability: the world frame is the measurement (camera) frame and gravity is
     known, so with poses spread over the workspace anchors and length offsets do not
@@ -336,8 +335,12 @@ def calibrate(
         measured_tensions: optional (n, m) measured tensions at the platform end, N.
         tension_weight: weight of the tension residuals relative to the wrench ones.
         cable_model: ``"irvine"`` or ``"straight"``.
-        steps: L-BFGS steps. adam_steps: Adam steps before them (0 for none).
+        steps: Levenberg-Marquardt or L-BFGS steps. adam_steps: Adam steps before
+            L-BFGS (0 for none; ``method="lbfgs"`` only).
         learning_rate: Adam's learning rate (in scaled units).
+        weighting: ``"wrench"`` (scaled wrench residuals) or ``"pose"`` (residuals
+            turned into pose errors with the guess's stiffness, :func:`pose_weights`).
+        method: ``"gauss_newton"`` or ``"lbfgs"``.
         anchor_scale, offset_scale: parameter scales, m.
 
     Returns:

@@ -167,10 +167,10 @@ def _solve_pose_jvp(cable_model, tol, max_steps, primals, tangents):
     d_robot, d_lengths, _ = tangents  # pose0 only picks the branch: zero tangent
     pose, norm, it = _solve_pose(cable_model, tol, max_steps, robot, lengths, pose0)
 
-    def res(r, l, p):
-        return scaled_wrench(r, p, l, cable_model=cable_model)
+    def res(r, lens, p):
+        return scaled_wrench(r, p, lens, cable_model=cable_model)
 
-    _, dW = jax.jvp(lambda r, l: res(r, l, pose), (robot, lengths), (d_robot, d_lengths))
+    _, dW = jax.jvp(lambda r, lens: res(r, lens, pose), (robot, lengths), (d_robot, d_lengths))
     J = jax.jacfwd(lambda p: res(robot, lengths, p))(pose)
     d_pose = -jnp.linalg.solve(J, dW)
     zero_it = np.zeros(np.shape(it), dtype=jax.dtypes.float0)
@@ -247,6 +247,8 @@ def platform_stiffness(
     p, R = pose[:3], rotation_matrix(pose[3:])
 
     def W(delta):
-        return _wrench_at(robot, p + delta[:3], rotation_matrix(delta[3:]) @ R, lengths, cable_model)
+        return _wrench_at(
+            robot, p + delta[:3], rotation_matrix(delta[3:]) @ R, lengths, cable_model
+        )
 
     return -jax.jacfwd(W)(jnp.zeros_like(pose))
