@@ -269,12 +269,7 @@ def main(argv=None) -> str:
         f"(ratio {t8 / t_triv:.2f}x, target <= 4x).",
     ]
     text = "\n".join(parts) + "\n"
-    print(text)
-    if args.out:
-        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-        with open(args.out, "w") as fh:
-            fh.write(text)
-    return text
+    return _timing.emit(text, args.out)
 
 
 if __name__ == "__main__":

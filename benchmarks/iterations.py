@@ -113,12 +113,7 @@ def main(argv=None) -> str:
         )
         + "\n"
     )
-    print(text)
-    if a.out:
-        os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-        with open(a.out, "w") as fh:
-            fh.write(text)
-    return text
+    return _timing.emit(text, a.out)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,25 @@ def _where_safe(ok, value, fallback=1.0):
     return jnp.where(ok, value, fallback)
 
 
+def asinh_diff(a, b, d):
+    """``asinh(a) - asinh(b)`` for ``a >= b``, given ``d = a - b`` computed accurately.
+
+    Same signs (the taut case, where the plain difference cancels): with
+    ``hi >= lo >= 0`` the two magnitudes (``(a, b)`` or ``(-b, -a)``, by the odd symmetry),
+    ``asinh(hi) - asinh(lo) = log((hi + sqrt(1+hi^2)) / (lo + sqrt(1+lo^2)))
+    = log1p(d (1 + (hi + lo) / (sqrt(1+hi^2) + sqrt(1+lo^2))) / (lo + sqrt(1+lo^2)))``,
+    a sum of positive terms that neither cancels nor overflows. Opposite signs: the plain
+    difference adds two magnitudes and is already exact to rounding.
+    """
+    same_sign = (b >= 0) | (a <= 0)
+    hi = jnp.where(b >= 0, a, -b)
+    lo = jnp.where(b >= 0, b, -a)
+    s_hi = jnp.hypot(1.0, hi)
+    s_lo = jnp.hypot(1.0, lo)
+    same = jnp.log1p(d * (1.0 + (hi + lo) / (s_hi + s_lo)) / (lo + s_lo))
+    return jnp.where(same_sign, same, jnp.arcsinh(a) - jnp.arcsinh(b))
+
+
 def forward(Fx: ArrayLike, Fz: ArrayLike, L: ArrayLike, cable: Cable):
     """End position ``(x, z)`` of a cable with tension ``(Fx, Fz)`` at that end, eq. (15.1).
 
@@ -30,23 +49,15 @@ def forward(Fx: ArrayLike, Fz: ArrayLike, L: ArrayLike, cable: Cable):
     support with ``-(Fx, Fz)``); ``L`` is the unstrained length in m.
 
     The differences of ``asinh`` and of square roots in (15.1) are evaluated in a
-    rearranged form that does not cancel for taut cables (``w L << Fx``):
-    ``asinh(a) - asinh(b) = asinh(a sqrt(1+b^2) - b sqrt(1+a^2))`` and
-    ``sqrt(H^2+V1^2) - sqrt(H^2+V0^2) = (V1^2 - V0^2) / (sqrt(..) + sqrt(..))``.
+    rearranged form that does not cancel for taut cables (``w L << Fx``): see
+    :func:`asinh_diff`, and ``sqrt(H^2+V1^2) - sqrt(H^2+V0^2) = (V1^2 - V0^2) / (sum)``.
 
     Returns:
         ``(x, z)`` in m, broadcast over the inputs.
     """
     w, EA = cable.w, cable.EA
     wL = w * L
-    a = Fz / Fx
-    b = (Fz - wL) / Fx
-    sa = jnp.hypot(1.0, a)
-    sb = jnp.hypot(1.0, b)
-    same_sign = a * b > 0
-    denom = _where_safe(same_sign, a * sb + b * sa)
-    sinh_diff = jnp.where(same_sign, (wL / Fx) * (a + b) / denom, a * sb - b * sa)
-    x = Fx * L / EA + (Fx / w) * jnp.arcsinh(sinh_diff)
+    x = Fx * L / EA + (Fx / w) * asinh_diff(Fz / Fx, (Fz - wL) / Fx, wL / Fx)
     T_end = jnp.hypot(Fx, Fz)
     T_O = jnp.hypot(Fx, Fz - wL)
     z = (Fz - 0.5 * wL) * L / EA + L * (2.0 * Fz - wL) / (T_end + T_O)
@@ -94,8 +105,8 @@ def _chord_excess_jvp(primals, tangents):
     return out, dout
 
 
-def _sinh_minus_x(psi):
-    """``sinh(psi) - psi`` without cancellation, for 0 <= psi <= PSI_SPLIT (Taylor series)."""
+def sinh_minus_x(psi):
+    """``sinh(psi) - psi`` without cancellation, for ``|psi| <= 1`` (Taylor series)."""
     p2 = psi * psi
     # Horner form of sum_{n>=1} psi^(2n+1) / (2n+1)!, truncated where it is exact to an ulp.
     series = 1.0 / 1307674368000.0 + p2 * (1.0 / 355687428096000.0)  # 1/15!, 1/17!
@@ -144,7 +155,7 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1):
     h = tanh_psi / (eps + tanh_psi)  # v / z_m = 1 / (eps coth psi + 1), in [0, 1)
 
     psi_s = jnp.where(small, psi, PSI_SPLIT)
-    p = (_sinh_minus_x(psi_s) - eps) / (eps + psi_s)
+    p = (sinh_minus_x(psi_s) - eps) / (eps + psi_s)
     q = eps / (eps + jnp.where(small, tanh_psi, 1.0))
     x_term = x_m * x_m * (p * (2.0 + p))
     z_term = z_m * z_m * (q * (q - 2.0))

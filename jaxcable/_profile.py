@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._cable import ArrayLike, Cable
+from ._model import asinh_diff, sinh_minus_x
 from ._solution import Solution
 from ._solve import prepare_inputs, sanitize, solve
 
@@ -28,34 +29,6 @@ Array = Any
 # ---------------------------------------------------------------------------------------
 # Cancellation-free building blocks (shared by profile, strained length and cable_state).
 # ---------------------------------------------------------------------------------------
-
-
-def asinh_diff(a, b, d):
-    """``asinh(a) - asinh(b)`` for ``a >= b``, given ``d = a - b`` computed accurately.
-
-    Same signs (the taut case, where the plain difference cancels): with
-    ``hi >= lo >= 0`` the two magnitudes (``(a, b)`` or ``(-b, -a)``, by the odd symmetry),
-    ``asinh(hi) - asinh(lo) = log((hi + sqrt(1+hi^2)) / (lo + sqrt(1+lo^2)))
-    = log1p(d (1 + (hi + lo) / (sqrt(1+hi^2) + sqrt(1+lo^2))) / (lo + sqrt(1+lo^2)))``,
-    a sum of positive terms that neither cancels nor overflows. Opposite signs: the plain
-    difference adds two magnitudes and is already exact to rounding.
-    """
-    same_sign = (b >= 0) | (a <= 0)
-    hi = jnp.where(b >= 0, a, -b)
-    lo = jnp.where(b >= 0, b, -a)
-    s_hi = jnp.hypot(1.0, hi)
-    s_lo = jnp.hypot(1.0, lo)
-    same = jnp.log1p(d * (1.0 + (hi + lo) / (s_hi + s_lo)) / (lo + s_lo))
-    return jnp.where(same_sign, same, jnp.arcsinh(a) - jnp.arcsinh(b))
-
-
-def _sinh_minus_x(p):
-    """``sinh(p) - p`` by its Taylor series, exact to an ulp for ``|p| <= 1``."""
-    p2 = p * p
-    series = 1.0 / 1307674368000.0 + p2 * (1.0 / 355687428096000.0)  # 1/15!, 1/17!
-    series = 1.0 / 39916800.0 + p2 * (1.0 / 6227020800.0 + p2 * series)  # 1/11!, 1/13!
-    series = 1.0 / 120.0 + p2 * (1.0 / 5040.0 + p2 * (1.0 / 362880.0 + p2 * series))
-    return p * p2 * (1.0 / 6.0 + p2 * series)
 
 
 def psi_minus_tanh(psi):
@@ -69,7 +42,7 @@ def psi_minus_tanh(psi):
     small = psi < 1.0
     p = jnp.where(small, psi, 0.5)
     cm1 = 2.0 * jnp.sinh(0.5 * p) ** 2
-    series_form = (p * cm1 - _sinh_minus_x(p)) / jnp.cosh(p)
+    series_form = (p * cm1 - sinh_minus_x(p)) / jnp.cosh(p)
     return jnp.where(small, series_form, psi - jnp.tanh(psi))
 
 
