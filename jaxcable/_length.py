@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from functools import partial
 from typing import Any, NamedTuple
 
 import jax
@@ -27,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._cable import ArrayLike, Cable
-from ._root import default_tol
+from ._root import default_tol, implicit_root
 from ._solution import Status
 from ._solve import _is_concrete, check_options, prepare_inputs, sanitize, solve
 
@@ -226,40 +225,11 @@ def _min_loop(theta, opts: _Options):
     return 1.0 / s, iterations, status
 
 
-def _implicit(residual):
-    """Decorate a root loop ``f(theta, opts) -> (y, iterations, status)`` with the
-    implicit-function derivative of ``residual(y, theta, opts) = 0``."""
-
-    def wrap(loop):
-        @partial(jax.custom_jvp, nondiff_argnums=(1,))
-        def root(theta, opts):
-            return loop(theta, opts)
-
-        @root.defjvp
-        def _jvp(opts, primals, tangents):
-            (theta,), (dtheta,) = primals, tangents
-            y, iterations, status = root(theta, opts)
-            _, r_y = jax.jvp(lambda v: residual(v, theta, opts), (y,), (jnp.ones_like(y),))
-            _, r_theta = jax.jvp(lambda th: residual(y, th, opts), (theta,), (dtheta,))
-            ok = jnp.isfinite(r_y) & (r_y != 0)
-            dy = jnp.where(ok, -r_theta / jnp.where(ok, r_y, 1.0), 0.0)
-            float0 = jax.dtypes.float0
-            return (y, iterations, status), (
-                dy,
-                np.zeros(iterations.shape, float0),
-                np.zeros(status.shape, float0),
-            )
-
-        return root
-
-    return wrap
-
-
 def _length_residual(L, theta, opts):
     return _tension_fn(theta, opts)(L) - theta["T"]
 
 
-@_implicit(_length_residual)
+@implicit_root(_length_residual)
 def _length_root(theta, opts):
     return _length_loop({k: theta[k] for k in _THETA}, theta["T"], opts)
 
@@ -268,7 +238,7 @@ def _min_residual(L, theta, opts):
     return _derivs(_tension_fn(theta, opts), L, 1)[1]
 
 
-@_implicit(_min_residual)
+@implicit_root(_min_residual)
 def _min_root(theta, opts):
     return _min_loop(theta, opts)
 

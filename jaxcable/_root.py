@@ -1,9 +1,9 @@
 """The root of eq. (15.8): a bracketed secant/Newton loop and its implicit derivative.
 
-``root_psi`` is a ``custom_jvp`` function whose rule applies the implicit function theorem
-to ``G(psi; x_m, z_m, eps, rm1) = 0`` and calls ``root_psi`` again for the primal, so
-``jvp``, ``grad`` and all higher orders go through the rule and autodiff never sees the
-``while_loop``.
+``root_psi`` is made a ``custom_jvp`` function by :func:`implicit_root`, whose rule applies
+the implicit function theorem to ``G(psi; x_m, z_m, eps, rm1) = 0`` and calls ``root_psi``
+again for the primal, so ``jvp``, ``grad`` and all higher orders go through the rule and
+autodiff never sees the ``while_loop``.
 """
 
 from __future__ import annotations
@@ -198,39 +198,60 @@ def _chapter_loop(x_m, z_m, eps, rm1, opts: RootOptions):
     return final.psi, final.iterations, ok
 
 
-@partial(jax.custom_jvp, nondiff_argnums=(4,))
-def root_psi(x_m, z_m, eps, rm1, opts: RootOptions):
+def implicit_root(residual):
+    """Give a scalar root loop ``loop(theta, opts) -> (y, iterations, status)`` the
+    derivative of the implicit function ``residual(y, theta, opts) = 0``.
+
+    The result is a ``custom_jvp`` function whose rule applies the implicit function
+    theorem, ``dy = -(dR/dtheta . dtheta) / (dR/dy)``, with ``y`` from the decorated
+    function itself: differentiating the rule again goes through the same rule, so
+    forward, reverse and higher-order derivatives never see the ``while_loop``.
+    ``theta`` is a pytree of arrays; ``opts`` is static.
+    """
+
+    def wrap(loop):
+        @partial(jax.custom_jvp, nondiff_argnums=(1,))
+        def root(theta, opts):
+            return loop(theta, opts)
+
+        @root.defjvp
+        def _jvp(opts, primals, tangents):
+            (theta,), (dtheta,) = primals, tangents
+            y, iterations, status = root(theta, opts)
+            _, r_y = jax.jvp(lambda v: residual(v, theta, opts), (y,), (jnp.ones_like(y),))
+            _, r_theta = jax.jvp(lambda th: residual(y, th, opts), (theta,), (dtheta,))
+            ok = jnp.isfinite(r_y) & (r_y != 0)
+            dy = jnp.where(ok, -r_theta / jnp.where(ok, r_y, 1.0), 0.0)
+            float0 = jax.dtypes.float0
+            return (y, iterations, status), (
+                dy,
+                np.zeros(iterations.shape, float0),
+                np.zeros(status.shape, float0),
+            )
+
+        root.__doc__ = loop.__doc__
+        return root
+
+    return wrap
+
+
+def _psi_residual(psi, theta, opts: RootOptions):
+    return residual(psi, *theta)
+
+
+@implicit_root(_psi_residual)
+def root_psi(theta, opts: RootOptions):
     """Root psi > 0 of eq. (15.8) for normalised geometry and strain, elementwise.
 
-    Arguments are arrays of one shape and dtype: ``x_m = x/L``, ``z_m = z/L``,
-    ``eps = w L / (2 EA)`` and ``rm1 = x_m^2 + z_m^2 - 1`` (see ``chord_excess``).
+    ``theta = (x_m, z_m, eps, rm1)``, arrays of one shape and dtype: ``x_m = x/L``,
+    ``z_m = z/L``, ``eps = w L / (2 EA)`` and ``rm1 = x_m^2 + z_m^2 - 1`` (see
+    ``chord_excess``). Differentiable in ``theta`` by :func:`implicit_root`.
 
     Returns:
         ``(psi, iterations, status)``: the root, the number of root updates, and a
         :class:`Status` code (``OK`` or ``NOT_CONVERGED``).
     """
     loop = _robust_loop if opts.algorithm == "robust" else _chapter_loop
-    psi, iterations, converged = loop(x_m, z_m, eps, rm1, opts)
+    psi, iterations, converged = loop(*theta, opts)
     status = jnp.where(converged, Status.OK, Status.NOT_CONVERGED).astype(jnp.int8)
     return psi, iterations, status
-
-
-@root_psi.defjvp
-def _root_psi_jvp(opts, primals, tangents):
-    # Implicit function theorem on G(psi(theta); theta) = 0:
-    # dpsi = -(dG/dtheta . dtheta) / (dG/dpsi), with psi from root_psi itself, so that
-    # differentiating this rule again differentiates root_psi through this same rule.
-    psi, iterations, status = root_psi(*primals, opts)
-    ones = jnp.ones_like(psi)
-    zeros = jnp.zeros_like(psi)
-    _, dG_dpsi = jax.jvp(lambda p: residual(p, *primals), (psi,), (ones,))
-    _, dG_theta = jax.jvp(lambda *theta: residual(psi, *theta), primals, tangents)
-    del zeros
-    ok = jnp.isfinite(dG_dpsi) & (dG_dpsi > 0)
-    dpsi = jnp.where(ok, -dG_theta / jnp.where(ok, dG_dpsi, 1.0), 0.0)
-    float0 = jax.dtypes.float0
-    return (psi, iterations, status), (
-        dpsi,
-        np.zeros(iterations.shape, float0),
-        np.zeros(status.shape, float0),
-    )

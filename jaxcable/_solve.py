@@ -146,7 +146,7 @@ def _solve_arrays(arrays: dict[str, jax.Array], valid: jax.Array, opts: RootOpti
     eps = w * a["L"] / (2.0 * a["E"] * a["A"])
     x_m, z_m = a["x"] / a["L"], a["z"] / a["L"]
     rm1 = chord_excess(a["x"], a["z"], a["L"])
-    psi, iterations, status = root_psi(x_m, z_m, eps, rm1, opts)
+    psi, iterations, status = root_psi((x_m, z_m, eps, rm1), opts)
     Fx, Fz = forces_from_psi(psi, a["x"], a["z"], a["L"], w, eps)
     chi = _chi(psi, x_m, z_m, eps)
     status = jnp.where(valid, status, Status.INVALID_INPUT).astype(jnp.int8)
