@@ -83,11 +83,12 @@ def elastic_k_guess(x_m, z_m, eps, basis: str = "power", steps: int = 3):
     ``log(sinh psi) - log(eps + psi) - log(k_eps)``, which is nearly linear for large psi
     and converges quadratically from the chapter's basis start (15.14), where the
     chapter's fixed-point iteration (15.13) contracts slowly near k = 1. NaN where
-    ``k_eps <= 1`` (no sag to model).
+    ``k_eps <= 1 + 1e-6`` (no sag, or so little that the quartic models it better).
     """
     zr = z_m / (1.0 + eps)
     k = jnp.sqrt(jnp.maximum(1.0 - zr * zr, 0.0)) / x_m
-    ks = jnp.maximum(k, 1.0 + 1e-6)
+    usable = k > 1.0 + 1e-6  # nearer k = 1 the quartic is the right model
+    ks = jnp.where(usable, k, 2.0)
     log_k = jnp.log(ks)
     psi = _asinh_pos(ks * basis_start(ks, basis))
     for _ in range(steps):
@@ -95,16 +96,39 @@ def elastic_k_guess(x_m, z_m, eps, basis: str = "power", steps: int = 3):
         phi = psi + jnp.log(-0.5 * em1) - jnp.log(eps + psi) - log_k
         dphi = (2.0 + em1) / (-em1) - 1.0 / (eps + psi)  # coth(psi) - 1/(eps + psi)
         psi = jnp.maximum(psi - phi / dphi, 0.5 * psi)
-    return jnp.where(k > 1.0, psi, jnp.nan)
+    return jnp.where(usable, psi, jnp.nan)
+
+
+def vertical_stretch_guess(x_m, z_m, eps, rm1):
+    """Guess for a stretched, nearly vertical cable (``|z_m| > 1``, tiny ``x_m``).
+
+    Dropping the x-term of (15.8) leaves ``|z_m| tanh(psi) / (eps + tanh(psi)) = 1``, so
+    ``tanh(psi) = eps / (|z_m| - 1)``; ``|z_m| - 1`` is taken from ``rm1`` without
+    cancellation. NaN where ``|z_m| - 1 <= eps`` (then the x-term cannot be dropped).
+
+    Returns:
+        ``(psi, error)``: the guess and an estimate of its relative error, the dropped
+        ``u^2 = (x_m sinh(psi) / (eps + psi))^2`` over ``psi d(v^2)/dpsi``.
+    """
+    abs_z = jnp.abs(z_m)
+    excess = (rm1 - x_m * x_m) / (abs_z + 1.0)  # |z_m| - 1
+    t = eps / jnp.where(excess > 0, excess, 1.0)
+    usable = (excess > 0) & (t < 1.0)
+    t = jnp.where(usable, t, 0.5)
+    psi = 0.5 * jnp.log((1.0 + t) / (1.0 - t))  # atanh(t)
+    u2 = (x_m * jnp.sinh(psi) / (eps + psi)) ** 2
+    slope = 2.0 * psi * eps * (1.0 - t * t) / (t * (eps + t))
+    return jnp.where(usable, psi, jnp.nan), jnp.where(usable, u2 / slope, jnp.inf)
 
 
 def robust_guess(x_m, z_m, eps, rm1, basis: str = "power"):
-    """Our starting point: the better-modelled of the quartic and the elastic k-guess.
+    """Our starting point: the best-modelled of three guesses.
 
     The quartic drops terms of relative size ~psi^2 / 15 in psi; the k-guess replaces
     ``tanh(psi)`` by 1 next to eps, which changes the z-term of (15.8) by about
     ``2 z_m^2 eps (coth(psi) - 1)``, a relative error in psi of that over
-    ``psi df/dpsi ~ (2/3) x_m^2 psi^2 + 2 eps / psi``. The guess with the smaller
+    ``psi df/dpsi ~ (2/3) x_m^2 psi^2 + 2 eps / psi``; the vertical-stretch guess drops
+    the x-term (see :func:`vertical_stretch_guess`). The guess with the smallest
     estimated error is taken.
     """
     quartic = quartic_guess(x_m, eps, rm1)
@@ -114,7 +138,9 @@ def robust_guess(x_m, z_m, eps, rm1, basis: str = "power"):
     em1 = jnp.expm1(-2.0 * psi_k)
     coth_minus_1 = 2.0 * (1.0 + em1) / (-em1)
     slope_scale = (2.0 / 3.0) * x_m * x_m * psi_k * psi_k + 2.0 * eps / psi_k
-    k_error = 2.0 * z_m * z_m * eps * coth_minus_1 / slope_scale
-    q_error = quartic * quartic / 15.0
-    use_k = ok & ((k_error < q_error) | ~jnp.isfinite(quartic))
-    return jnp.where(use_k, psi_k, quartic)
+    k_error = jnp.where(ok, 2.0 * z_m * z_m * eps * coth_minus_1 / slope_scale, jnp.inf)
+    q_error = jnp.where(jnp.isfinite(quartic), quartic * quartic / 15.0, jnp.inf)
+    psi_v, v_error = vertical_stretch_guess(x_m, z_m, eps, rm1)
+    use_k = ok & (k_error < q_error)
+    best, best_error = jnp.where(use_k, psi_k, quartic), jnp.minimum(k_error, q_error)
+    return jnp.where(v_error < best_error, psi_v, best)

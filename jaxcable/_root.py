@@ -57,8 +57,7 @@ def _with_slope(fn, psi, *params):
 class _State(NamedTuple):
     psi: jax.Array
     G: jax.Array
-    slope: jax.Array  # dG/dpsi (Newton) or G at the previous point (secant)
-    psi_prev: jax.Array
+    slope: jax.Array  # dG/dpsi: exact (Newton) or through the last two points (secant)
     lo: jax.Array
     hi: jax.Array
     iterations: jax.Array
@@ -72,8 +71,8 @@ def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):
     newton = opts.method == "newton"
     params = (x_m, z_m, eps, rm1)
 
-    def evaluate(psi):
-        if newton:
+    def evaluate(psi, with_slope):
+        if with_slope:
             (G, scale), (dG, _) = _with_slope(residual_with_scale, psi, *params)
             return G, scale, dG
         G, scale = residual_with_scale(psi, *params)
@@ -84,42 +83,22 @@ def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):
             G > 0, jnp.minimum(hi, psi), hi
         )
 
+    # Both methods start with the exact slope at the guess, so the first update is a
+    # Newton step: a secant through a second point near an accurate guess would need
+    # G to change by more than its rounding noise, which flat residuals do not.
     psi0 = robust_guess(x_m, z_m, eps, rm1, opts.basis)
-    G0, scale0, dG0 = evaluate(psi0)
+    G0, scale0, dG0 = evaluate(psi0, True)
     lo, hi = bracket(psi0, G0, jnp.zeros_like(psi0), jnp.full_like(psi0, jnp.inf))
     zero = jnp.zeros(psi0.shape, jnp.int32)
-    at_root0 = jnp.abs(G0) <= noise * scale0
-    if newton:
-        state = _State(psi0, G0, dG0, psi0, lo, hi, zero, at_root0)
-    else:
-        # Second secant point close to the guess, so that the first update is nearly a
-        # Newton step: the guesses are accurate, and a wide first secant wastes that.
-        psi1 = psi0 * (1.0 - jnp.sign(G0) * 2.0**-20)
-        G1, scale1, _ = evaluate(psi1)
-        lo, hi = bracket(psi1, G1, lo, hi)
-        at_root1 = ~at_root0 & (jnp.abs(G1) <= noise * scale1)
-        state = _State(
-            jnp.where(at_root0, psi0, psi1),
-            jnp.where(at_root0, G0, G1),
-            G0,
-            psi0,
-            lo,
-            hi,
-            zero,
-            at_root0 | at_root1,
-        )
+    state = _State(psi0, G0, dG0, lo, hi, zero, jnp.abs(G0) <= noise * scale0)
 
     def cond(s):
         return jnp.any(~s.done & (s.iterations < opts.max_iter))
 
     def body(s):
         active = ~s.done & (s.iterations < opts.max_iter)
-        if newton:
-            denom = s.slope
-        else:
-            denom = (s.G - s.slope) / (s.psi - s.psi_prev)
-        safe = jnp.isfinite(denom) & (denom > 0)
-        cand = s.psi - s.G / jnp.where(safe, denom, 1.0)
+        safe = jnp.isfinite(s.slope) & (s.slope > 0)
+        cand = s.psi - s.G / jnp.where(safe, s.slope, 1.0)
         # Closed bracket: a step landing on an evaluated end means the root is there.
         inside = safe & (cand >= s.lo) & (cand <= s.hi)
         wide = (s.lo > 0) & (s.hi > 4.0 * s.lo)
@@ -131,7 +110,11 @@ def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):
         # A converging step may round onto a bracket end; it is accepted, not bisected.
         small_step = safe & (jnp.abs(cand - s.psi) <= tol * s.psi)
         new = jnp.where(inside, cand, jnp.where(small_step, jnp.clip(cand, s.lo, s.hi), fallback))
-        G, scale, dG = evaluate(new)
+        G, scale, dG = evaluate(new, newton)
+        if not newton:
+            moved = new != s.psi
+            secant = (G - s.G) / jnp.where(moved, new - s.psi, 1.0)
+            dG = jnp.where(moved, secant, s.slope)
         lo, hi = bracket(new, G, s.lo, s.hi)
         tight = jnp.isfinite(hi) & ((hi - lo) <= 4.0 * float(np.finfo(dtype).eps) * hi)
         done = small_step | (jnp.abs(G) <= noise * scale) | tight
@@ -142,8 +125,7 @@ def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):
         return _State(
             psi=keep(new, s.psi),
             G=keep(G, s.G),
-            slope=keep(dG if newton else s.G, s.slope),
-            psi_prev=keep(s.psi, s.psi_prev),
+            slope=keep(dG, s.slope),
             lo=keep(lo, s.lo),
             hi=keep(hi, s.hi),
             iterations=s.iterations + active.astype(jnp.int32),
@@ -152,6 +134,15 @@ def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):
 
     final = jax.lax.while_loop(cond, body, state)
     return final.psi, final.iterations, final.done
+
+
+class _ChapterState(NamedTuple):
+    psi: jax.Array
+    F: jax.Array
+    slope: jax.Array  # dF/dpsi (Newton) or F at the previous point (secant)
+    psi_prev: jax.Array
+    iterations: jax.Array
+    done: jax.Array
 
 
 def _chapter_loop(x_m, z_m, eps, rm1, opts: RootOptions):
@@ -166,27 +157,27 @@ def _chapter_loop(x_m, z_m, eps, rm1, opts: RootOptions):
     else:
         F1, slope = _chapter_f(psi1, *params), _chapter_f(psi0, *params)
     zero = jnp.zeros(psi0.shape, jnp.int32)
-    state = _State(psi1, F1, slope, psi0, psi0, psi0, zero, jnp.zeros(psi0.shape, bool))
+    state = _ChapterState(psi1, F1, slope, psi0, zero, jnp.zeros(psi0.shape, bool))
 
     def cond(s):
         return jnp.any(~s.done & (s.iterations < opts.max_iter))
 
     def body(s):
         active = ~s.done & (s.iterations < opts.max_iter)
-        denom = s.slope if newton else (s.G - s.slope) / (s.psi - s.psi_prev)
-        new = s.psi - s.G / denom
+        denom = s.slope if newton else (s.F - s.slope) / (s.psi - s.psi_prev)
+        new = s.psi - s.F / denom
         done = jnp.abs(new - s.psi) < tol
         if newton:
             F, dF = _with_slope(_chapter_f, new, *params)
         else:
-            F, dF = _chapter_f(new, *params), s.G
+            F, dF = _chapter_f(new, *params), s.F
 
         def keep(a, b):
             return jnp.where(active, a, b)
 
         return s._replace(
             psi=keep(new, s.psi),
-            G=keep(F, s.G),
+            F=keep(F, s.F),
             slope=keep(dF, s.slope),
             psi_prev=keep(s.psi, s.psi_prev),
             iterations=s.iterations + active.astype(jnp.int32),
