@@ -18,6 +18,13 @@ from hypothesis import strategies as st
 import jaxcable as jc
 from jaxcable.cli import main
 
+try:
+    import pyarrow  # noqa: F401
+
+    PARQUET_ERROR = "not a readable Parquet file"
+except ImportError:  # without the optional dependency, Parquet is a usage error too
+    PARQUET_ERROR = "Parquet needs pyarrow"
+
 RESULTS = ("Fx", "Fz", "Fx_O", "Fz_O", "T_end", "T_O", "iterations", "converged", "status")
 STEEL = ("0.079", "100e9", "1.2566e-5")
 STEEL_FLAGS = ["--mu", STEEL[0], "--E", STEEL[1], "--A", STEEL[2]]
@@ -326,7 +333,7 @@ def _usage_cases(tmp_path):
         (["solve", "-i", str(tmp_path / "dup.csv"), *STEEL_FLAGS], "duplicate column 'x'"),
         (["solve", "-i", str(tmp_path / "clash.csv"), *STEEL_FLAGS], "'Fx' is also an output"),
         (["solve", "-i", str(tmp_path / "empty.csv")], "empty input"),
-        (["solve", "-i", str(tmp_path / "fake.parquet")], "not a readable Parquet file"),
+        (["solve", "-i", str(tmp_path / "fake.parquet")], PARQUET_ERROR),
         (["solve", "-i", g, "--mu", "0.1"], "'mu' is both a column and --mu"),
         (["solve", "-i", d, "--mu", "0.1", "--E", "1e9"], "no 'A' column and no --A"),
         (["solve", "-i", d, *STEEL_FLAGS, "--g", "-9.81"], "--g must be > 0"),
