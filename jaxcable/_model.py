@@ -41,6 +41,28 @@ def asinh_diff(a, b, d):
     return jnp.where(same_sign, same, jnp.arcsinh(a) - jnp.arcsinh(b))
 
 
+def arc_position(Fx, Fz, L, w, EA, s):
+    """Section 7 at unstrained arc length ``s`` from O: ``(x(s), z(s), T(s))`` in m, m, N.
+
+    At ``s = L`` this is eq. (15.1). Arguments are valid (sanitised) arrays.
+
+    ``x(s) = H s / EA + (H/w) (asinh(V(s)/H) - asinh(V(0)/H))`` with the difference from
+    :func:`asinh_diff` (``V(s)/H - V(0)/H = w s / H`` exactly), and
+    ``z(s) = (V(0) s + w s^2/2)/EA + (T(s) - T(0))/w = s (V(s) + V(0)) (1/(2 EA) +
+    1/(T(s) + T(0)))``, using ``T(s)^2 - T(0)^2 = w s (V(s) + V(0))``: no difference of
+    nearly equal numbers is left.
+    """
+    H = Fx
+    V0 = Fz - w * L
+    Vs = Fz - w * (L - s)  # exactly Fz at s = L
+    D = asinh_diff(Vs / H, V0 / H, w * s / H)
+    x_s = H * s / EA + (H / w) * D
+    T_s = jnp.hypot(H, Vs)
+    T_0 = jnp.hypot(H, V0)
+    z_s = s * (Vs + V0) * (0.5 / EA + 1.0 / (T_s + T_0))
+    return x_s, z_s, T_s
+
+
 def forward(Fx: ArrayLike, Fz: ArrayLike, L: ArrayLike, cable: Cable):
     """End position ``(x, z)`` of a cable with tension ``(Fx, Fz)`` at that end, eq. (15.1).
 
@@ -48,19 +70,14 @@ def forward(Fx: ArrayLike, Fz: ArrayLike, L: ArrayLike, cable: Cable):
     (15.2). ``(Fx, Fz)`` is the tension at the ``(x, z)`` end in N (the cable pulls that
     support with ``-(Fx, Fz)``); ``L`` is the unstrained length in m.
 
-    The differences of ``asinh`` and of square roots in (15.1) are evaluated in a
-    rearranged form that does not cancel for taut cables (``w L << Fx``): see
-    :func:`asinh_diff`, and ``sqrt(H^2+V1^2) - sqrt(H^2+V0^2) = (V1^2 - V0^2) / (sum)``.
+    Evaluated as :func:`arc_position` at ``s = L``: the differences of ``asinh`` and of
+    square roots in (15.1) are rearranged so that taut cables (``w L << Fx``) do not
+    cancel.
 
     Returns:
         ``(x, z)`` in m, broadcast over the inputs.
     """
-    w, EA = cable.w, cable.EA
-    wL = w * L
-    x = Fx * L / EA + (Fx / w) * asinh_diff(Fz / Fx, (Fz - wL) / Fx, wL / Fx)
-    T_end = jnp.hypot(Fx, Fz)
-    T_O = jnp.hypot(Fx, Fz - wL)
-    z = (Fz - 0.5 * wL) * L / EA + L * (2.0 * Fz - wL) / (T_end + T_O)
+    x, z, _ = arc_position(Fx, Fz, L, cable.w, cable.EA, L)
     return x, z
 
 

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._cable import ArrayLike, Cable
-from ._model import asinh_diff, sinh_minus_x
+from ._model import arc_position, asinh_diff, sinh_minus_x
 from ._solution import Solution
 from ._solve import prepare_inputs, sanitize, solve
 
@@ -44,26 +44,6 @@ def psi_minus_tanh(psi):
     cm1 = 2.0 * jnp.sinh(0.5 * p) ** 2
     series_form = (p * cm1 - sinh_minus_x(p)) / jnp.cosh(p)
     return jnp.where(small, series_form, psi - jnp.tanh(psi))
-
-
-def _profile_core(Fx, Fz, L, w, EA, s):
-    """Section 7 at arc length ``s``: ``(x(s), z(s), T(s))``, on valid (sanitised) arrays.
-
-    ``x(s) = H s / EA + (H/w) (asinh(V(s)/H) - asinh(V(0)/H))`` with the difference from
-    :func:`asinh_diff` (``V(s)/H - V(0)/H = w s / H`` exactly), and
-    ``z(s) = (V(0) s + w s^2/2)/EA + (T(s) - T(0))/w = s (V(s) + V(0)) (1/(2 EA) +
-    1/(T(s) + T(0)))``, using ``T(s)^2 - T(0)^2 = w s (V(s) + V(0))``: no difference of
-    nearly equal numbers is left.
-    """
-    H = Fx
-    V0 = Fz - w * L
-    Vs = Fz - w * (L - s)  # exactly Fz at s = L
-    D = asinh_diff(Vs / H, V0 / H, w * s / H)
-    x_s = H * s / EA + (H / w) * D
-    T_s = jnp.hypot(H, Vs)
-    T_0 = jnp.hypot(H, V0)
-    z_s = s * (Vs + V0) * (0.5 / EA + 1.0 / (T_s + T_0))
-    return x_s, z_s, T_s
 
 
 def _tension_integral(Fx, Fz, L, w):
@@ -131,7 +111,7 @@ def profile(
 
     so ``(x(0), z(0)) = (0, 0)`` and ``(x(L), z(L))`` is the end position of eq. (15.1).
     Both differences are evaluated in rearranged forms that do not cancel for taut
-    cables (see :func:`asinh_diff` and ``_profile_core``).
+    cables (see :func:`asinh_diff` and ``arc_position``).
 
     Arguments:
         Fx, Fz: tension at the ``(x, z)`` end, N (``Fx > 0``, 15.2), e.g. from
@@ -155,7 +135,7 @@ def profile(
         >>> xs, zs = jaxcable.profile(sol.Fx, sol.Fz, 10.0, cable, jnp.linspace(0, 10, 50))
     """
     a, valid, w, EA = _prepare("profile", Fx, Fz, L, cable, s)
-    x_s, z_s, _ = _profile_core(a["Fx"], a["Fz"], a["L"], w, EA, a["s"])
+    x_s, z_s, _ = arc_position(a["Fx"], a["Fz"], a["L"], w, EA, a["s"])
     return jnp.where(valid, x_s, jnp.nan), jnp.where(valid, z_s, jnp.nan)
 
 
@@ -278,7 +258,7 @@ def cable_state(
     s_low_free = 0.5 * L - 0.5 * z / (eps + tanh_psi)
     interior = (s_low_free > 0) & (s_low_free < L)
     s_low = jnp.clip(s_low_free, 0.0, L)
-    x_low, z_low, _ = _profile_core(Fx, Fz, L, w, EA, s_low)
+    x_low, z_low, _ = arc_position(Fx, Fz, L, w, EA, s_low)
     at_end = s_low_free >= L
     x_low = jnp.where(at_end, x, jnp.where(interior, x_low, 0.0))
     z_low = jnp.where(at_end, z, jnp.where(interior, z_low, 0.0))
@@ -287,7 +267,7 @@ def cable_state(
     # V(s)/H = z/x and decreasing in s, so a single maximum in (0, L).
     s_sag = 0.5 * L - 0.5 * z * psi_minus_tanh(psi) / ((eps + tanh_psi) * (eps + psi))
     s_sag = jnp.clip(s_sag, 0.0, L)
-    x_sag, z_sag, _ = _profile_core(Fx, Fz, L, w, EA, s_sag)
+    x_sag, z_sag, _ = arc_position(Fx, Fz, L, w, EA, s_sag)
     sag = (x_sag * z - z_sag * x) / jnp.hypot(x, z)
 
     strained = L + _tension_integral(Fx, Fz, L, w) / EA
