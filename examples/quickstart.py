@@ -24,7 +24,7 @@ print(f"converged: {bool(sol.converged)} after {int(sol.iterations)} root update
 x, z = jaxcable.forward(sol.Fx, sol.Fz, 8.0, steel)
 print(f"forward(solve(.)) = ({x:.15f}, {z:.15f})")
 
-# Arrays broadcast: a whole workspace grid in one call (one while_loop over the grid).
+# Arrays broadcast: a whole workspace grid in one compiled call.
 xs, zs = jnp.meshgrid(jnp.linspace(1.0, 6.0, 4), jnp.linspace(-3.0, 3.0, 3))
 grid = jaxcable.solve(xs, zs, 8.0, steel)
 print("Fx over a 3 x 4 grid:\n", grid.Fx)

@@ -174,6 +174,19 @@ def test_broadcast_vmap_jit_eager_agree():
     np.testing.assert_allclose(np.asarray(grid.Fx).ravel(), eager.Fx, rtol=1e-13)
 
 
+def test_large_arrays_solved_in_chunks_agree_with_per_cable_solves():
+    s = jaxcable.testsets.paper_set(2 * jaxcable._root.CHUNK + 77, seed=4)
+    chunked = jaxcable.solve(s.x, s.z, s.L, s.cable)
+    axes = jaxcable.Cable(0, 0, 0, 0)
+    single = jax.vmap(jaxcable.solve, in_axes=(0, 0, 0, axes))(s.x, s.z, s.L, s.cable)
+    assert bool(jnp.all(chunked.converged))
+    np.testing.assert_allclose(chunked.Fx, single.Fx, rtol=1e-12)
+    np.testing.assert_allclose(
+        chunked.Fz, single.Fz, rtol=1e-12, atol=1e-12 * np.abs(single.Fz).max()
+    )
+    assert np.abs(np.asarray(chunked.iterations) - np.asarray(single.iterations)).max() <= 1
+
+
 def test_cable_fields_broadcast_and_scalar_geometry():
     mu = jnp.array([0.05, 0.079, 0.2])
     sol = jaxcable.solve(5.0, -2.0, 8.0, jaxcable.Cable(mu, 100e9, 1.2566e-5))
