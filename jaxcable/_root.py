@@ -234,19 +234,20 @@ _PAD = (1.0, 0.0, 1.0, 0.0)
 
 
 def _in_chunks(loop, theta):
-    """``loop(theta)`` elementwise, over chunks of ``CHUNK`` cables for large arrays.
+    """``loop(theta)`` elementwise, over chunks of at most ``CHUNK`` cables.
 
     One ``lax.map`` runs the chunks one after another inside the compiled call, so the
     loop state stays in cache and each chunk stops at its own slowest cable instead of
-    the whole array's. Each lane's iteration is independent of the others, so the result
-    is the same as one loop over the array up to the last bits of XLA's vector code.
+    the whole array's. Small arrays go through the same ``lax.map`` (two chunks, as a map
+    of length one is inlined into different code), so a cable gets the same bits whatever
+    batch it is solved in.
     """
     shape, n = theta[0].shape, theta[0].size
-    if n <= CHUNK:
-        return loop(theta)
-    rows = -(-n // CHUNK)
+    # At least two chunks: XLA inlines a map of length one into different code.
+    rows = max(2, -(-n // CHUNK))
+    width = -(-n // rows)
     chunks = tuple(
-        jnp.pad(a.ravel(), (0, rows * CHUNK - n), constant_values=pad).reshape(rows, CHUNK)
+        jnp.pad(a.ravel(), (0, rows * width - n), constant_values=pad).reshape(rows, width)
         for a, pad in zip(theta, _PAD, strict=True)
     )
     out = jax.lax.map(loop, chunks)
