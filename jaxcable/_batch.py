@@ -15,20 +15,22 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from functools import lru_cache
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._cable import ArrayLike, Cable
+from ._cable import FIELDS, ArrayLike, Cable
+from ._root import RootOptions
 from ._solution import Solution, Status
 from ._solve import check_options, prepare_inputs, solve
 
 #: Name of the batch axis of the meshes built here.
 BATCH_AXIS = "batch"
 
-_NAMES = ("x", "z", "L", "mu", "E", "A", "g")
+_NAMES = ("x", "z", "L", *FIELDS)
 _FLOAT_FIELDS = ("Fx", "Fz", "Fz_O", "psi", "chi")
 
 
@@ -79,7 +81,7 @@ def solve_batched(
     chunk_size: int = 65_536,
     devices: Sequence[jax.Device] | None = None,
     mesh: Mesh | None = None,
-    **solve_opts,
+    **solve_opts: Any,
 ) -> Solution:
     """:func:`~jaxcable.solve` over a large batch, chunked and sharded over devices.
 
@@ -109,18 +111,16 @@ def solve_batched(
         inputs, dtype following the inputs as in :func:`~jaxcable.solve`.
 
     Raises:
-        ValueError: for an unknown option, a bad ``chunk_size`` or mesh, or an input
+        TypeError: for an option name that :func:`~jaxcable.solve` does not take.
+        ValueError: for an unknown option value, a bad ``chunk_size`` or mesh, or an input
             value that :func:`~jaxcable.solve` would reject eagerly.
     """
-    unknown = set(solve_opts) - {"method", "basis", "tol", "max_iter", "algorithm"}
+    unknown = set(solve_opts) - set(RootOptions._fields)
     if unknown:
         raise TypeError(f"solve_batched: unexpected options {sorted(unknown)}")
-    check_options(
-        solve_opts.get("method", "secant"),
-        solve_opts.get("basis", "power"),
-        solve_opts.get("algorithm", "robust"),
-        solve_opts.get("max_iter", 25),
-    )
+    # solve()'s options with their defaults filled in: equal options share a compilation.
+    options = RootOptions(**solve_opts)
+    check_options(options.method, options.basis, options.algorithm, options.max_iter)
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise ValueError(f"solve_batched: chunk_size must be a positive int, got {chunk_size!r}")
     if mesh is None:
@@ -132,37 +132,43 @@ def solve_batched(
     values = (x, z, L, cable.mu, cable.E, cable.A, cable.g)
     host = [np.asarray(v) for v in values]
     shape = np.broadcast_shapes(*(h.shape for h in host))
-    dtype = np.dtype(jnp.result_type(*host, float))
+    # The dtype rule of solve(): Python scalars are weakly typed (np.asarray would make a
+    # Python float a float64 and promote float32 inputs); lists count as their arrays.
+    dtype = np.dtype(
+        jnp.result_type(
+            *(h if isinstance(v, (list, tuple)) else v for v, h in zip(values, host, strict=True)),
+            float,
+        )
+    )
     n = int(np.prod(shape))
     # Views, no copies: scalar fields stay one number in memory until sliced into a chunk.
     flat = [np.broadcast_to(h, shape).reshape(-1) for h in host]
 
     size = max(1, min(chunk_size, n))
     size = -(-size // n_dev) * n_dev
-    scalar = tuple(h.size == 1 for h in host)
-    fn = _chunk_solver(mesh, tuple(sorted(solve_opts.items())), scalar)
+    # A one-cable batch is sharded like any other: the outputs need a batch axis.
+    scalar = tuple(h.size == 1 and n > 1 for h in host)
+    fn = _chunk_solver(mesh, tuple(options._asdict().items()), scalar)
+    replicated = NamedSharding(mesh, PartitionSpec())
+    # One device copy per scalar field, shared by every chunk; None for sharded fields.
     constants = [
-        jax.device_put(np.asarray(h.reshape(()), dtype), NamedSharding(mesh, PartitionSpec()))
+        jax.device_put(np.asarray(h.reshape(()), dtype), replicated) if s else None
         for h, s in zip(host, scalar, strict=True)
-        if s
     ]
     out = {k: np.empty(n, dtype) for k in _FLOAT_FIELDS}
     out["iterations"] = np.empty(n, np.int32)
     out["converged"] = np.empty(n, bool)
     out["status"] = np.empty(n, np.int8)
 
+    def chunk(f, start, stop):
+        c = np.asarray(f[start:stop], dtype)
+        return np.pad(c, (0, size - (stop - start)), mode="edge") if stop - start < size else c
+
     def launch(start):
         stop = min(start + size, n)
-        consts = iter(constants)
-        args = []
-        for f, s in zip(flat, scalar, strict=True):
-            if s:
-                args.append(next(consts))
-                continue
-            c = np.asarray(f[start:stop], dtype)
-            if stop - start < size:
-                c = np.pad(c, (0, size - (stop - start)), mode="edge")
-            args.append(c)
+        args = [
+            chunk(f, start, stop) if c is None else c for f, c in zip(flat, constants, strict=True)
+        ]
         return start, stop, fn(*args)
 
     def store(start, stop, sol):

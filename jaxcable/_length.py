@@ -19,18 +19,19 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from functools import partial
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._cable import ArrayLike, Cable
-from ._root import default_tol, implicit_root
+from ._cable import FIELDS, ArrayLike, Cable
+from ._root import RootOptions, default_tol, implicit_root
 from ._solution import Status
 from ._solve import _is_concrete, check_options, prepare_inputs, sanitize, solve
 
-_THETA = ("x", "z", "mu", "E", "A", "g")
+_THETA = ("x", "z", *FIELDS)
 
 
 class _Options(NamedTuple):
@@ -38,7 +39,7 @@ class _Options(NamedTuple):
 
     tol: float | None
     max_iter: int
-    solve: tuple  # sorted (name, value) pairs for jaxcable.solve
+    solve: RootOptions  # the options of jaxcable.solve, defaults filled in
 
 
 @jax.tree_util.register_dataclass
@@ -63,8 +64,8 @@ class LengthSolution:
 
 
 def _tension_fn(theta: dict[str, jax.Array], opts: _Options) -> Callable:
-    material = Cable(mu=theta["mu"], E=theta["E"], A=theta["A"], g=theta["g"])
-    solve_opts = dict(opts.solve)
+    material = Cable(**{k: theta[k] for k in FIELDS})
+    solve_opts = opts.solve._asdict()
 
     def tension(L):
         return solve(theta["x"], theta["z"], L, material, **solve_opts).T
@@ -229,6 +230,9 @@ def _length_residual(L, theta, opts):
     return _tension_fn(theta, opts)(L) - theta["T"]
 
 
+# Compiled (opts static): the loop's closures are rebuilt on every call, so an eager
+# while_loop would be traced and compiled again each time.
+@partial(jax.jit, static_argnums=(1,))
 @implicit_root(_length_residual)
 def _length_root(theta, opts):
     return _length_loop({k: theta[k] for k in _THETA}, theta["T"], opts)
@@ -238,21 +242,18 @@ def _min_residual(L, theta, opts):
     return _derivs(_tension_fn(theta, opts), L, 1)[1]
 
 
+@partial(jax.jit, static_argnums=(1,))
 @implicit_root(_min_residual)
 def _min_root(theta, opts):
     return _min_loop(theta, opts)
 
 
 def _options(tol, max_iter, solve_options) -> _Options:
-    check_options(
-        solve_options.get("method", "secant"),
-        solve_options.get("basis", "power"),
-        solve_options.get("algorithm", "robust"),
-        solve_options.get("max_iter", 25),
-    )
+    solve_opts = RootOptions(**solve_options)  # TypeError for an unknown option
+    check_options(solve_opts.method, solve_opts.basis, solve_opts.algorithm, solve_opts.max_iter)
     if not (isinstance(max_iter, int) and max_iter >= 1):
         raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
-    return _Options(tol, max_iter, tuple(sorted(solve_options.items())))
+    return _Options(tol, max_iter, solve_opts)
 
 
 def min_tension(
@@ -355,7 +356,6 @@ def length_for_tension(
     valid &= arrays["T"] > 0
     theta = sanitize(arrays, valid)
     L, iterations, status = _length_root(theta, opts)
-    T_got = _tension_fn(theta, opts)(L)
     status = jnp.where(valid, status, Status.INVALID_INPUT).astype(jnp.int8)
     out_of_range = valid & (status == Status.INVALID_INPUT)
     concrete = all(_is_concrete(a) for a in arrays.values())
@@ -365,7 +365,7 @@ def length_for_tension(
         T_min, _ = min_tension(
             lane["x"],
             lane["z"],
-            Cable(lane["mu"], lane["E"], lane["A"], lane["g"]),
+            Cable(**{k: lane[k] for k in FIELDS}),
             **solve_options,
         )
         where = f" at index {index}" if index else ""
@@ -375,12 +375,12 @@ def length_for_tension(
             f"{float(lane['T']):.6g} N{where}"
         )
     ok = status == Status.OK
-    L = jnp.where(ok, L, jnp.nan)
+    L_out = jnp.where(ok, L, jnp.nan)
     if not return_info:
-        return L
+        return L_out
     return LengthSolution(
-        L=L,
-        T=jnp.where(valid, T_got, jnp.nan),
+        L=L_out,
+        T=jnp.where(valid, _tension_fn(theta, opts)(L), jnp.nan),
         iterations=iterations,
         converged=ok,
         status=status,

@@ -15,11 +15,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._cable import ArrayLike, Cable
+from ._cable import FIELDS, ArrayLike, Cable
 from ._solution import Solution, Status
 from ._solve import _is_concrete, prepare_inputs, sanitize, solve
-
-_MATERIAL = ("mu", "E", "A", "g")
 
 
 def _vertical_floor(L: jax.Array) -> jax.Array:
@@ -65,7 +63,7 @@ def _inputs_3d(caller: str, P, B, L, cable: Cable, up):
     for name, value in (("P", P), ("B", B), ("up", up)):
         named.update(_components(name, value, caller))
     named["L"] = L
-    named.update({k: getattr(cable, k) for k in _MATERIAL})
+    named.update({k: getattr(cable, k) for k in FIELDS})
     arrays, valid = prepare_inputs(caller, **named)
     up_raw = jnp.stack([arrays[f"up[{i}]"] for i in range(3)], axis=-1)
     up_norm = jnp.linalg.norm(up_raw, axis=-1)
@@ -79,7 +77,7 @@ def _inputs_3d(caller: str, P, B, L, cable: Cable, up):
 
     u = point("up")
     u = u / jnp.linalg.norm(u, axis=-1, keepdims=True)  # sanitised lanes hold (1, 1, 1)
-    material = Cable(**{k: a[k] for k in _MATERIAL})
+    material = Cable(**{k: a[k] for k in FIELDS})
     return point("P"), point("B"), a["L"], material, u, valid
 
 
@@ -167,11 +165,7 @@ def cable_forces_3d(
 
     status = jnp.where(valid, sol.status, Status.INVALID_INPUT).astype(jnp.int8)
     sol = Solution(
-        Fx=out(sol.Fx),
-        Fz=out(sol.Fz),
-        Fz_O=out(sol.Fz_O),
-        psi=out(sol.psi),
-        chi=out(sol.chi),
+        **{k: out(getattr(sol, k)) for k in ("Fx", "Fz", "Fz_O", "psi", "chi")},
         iterations=sol.iterations,
         converged=status == Status.OK,
         status=status,
@@ -215,10 +209,10 @@ def stiffness(
         ValueError: for eager invalid input, as :func:`jaxcable.solve`.
     """
     arrays, valid = prepare_inputs(
-        "stiffness", x=x, z=z, L=L, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
+        "stiffness", x=x, z=z, L=L, **{k: getattr(cable, k) for k in FIELDS}
     )
     a = sanitize(arrays, valid)
-    material = Cable(mu=a["mu"], E=a["E"], A=a["A"], g=a["g"])
+    material = Cable(**{k: a[k] for k in FIELDS})
 
     def forces(q):
         sol = solve(q[0], q[1], a["L"], material, **solve_options)
