@@ -22,11 +22,13 @@ from typing import IO, Any
 
 import numpy as np
 
+from ._solve import _POSITIVE
+
 GEOMETRY = ("x", "z", "L")
 MATERIAL = ("mu", "E", "A", "g")
 INPUTS = GEOMETRY + MATERIAL
 #: Inputs that must be > 0 (as in jaxcable.solve); every input must be finite.
-POSITIVE = frozenset({"x", "L", "mu", "E", "A", "g"})
+POSITIVE = frozenset(_POSITIVE)
 RESULTS = ("Fx", "Fz", "Fx_O", "Fz_O", "T_end", "T_O", "iterations", "converged", "status")
 FLOAT_RESULTS = RESULTS[:6]
 FORMATS = ("csv", "parquet")
@@ -62,8 +64,14 @@ def _pyarrow():
 # ---------------------------------------------------------------------------------------
 
 
-def _describe(value: float) -> str:
-    return repr(float(value))
+def broken_rule(name: str, value: float) -> str | None:
+    """The rule of :func:`jaxcable.solve` that ``value`` of input ``name`` breaks, or None:
+    every input finite, and those in :data:`POSITIVE` > 0."""
+    if not math.isfinite(value):
+        return "must be finite"
+    if name in POSITIVE and not value > 0:
+        return "must be > 0"
+    return None
 
 
 def check_column(
@@ -74,13 +82,12 @@ def check_column(
     The rules are those of :func:`jaxcable.solve`: finite, and > 0 for x, L, mu, E, A, g.
     Cells that were not numbers (``unparsed``) are already reported and skipped here.
     """
-    finite = np.isfinite(values)
-    bad = ~finite
+    bad = ~np.isfinite(values)
     if name in POSITIVE:
         bad |= ~(values > 0)
-    for i in np.flatnonzero(bad & ~unparsed).tolist():
-        rule = "must be finite" if not finite[i] else "must be > 0"
-        problems.setdefault(i, []).append(f"{name} = {_describe(values[i])} {rule}")
+    report = bad & ~unparsed
+    for i, value in zip(np.flatnonzero(report).tolist(), values[report].tolist(), strict=True):
+        problems.setdefault(i, []).append(f"{name} = {value!r} {broken_rule(name, value)}")
 
 
 def parse_text_column(
@@ -292,13 +299,15 @@ class ParquetReader:
         self.columns = list(self.schema.names)
         self.total_rows = self._file.metadata.num_rows
         self.total_bytes = None
+        #: The solver inputs in the table -> True for a text column (parsed like CSV cells).
+        self._inputs: dict[str, bool] = {}
         for name in INPUTS:
             if name in self.columns:
                 t = self.schema.field(name).type
-                if not (pa.types.is_integer(t) or pa.types.is_floating(t)) and not (
-                    pa.types.is_string(t) or pa.types.is_large_string(t)
-                ):
+                text = pa.types.is_string(t) or pa.types.is_large_string(t)
+                if not (text or pa.types.is_integer(t) or pa.types.is_floating(t)):
                     raise UsageError(f"{self.name}: column {name!r} has type {t}, not numbers")
+                self._inputs[name] = text
         self._rows_read = 0
 
     @property
@@ -315,11 +324,9 @@ class ParquetReader:
             n = batch.num_rows
             problems: dict[int, list[str]] = {}
             values, unparsed = {}, {}
-            for name in INPUTS:
-                if name not in self.columns:
-                    continue
+            for name, text in self._inputs.items():
                 column = batch.column(name)
-                if pa.types.is_string(column.type) or pa.types.is_large_string(column.type):
+                if text:
                     values[name], unparsed[name] = parse_text_column(
                         name, column.to_pylist(), problems
                     )
@@ -404,7 +411,6 @@ class CsvWriter:
     """
 
     def __init__(self, path: str, columns: Sequence[str], *, delimiter: str = ","):
-        self.name = "<stdout>" if path == "-" else path
         self._detach = False
         self._close = path != "-"
         if path == "-":
@@ -464,9 +470,14 @@ class ParquetWriter:
     def __init__(self, path: str, columns: Sequence[str], *, float_type: str = "float64"):
         pa, pq = _pyarrow()
         self._pa, self._pq = pa, pq
-        self.name = "<stdout>" if path == "-" else path
         self._columns = list(columns)
-        self._float = pa.float32() if float_type == "float32" else pa.float64()
+        float_ = pa.float32() if float_type == "float32" else pa.float64()
+        #: (name, Arrow type) of the result columns, in the order of RESULTS.
+        self._results = [(name, float_) for name in FLOAT_RESULTS] + [
+            ("iterations", pa.int32()),
+            ("converged", pa.bool_()),
+            ("status", pa.string()),
+        ]
         if path == "-":
             sink = getattr(sys.stdout, "buffer", None)
             if sink is None:
@@ -490,11 +501,7 @@ class ParquetWriter:
                     arrays.append(pa.array(chunk.values[name], mask=chunk.unparsed[name]))
                 else:
                     arrays.append(pa.array([r[j] for r in chunk.rows], pa.string()))
-        for name in FLOAT_RESULTS:
-            arrays.append(pa.array(results[name], self._float))
-        arrays.append(pa.array(results["iterations"], pa.int32()))
-        arrays.append(pa.array(results["converged"], pa.bool_()))
-        arrays.append(pa.array(results["status"], pa.string()))
+        arrays += [pa.array(results[name], type_) for name, type_ in self._results]
         table = pa.Table.from_arrays(arrays, names=[*names, *RESULTS])
         if self._writer is None:
             self._writer = self._pq.ParquetWriter(self._sink, table.schema)
@@ -504,15 +511,10 @@ class ParquetWriter:
         if self._writer is None:  # no rows: still write a valid (empty) file
             pa = self._pa
             fields = [pa.field(c, pa.string()) for c in self._columns]
-            fields += [pa.field(n, self._float) for n in FLOAT_RESULTS]
-            fields += [
-                pa.field("iterations", pa.int32()),
-                pa.field("converged", pa.bool_()),
-                pa.field("status", pa.string()),
-            ]
+            fields += [pa.field(name, type_) for name, type_ in self._results]
             self._writer = self._pq.ParquetWriter(self._sink, pa.schema(fields))
         self._writer.close()
-        if self._sink is not None and not isinstance(self._sink, str):
+        if not isinstance(self._sink, str):  # standard output
             self._sink.flush()
 
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import json
 import math
@@ -13,24 +14,33 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+import jax
+import numpy as np
+
+from ._cable import Cable
+from ._guess import BASES
 from ._io import (
     FORMATS,
     GEOMETRY,
     INPUTS,
     MATERIAL,
-    POSITIVE,
     RESULTS,
     UsageError,
+    broken_rule,
     format_for,
     open_reader,
     open_writer,
     where,
 )
+from ._profile import cable_state
+from ._root import ALGORITHMS, METHODS
+from ._solution import Status, status_word
+from ._solve import solve
 
 #: The chapter's steel cable (section 6): the default material for one cable / profile.
 STEEL = {"mu": 0.079, "E": 100e9, "A": 4e-6 * math.pi, "g": 9.81}
 _UNITS = {"x": "m", "z": "m", "L": "m", "mu": "kg/m", "E": "Pa", "A": "m^2", "g": "m/s^2"}
-_STATUS_WORDS = ("ok", "not_converged", "invalid_input")  # Status(code).word, code 0, 1, 2
+_STATUS_WORDS = np.array([s.word for s in Status], dtype=object)  # indexed by status code
 _DEFAULT_CHUNK = 65536
 
 
@@ -50,10 +60,7 @@ _Formatter = argparse.RawDescriptionHelpFormatter
 
 
 def _paper(args: argparse.Namespace) -> int:
-    import jax
-
-    if not args.float32:
-        jax.config.update("jax_enable_x64", True)
+    _use_dtype(args.float32)
     from ._paper import format_rows, paper_rows
 
     rows = paper_rows(n=args.n, seed=args.seed, repeats=args.repeats)
@@ -79,38 +86,42 @@ def _solve_options(args: argparse.Namespace) -> tuple[tuple[str, Any], ...]:
     return tuple(sorted(opts.items()))
 
 
-def _setup(args: argparse.Namespace):
-    """Enable float64 unless ``--float32``; return the NumPy dtype of the computation."""
-    import jax
-    import numpy as np
-
-    if args.max_iter < 1:
-        raise UsageError(f"--max-iter must be >= 1, got {args.max_iter}")
-    if args.tol is not None and not (math.isfinite(args.tol) and args.tol > 0):
-        raise UsageError(f"--tol must be finite and > 0, got {args.tol!r}")
-    if args.float32:
+def _use_dtype(float32: bool):
+    """Enable float64 unless ``float32``; return the NumPy dtype of the computation."""
+    if float32:
         return np.float32
     jax.config.update("jax_enable_x64", True)
     return np.float64
 
 
+def _setup(args: argparse.Namespace):
+    """Check the solver flags; enable float64 unless ``--float32`` and return the dtype."""
+    if args.max_iter < 1:
+        raise UsageError(f"--max-iter must be >= 1, got {args.max_iter}")
+    if args.tol is not None and not (math.isfinite(args.tol) and args.tol > 0):
+        raise UsageError(f"--tol must be finite and > 0, got {args.tol!r}")
+    return _use_dtype(args.float32)
+
+
 def _check_flag(name: str, value: float) -> None:
     """The rules of jaxcable.solve for one flag value (finite; > 0 except z)."""
-    if not math.isfinite(value):
-        raise UsageError(f"--{name} must be finite, got {value!r}")
-    if name in POSITIVE and not value > 0:
-        raise UsageError(f"--{name} must be > 0, got {value!r}")
+    rule = broken_rule(name, value)
+    if rule is not None:
+        raise UsageError(f"--{name} {rule}, got {value!r}")
 
 
-def _material_flags(args: argparse.Namespace, default: dict[str, float]) -> dict[str, float]:
-    material = {}
-    for name in MATERIAL:
-        value = getattr(args, name)
-        if value is None:
-            value = default[name]
-        _check_flag(name, value)
-        material[name] = value
-    return material
+def _material_flags(args: argparse.Namespace) -> dict[str, float | None]:
+    """The material flags (None where not given), each given value checked."""
+    flags = {name: getattr(args, name) for name in MATERIAL}
+    for name, value in flags.items():
+        if value is not None:
+            _check_flag(name, value)
+    return flags
+
+
+def _steel_default(flags: dict[str, float | None]) -> dict[str, float]:
+    """The material of one cable: the flags, the chapter's steel where not given."""
+    return {name: STEEL[name] if value is None else value for name, value in flags.items()}
 
 
 @functools.cache
@@ -118,10 +129,6 @@ def _table_kernel(options: tuple[tuple[str, Any], ...]):
     """``jit(solve)`` returning the columns of the output table (one compilation per chunk
     shape and dtype). jit(solve) is elementwise and gives bit-identical lanes for every
     batch shape, so padding a chunk changes nothing in the real rows."""
-    import jax
-
-    from ._cable import Cable
-    from ._solve import solve
 
     def run(x, z, L, mu, E, A, g):
         s = solve(x, z, L, Cable(mu, E, A, g), **dict(options))
@@ -134,8 +141,6 @@ def _table_kernel(options: tuple[tuple[str, Any], ...]):
 def _compiled_table_kernel(options: tuple[tuple[str, Any], ...], size: int, dtype_name: str):
     """:func:`_table_kernel` compiled ahead of time for chunks of ``size`` rows; returns
     ``(compiled, seconds spent compiling)``."""
-    import jax
-
     start = time.perf_counter()
     spec = jax.ShapeDtypeStruct((size,), dtype_name)
     compiled = _table_kernel(options).lower(*[spec] * len(INPUTS)).compile()
@@ -145,10 +150,6 @@ def _compiled_table_kernel(options: tuple[tuple[str, Any], ...], size: int, dtyp
 @functools.cache
 def _state_kernel(options: tuple[tuple[str, Any], ...]):
     """``jit(cable_state)`` for one cable (scalar inputs)."""
-    import jax
-
-    from ._cable import Cable
-    from ._profile import cable_state
 
     def run(x, z, L, mu, E, A, g):
         return cable_state(x, z, L, Cable(mu, E, A, g), **dict(options))
@@ -158,23 +159,17 @@ def _state_kernel(options: tuple[tuple[str, Any], ...]):
 
 def _one_state(values: dict[str, float], options, dtype) -> dict[str, Any]:
     """cable_state of one cable as a dict of Python scalars."""
-    import jax
-    import numpy as np
-
-    state = _state_kernel(options)(*(dtype(values[k]) for k in INPUTS))
-    out = {f.name: getattr(state, f.name) for f in _fields(state) if f.name != "solution"}
-    out = {k: np.asarray(v).item() for k, v in out.items()}
-    sol = jax.tree_util.tree_map(lambda v: np.asarray(v).item(), state.solution)
+    state = jax.device_get(_state_kernel(options)(*(dtype(values[k]) for k in INPUTS)))
+    out = {
+        f.name: getattr(state, f.name).item()
+        for f in dataclasses.fields(state)
+        if f.name != "solution"
+    }
+    sol = state.solution
     out["iterations"] = int(sol.iterations)
-    out["status"] = _STATUS_WORDS[int(sol.status)]
+    out["status"] = status_word(sol.status)
     out["converged"] = bool(sol.converged)
     return out
-
-
-def _fields(obj):
-    import dataclasses
-
-    return dataclasses.fields(obj)
 
 
 # ---------------------------------------------------------------------------------------
@@ -191,12 +186,10 @@ def _g(value: float) -> str:
 
 
 def _solve_one(args: argparse.Namespace) -> int:
-    geometry = {}
-    for name in GEOMETRY:
-        value = getattr(args, name)
+    geometry = {name: getattr(args, name) for name in GEOMETRY}
+    for name, value in geometry.items():
         _check_flag(name, value)
-        geometry[name] = value
-    material = _material_flags(args, STEEL)
+    material = _steel_default(_material_flags(args))
     dtype = _setup(args)
     values = {**geometry, **material}
     st = _one_state(values, _solve_options(args), dtype)
@@ -257,7 +250,7 @@ def _solve_one(args: argparse.Namespace) -> int:
 
 
 def _check_columns(columns: list[str], name: str, material_flags: dict[str, float | None]):
-    """Usage errors for the header; returns the material values given by flags."""
+    """Usage errors for the header; returns the material values given by (checked) flags."""
     seen = set()
     for c in columns:
         if c in seen:
@@ -284,7 +277,6 @@ def _check_columns(columns: list[str], name: str, material_flags: dict[str, floa
                 if m != "g":
                     raise UsageError(f"{name}: no {m!r} column and no --{m} option")
                 flag = STEEL["g"]
-            _check_flag(m, flag)
             constants[m] = flag
     return constants
 
@@ -342,8 +334,6 @@ def _isatty(stream) -> bool:
 
 
 def _solve_table(args: argparse.Namespace) -> int:
-    import numpy as np
-
     if args.chunk_size < 1:
         raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
     if len(args.delimiter) != 1 or args.delimiter.isalnum() or args.delimiter in '.+-_"\r\n':
@@ -356,10 +346,7 @@ def _solve_table(args: argparse.Namespace) -> int:
     out_fmt = format_for(out_path, args.output_format)
     if _same_file(args.input, out_path):
         raise UsageError(f"--output {out_path!r} is the input file; choose another path")
-    flags = {m: getattr(args, m) for m in MATERIAL}
-    for m, v in flags.items():
-        if v is not None:
-            _check_flag(m, v)
+    flags = _material_flags(args)
     chunk_size = args.chunk_size
     reader = open_reader(args.input, in_fmt, delimiter=args.delimiter, chunk_size=chunk_size)
     writer = progress = None
@@ -377,7 +364,7 @@ def _solve_table(args: argparse.Namespace) -> int:
             float_type=np.dtype(dtype).name,
         )
         progress = _Progress(False if args.quiet else args.progress, reader)
-        counts = dict.fromkeys(_STATUS_WORDS, 0)
+        counts = np.zeros(len(Status), np.int64)  # rows per status code
         start = time.perf_counter()
 
         def launch(chunk):
@@ -396,8 +383,9 @@ def _solve_table(args: argparse.Namespace) -> int:
         def finish(chunk, outputs):
             n = chunk.size
             Fx, Fz, Fz_O, T, T_O, iterations, status = (np.asarray(v)[:n] for v in outputs)
-            iterations = np.where(status == 2, 0, iterations).astype(np.int32)
-            words = np.asarray(_STATUS_WORDS, dtype=object)[status.astype(np.intp)]
+            invalid = status == Status.INVALID_INPUT
+            iterations = np.where(invalid, 0, iterations).astype(np.int32)
+            words = _STATUS_WORDS[status.astype(np.intp)]
             results = {
                 "Fx": Fx,
                 "Fz": Fz,
@@ -406,14 +394,14 @@ def _solve_table(args: argparse.Namespace) -> int:
                 "T_end": T,
                 "T_O": T_O,
                 "iterations": iterations,
-                "converged": status == 0,
+                "converged": status == Status.OK,
                 "status": words,
             }
             for i in np.flatnonzero(status != 0).tolist():
                 here = where(reader, chunk.lines[i])
                 if i in chunk.problems:
                     message = f"invalid row: {'; '.join(chunk.problems[i])}"
-                elif status[i] == 2:
+                elif invalid[i]:
                     message = f"invalid row: a value is out of the range of {dtype.__name__}"
                 else:
                     message = (
@@ -421,8 +409,7 @@ def _solve_table(args: argparse.Namespace) -> int:
                         "(forces are the last iterate)"
                     )
                 progress.say(f"{here}: {message}")
-            for code, word in enumerate(_STATUS_WORDS):
-                counts[word] += int(np.count_nonzero(status == code))
+            counts[:] += np.bincount(status.astype(np.intp), minlength=len(Status))
             writer.write(chunk, results)
             progress.update(reader, n)
 
@@ -440,16 +427,20 @@ def _solve_table(args: argparse.Namespace) -> int:
         if writer is not None:
             writer.close()
         reader.close()
-    total = sum(counts.values())
+    total = int(counts.sum())
     if not args.quiet:
         seconds = time.perf_counter() - start
-        summary = ", ".join(f"{v} {k}" for k, v in counts.items() if v or k == "ok")
+        summary = ", ".join(
+            f"{v} {s.word}"
+            for s, v in zip(Status, counts.tolist(), strict=True)
+            if v or s == Status.OK
+        )
         print(
             f"jaxcable solve: {total} rows: {summary} ({seconds:.2f} s, "
             f"{total / max(seconds, 1e-9):,.0f} rows/s; compilation {compile_seconds:.1f} s)",
             file=sys.stderr,
         )
-    return 0 if counts["ok"] == total else 1
+    return 0 if counts[Status.OK] == total else 1
 
 
 def _solve(args: argparse.Namespace) -> int:
@@ -473,8 +464,6 @@ def _solve(args: argparse.Namespace) -> int:
 
 
 def _profile(args: argparse.Namespace) -> int:
-    import numpy as np
-
     try:
         from matplotlib.figure import Figure
     except ImportError:
@@ -490,21 +479,15 @@ def _profile(args: argparse.Namespace) -> int:
         ) from None
     if args.n < 2:
         raise UsageError(f"--n must be >= 2, got {args.n}")
-    material = _material_flags(args, STEEL)
-    dtype = _setup(args)
-    options = _solve_options(args)
+    material = _steel_default(_material_flags(args))
+    _setup(args)
     from . import plot
-    from ._cable import Cable
 
-    states = [
-        _one_state({"x": a, "z": b, "L": c, **material}, options, dtype)
-        for a, b, c in zip(x.tolist(), z.tolist(), L.tolist(), strict=True)
-    ]
     fig = Figure(figsize=(args.width, args.height), layout="constrained")
     ax = fig.subplots()
     k = x.size
     labels = None if k == 1 else [f"L = {c:g} m" for c in L.tolist()]
-    plot.cable(
+    drawn = plot.cable(
         ax,
         x if k > 1 else x.item(),
         z if k > 1 else z.item(),
@@ -514,7 +497,7 @@ def _profile(args: argparse.Namespace) -> int:
         labels=labels,
         sag=args.sag,
         arrows=not args.no_arrows,
-        **dict(options),
+        **dict(_solve_options(args)),
     )
     if args.title is not None:
         ax.set_title(args.title)
@@ -524,14 +507,17 @@ def _profile(args: argparse.Namespace) -> int:
         fig.savefig(args.out, dpi=args.dpi)
     except ValueError as e:  # unknown image format
         raise UsageError(f"cannot write {args.out!r}: {e}") from None
-    for i, st in enumerate(states):
+    st = drawn["state"]  # the CableState of the cables drawn, NumPy arrays
+    status = [status_word(code) for code in st.solution.status.tolist()]
+    for i, (T_O, T_end, sag) in enumerate(
+        zip(st.T_O.tolist(), st.T_end.tolist(), st.sag.tolist(), strict=True)
+    ):
         print(
             f"cable {i + 1}: x = {x[i]:g} m, z = {z[i]:g} m, L = {L[i]:g} m: "
-            f"T_O = {_g(st['T_O'])} N, T_end = {_g(st['T_end'])} N, "
-            f"sag = {_g(st['sag'])} m, {st['status']}"
+            f"T_O = {_g(T_O)} N, T_end = {_g(T_end)} N, sag = {_g(sag)} m, {status[i]}"
         )
     print(f"wrote {args.out}")
-    return 0 if all(st["status"] == "ok" for st in states) else 1
+    return 0 if all(word == "ok" for word in status) else 1
 
 
 # ---------------------------------------------------------------------------------------
@@ -597,19 +583,19 @@ def _add_solver_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("solver")
     g.add_argument(
         "--method",
-        choices=("secant", "newton"),
+        choices=METHODS,
         default="secant",
         help="root update (default %(default)s)",
     )
     g.add_argument(
         "--basis",
-        choices=("power", "acosh"),
+        choices=tuple(BASES),
         default="power",
         help="initial guess (15.14) (default %(default)s)",
     )
     g.add_argument(
         "--algorithm",
-        choices=("robust", "chapter"),
+        choices=ALGORITHMS,
         default="robust",
         help="bracketed robust solver, or the chapter's Algorithm 1 as printed "
         "(default %(default)s)",
@@ -631,12 +617,22 @@ def _add_material_options(p: argparse.ArgumentParser, default_note: str) -> None
     g.add_argument("--g", type=float, metavar="M_PER_S2", help="gravity (m/s^2, default 9.81)")
 
 
+def _add_geometry_options(group, **kwargs: Any) -> None:
+    """--x, --z, --L (m); ``kwargs`` (e.g. ``nargs``, ``required``) apply to each."""
+    for name, help_ in (
+        ("x", "horizontal distance O -> end (m), > 0"),
+        ("z", "height of the end above O (m)"),
+        ("L", "unstrained length (m), > 0"),
+    ):
+        group.add_argument(f"--{name}", type=float, metavar="M", help=help_, **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="jaxcable",
         description="Tension of suspended elastic sagging cables (Irvine model), in JAX.",
         epilog=_MAIN_EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=_Formatter,
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     paper = sub.add_parser(
@@ -663,9 +659,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_Formatter,
     )
     one = solve.add_argument_group("one cable (printed)")
-    one.add_argument("--x", type=float, metavar="M", help="horizontal distance O -> end (m), > 0")
-    one.add_argument("--z", type=float, metavar="M", help="height of the end above O (m)")
-    one.add_argument("--L", type=float, metavar="M", help="unstrained length (m), > 0")
+    _add_geometry_options(one)
     one.add_argument("--json", action="store_true", help="print all results as JSON")
     table = solve.add_argument_group("a table of cables")
     table.add_argument("-i", "--input", metavar="FILE", help="CSV or Parquet table, '-' = stdin")
@@ -713,25 +707,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_Formatter,
     )
     geo = profile.add_argument_group("geometry (one value each, or several for a family)")
-    geo.add_argument(
-        "--x",
-        type=float,
-        nargs="+",
-        required=True,
-        metavar="M",
-        help="horizontal distance O -> end (m), > 0",
-    )
-    geo.add_argument(
-        "--z",
-        type=float,
-        nargs="+",
-        required=True,
-        metavar="M",
-        help="height of the end above O (m)",
-    )
-    geo.add_argument(
-        "--L", type=float, nargs="+", required=True, metavar="M", help="unstrained length (m), > 0"
-    )
+    _add_geometry_options(geo, nargs="+", required=True)
     fig = profile.add_argument_group("figure")
     fig.add_argument(
         "-o", "--out", required=True, metavar="FILE", help="image file (.png, .pdf, .svg)"
