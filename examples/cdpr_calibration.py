@@ -8,7 +8,7 @@ recovers the parameters by minimising the equilibrium residuals with optax, grad
 through the cable model. The same calibration with straight massless cables is biased by
 the sag it cannot represent.
 
-    python examples/cdpr_calibration.py            # full run (36 poses)
+    python examples/cdpr_calibration.py            # full run (56 target poses)
     python examples/cdpr_calibration.py --small    # quick run for CI
 """
 
@@ -18,6 +18,7 @@ import argparse
 import dataclasses
 import pathlib
 import time
+from functools import partial
 
 import jax
 
@@ -26,7 +27,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxcable import Cable, cdpr  # noqa: E402
+from jaxcable import cdpr  # noqa: E402
 
 
 def perturbed_robot(nominal: cdpr.CableRobot, seed: int) -> cdpr.CableRobot:
@@ -41,34 +42,56 @@ def perturbed_robot(nominal: cdpr.CableRobot, seed: int) -> cdpr.CableRobot:
         nominal,
         anchors=nominal.anchors + rng.normal(0.0, 0.02, (m, 3)),
         length_offsets=nominal.length_offsets + rng.normal(0.0, 0.02, m),
-        cable=Cable(mu=c.mu * mu_factor, E=c.E * EA_factor, A=c.A, g=c.g),
+        cable=dataclasses.replace(c, mu=c.mu * mu_factor, E=c.E * EA_factor),
     )
 
 
+# Each jitted function below works on one pose and is called in a Python loop: one
+# compilation then serves every batch size (calibration, validation), and compiling these
+# nested solver loops costs seconds, far more than running them (about a millisecond per
+# pose); a vmapped version would compile anew for each batch size, and more slowly.
 @jax.jit
-def _commanded(nominal, targets, reference_tension):
-    def one(pose):
-        T = cdpr.tension_distribution(nominal, pose, reference_tension)
-        return cdpr.lengths_for_tensions(nominal, pose, T)
-
-    return jax.vmap(one)(targets)
+def _commanded_one(nominal, target, reference_tension):
+    T = cdpr.tension_distribution(nominal, target, reference_tension)
+    return cdpr.lengths_for_tensions(nominal, target, T)
 
 
-@jax.jit
-def _settle(robot, lengths, pose0):
-    return jax.vmap(lambda L, p: cdpr.equilibrium(robot, L, p))(lengths, pose0)
+@partial(jax.jit, static_argnames="cable_model")
+def _settle_one(robot, lengths, pose0, cable_model):
+    eq = cdpr.equilibrium(robot, lengths, pose0, cable_model=cable_model)
+    return eq, cdpr.cable_tensions(robot, eq.pose, lengths, cable_model=cable_model)
+
+
+def _stack(outputs):
+    return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *outputs)
+
+
+def commanded(nominal, targets, reference_tension):
+    """Commanded lengths (n, m) from the nominal straight-cable tension distribution."""
+    return _stack([_commanded_one(nominal, t, reference_tension) for t in np.asarray(targets)])
+
+
+def settle(robot, lengths, pose0, cable_model="irvine"):
+    """Equilibria of ``robot`` for each row of ``lengths`` from ``pose0``, and the cable
+    tensions there: ``(Equilibrium, (n, m) tensions)``."""
+    return _stack(
+        [
+            _settle_one(robot, L, p, cable_model)
+            for L, p in zip(np.asarray(lengths), np.asarray(pose0), strict=True)
+        ]
+    )
 
 
 def simulate(true, nominal, targets, seed, camera_noise=1e-3, encoder_noise=3e-4):
     """Commanded lengths from the nominal model, true equilibrium poses, noisy readings."""
     rng = np.random.default_rng(seed + 1)
     weight = float(nominal.mass * nominal.g)
-    cmd = _commanded(nominal, targets, 0.25 * weight)
-    eq = _settle(true, cmd, targets)
+    cmd = commanded(nominal, targets, 0.25 * weight)
+    eq, tensions = settle(true, cmd, targets)
     # Drop targets where the nominal straight-cable tension distribution found no taut
     # lengths (NaN) or the true robot did not settle.
     keep = np.asarray(eq.converged)
-    cmd, eq = cmd[keep], jax.tree_util.tree_map(lambda a: a[keep], eq)
+    cmd, eq, tensions = jax.tree_util.tree_map(lambda a: a[keep], (cmd, eq, tensions))
     targets = targets[keep]
     n, m = cmd.shape
     size = float(jnp.max(jnp.linalg.norm(nominal.attachments, axis=-1)))
@@ -81,8 +104,7 @@ def simulate(true, nominal, targets, seed, camera_noise=1e-3, encoder_noise=3e-4
         "poses": eq.pose + noise,
         "encoders": cmd + rng.normal(0, encoder_noise, (n, m)),
         "targets": targets,
-        "tensions": jax.vmap(lambda p, L: cdpr.cable_tensions(true, p, L))(eq.pose, cmd)
-        * (1.0 + rng.normal(0, 0.01, (n, m))),
+        "tensions": tensions * (1.0 + rng.normal(0, 0.01, (n, m))),
     }
 
 
@@ -100,24 +122,11 @@ def errors(robot, true):
     }
 
 
-def pose_errors(robot, true, lengths, pose0, cable_model):
-    """Position error (mm) of the equilibrium predicted by ``robot`` for ``lengths``."""
-    eq = _settle_model(robot, lengths, pose0, cable_model)
-    truth = _settle(true, lengths, pose0)
-    return 1e3 * np.linalg.norm(np.asarray(eq.pose[:, :3] - truth.pose[:, :3]), axis=-1)
-
-
-def _settle_model(robot, lengths, pose0, cable_model):
-    if cable_model == "irvine":
-        return _settle(robot, lengths, pose0)
-    return _settle_straight(robot, lengths, pose0)
-
-
-@jax.jit
-def _settle_straight(robot, lengths, pose0):
-    return jax.vmap(lambda L, p: cdpr.equilibrium(robot, L, p, cable_model="straight"))(
-        lengths, pose0
-    )
+def pose_errors(robot, truth, lengths, pose0, cable_model):
+    """Position error (mm) of the equilibrium predicted by ``robot`` for ``lengths``,
+    against the true equilibria ``truth`` (n, 6)."""
+    eq, _ = settle(robot, lengths, pose0, cable_model)
+    return 1e3 * np.linalg.norm(np.asarray(eq.pose[:, :3] - truth[:, :3]), axis=-1)
 
 
 def main(argv=None):
@@ -175,9 +184,11 @@ def main(argv=None):
         print(f"{label:24s} " + " ".join(f"{v:10.2f}" for v in row))
     print("(the straight model has no cable weight: its mu is not fitted)")
 
+    lengths, pose0 = data["encoders"][val], data["targets"][val]
+    truth = settle(true, lengths, pose0)[0].pose
     pe = {}
     for k, model in [("nominal", "irvine"), ("irvine", "irvine"), ("straight", "straight")]:
-        pe[k] = pose_errors(results[k][0], true, data["encoders"][val], data["targets"][val], model)
+        pe[k] = pose_errors(results[k][0], truth, lengths, pose0, model)
     print()
     print("validation: position error of the predicted equilibrium (mm), median / max")
     for k in pe:
@@ -194,46 +205,67 @@ def plots(out, results, true, pe):
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(figsize=(5, 3.2), dpi=110)
-    for model in ("irvine", "straight"):
-        h = results[model][1]
-        loss = np.concatenate([[float(h.initial_loss)], np.asarray(h.loss)])
-        ax.semilogy(loss, label=f"{model} cables")
-    ax.set_xlabel("Levenberg-Marquardt step")
-    ax.set_ylabel("mean squared scaled residual")
-    ax.set_title("Calibration loss")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "cdpr_loss.png")
-    plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(6, 3.2), dpi=110)
-    m = true.num_cables
-    idx = np.arange(m)
-    for k, (dx, marker) in {
-        "nominal": (-0.25, "x"),
-        "irvine": (0.0, "o"),
-        "straight": (0.25, "s"),
-    }.items():
-        err = 1e3 * np.linalg.norm(np.asarray(results[k][0].anchors - true.anchors), axis=-1)
-        ax.plot(idx + dx, err, marker, label=k)
-    ax.set_yscale("log")
-    ax.set_xlabel("cable")
-    ax.set_ylabel("exit point error (mm)")
-    ax.set_title("Recovered vs true exit points")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "cdpr_anchors.png")
-    plt.close(fig)
+    def figure(name, size, title, xlabel, ylabel, draw, legend=True):
+        fig, ax = plt.subplots(figsize=size, dpi=110)
+        draw(ax)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+        if legend:
+            ax.legend()
+        fig.tight_layout()
+        fig.savefig(out / name)
+        plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(5, 3.2), dpi=110)
-    ax.boxplot([pe[k] for k in pe], tick_labels=list(pe))
-    ax.set_yscale("log")
-    ax.set_ylabel("position error (mm)")
-    ax.set_title("Predicted equilibrium, validation poses")
-    fig.tight_layout()
-    fig.savefig(out / "cdpr_pose_errors.png")
-    plt.close(fig)
+    def loss(ax):
+        for model in ("irvine", "straight"):
+            h = results[model][1]
+            ax.semilogy(
+                np.concatenate([[float(h.initial_loss)], np.asarray(h.loss)]),
+                label=f"{model} cables",
+            )
+
+    def anchors(ax):
+        idx = np.arange(true.num_cables)
+        for k, (dx, marker) in {
+            "nominal": (-0.25, "x"),
+            "irvine": (0.0, "o"),
+            "straight": (0.25, "s"),
+        }.items():
+            err = 1e3 * np.linalg.norm(np.asarray(results[k][0].anchors - true.anchors), axis=-1)
+            ax.plot(idx + dx, err, marker, label=k)
+        ax.set_yscale("log")
+
+    def pose_error(ax):
+        ax.boxplot([pe[k] for k in pe], tick_labels=list(pe))
+        ax.set_yscale("log")
+
+    figure(
+        "cdpr_loss.png",
+        (5, 3.2),
+        "Calibration loss",
+        "Levenberg-Marquardt step",
+        "mean squared scaled residual",
+        loss,
+    )
+    figure(
+        "cdpr_anchors.png",
+        (6, 3.2),
+        "Recovered vs true exit points",
+        "cable",
+        "exit point error (mm)",
+        anchors,
+    )
+    figure(
+        "cdpr_pose_errors.png",
+        (5, 3.2),
+        "Predicted equilibrium, validation poses",
+        "",
+        "position error (mm)",
+        pose_error,
+        legend=False,
+    )
     print(f"plots written to {out}/cdpr_*.png")
 
 

@@ -16,9 +16,14 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from .._cable import Cable
-from ._equilibrium import platform_stiffness, scaled_wrench
-from ._robot import CableRobot, cable_tensions, check_cable_model, wrench
+from ._equilibrium import _jacobian_and_value, _scales, _wrench_scale, platform_stiffness
+from ._robot import (
+    CableRobot,
+    _magnitudes,
+    _wrench_and_forces,
+    check_cable_model,
+    rotation_matrix,
+)
 
 ArrayLike = Any
 
@@ -67,21 +72,18 @@ def calibration_residuals(
     poses = jnp.asarray(poses)
     lengths = jnp.asarray(lengths, poses.dtype)
 
+    def one(pose, L):
+        # One cable solve per pose serves the wrench and the tensions.
+        W, f = _wrench_and_forces(robot, pose[:3], rotation_matrix(pose[3:]), L, cable_model)
+        return W, _magnitudes(f)
+
+    W, T = jax.vmap(one)(poses, lengths)
     if weights is None:
-
-        def one(pose, L):
-            return scaled_wrench(robot, pose, L, cable_model=cable_model)
-
-        r = jax.vmap(one)(poses, lengths)
+        r = W * _wrench_scale(robot)[None, :]  # scaled_wrench
     else:
-
-        def one(pose, L, C):
-            return C @ wrench(robot, pose, L, cable_model=cable_model)
-
-        r = jax.vmap(one)(poses, lengths, jnp.asarray(weights, poses.dtype))
+        r = jax.vmap(jnp.matmul)(jnp.asarray(weights, poses.dtype), W)
     if measured_tensions is None:
         return r
-    T = jax.vmap(lambda p, L: cable_tensions(robot, p, L, cable_model=cable_model))(poses, lengths)
     dT = (T - jnp.asarray(measured_tensions, T.dtype)) / (robot.mass * robot.g)
     return jnp.concatenate([r, tension_weight * dT], axis=-1)
 
@@ -104,8 +106,6 @@ def pose_weights(
     pose, so these residuals weigh the measurements by their information (stiff
     directions, where a millimetre of camera noise is a large force, count less).
     """
-    from ._equilibrium import _scales
-
     _, size = _scales(robot)
     D = jnp.concatenate([jnp.ones((3,)), jnp.full((3,), size)]) / pose_unit
 
@@ -131,7 +131,7 @@ def _unpack(theta, guess: CableRobot, anchor_scale, offset_scale) -> CableRobot:
         E = E * jnp.exp(_LOG_SCALE * theta["EA"])  # A fixed: only the product EA enters
     if "mu" in theta:
         mu = mu * jnp.exp(_LOG_SCALE * theta["mu"])
-    cable = Cable(mu=mu, E=E, A=guess.cable.A, g=guess.cable.g)
+    cable = dataclasses.replace(guess.cable, mu=mu, E=E)
     return dataclasses.replace(guess, anchors=anchors, length_offsets=offsets, cable=cable)
 
 
@@ -246,46 +246,62 @@ def _run(
 def _levenberg_marquardt(theta0, residuals, steps, guess, anchor_scale, offset_scale):
     """Levenberg-Marquardt on the flattened scaled parameters, ``steps`` passes of a scan.
 
-    Each pass: Jacobian by forward mode (one tangent per parameter), the damped normal
-    equations ``(J^T J + lam diag(J^T J)) d = -J^T r``, the step capped at ``_MAX_STEP``
-    units, accepted if the loss drops (then ``lam /= 3``), else ``lam *= 4``.
+    Each step: the damped normal equations ``(J^T J + lam diag(J^T J)) d = -J^T r`` at the
+    current point, the step capped at ``_MAX_STEP`` units, accepted if the loss drops
+    (then ``lam /= 3``), else ``lam *= 4``. The trial point is evaluated with its
+    Jacobian (forward mode, one tangent per parameter), so one model evaluation per pass
+    serves both the acceptance test and, if accepted, the next normal equations; a
+    rejected step keeps ``J^T J`` and ``J^T r`` instead of recomputing them. The scan
+    runs ``steps + 1`` passes: the first evaluates the initial point (``d = 0``).
     """
     from jax.flatten_util import ravel_pytree
 
     flat0, unravel = ravel_pytree(theta0)
-    n_meas = None
 
     def res(flat):
         return residuals(unravel(flat)).ravel()
 
-    r0 = res(flat0)
-    n_meas = residuals(theta0).shape[0]
+    n_meas = jax.eval_shape(residuals, theta0).shape[0]
 
     def sq(r):
         v = jnp.sum(r * r)
         return jnp.where(jnp.isfinite(v), v, jnp.inf)
 
-    def step(carry, _):
-        flat, lam, value = carry
-        J, r = jax.jacfwd(lambda f: (res(f), res(f)), has_aux=True)(flat)
-        A = J.T @ J
-        g = J.T @ r
+    def step(carry, k):
+        flat, d, lam, value, A, g = carry
+        trial = flat + d
+        J, r = _jacobian_and_value(res, trial)
+        new_value = sq(r)
+        first = k == 0  # the initial point (d = 0), taken as is
+        accept = (new_value < value) | first
+        flat = jnp.where(accept, trial, flat)
+        value = jnp.where(accept, new_value, value)
+        A = jnp.where(accept, J.T @ J, A)
+        g = jnp.where(accept, J.T @ r, g)
+        lam = jnp.where(first, lam, jnp.where(accept, lam / 3.0, lam * 4.0))
+        # The next step, from the (possibly unchanged) current point.
         diag = jnp.diag(A)
         damped = A + jnp.diag(lam * diag + 1e-12 * jnp.max(diag))
         d = -jnp.linalg.solve(damped, g)
         d = d * jnp.minimum(1.0, _MAX_STEP / jnp.maximum(jnp.max(jnp.abs(d)), 1e-300))
         d = jnp.where(jnp.all(jnp.isfinite(d)), d, 0.0)
-        new_value = sq(res(flat + d))
-        accept = new_value < value
-        flat = jnp.where(accept, flat + d, flat)
-        value = jnp.where(accept, new_value, value)
-        lam = jnp.where(accept, lam / 3.0, lam * 4.0)
-        return (flat, lam, value), (value / n_meas, jnp.sqrt(g @ g) * 2.0 / n_meas)
+        return (flat, d, lam, value, A, g), (value / n_meas, jnp.sqrt(g @ g) * 2.0 / n_meas)
 
-    init = (flat0, jnp.asarray(1e-2, flat0.dtype), sq(r0))
-    (flat, _, _), (loss_hist, gn_hist) = jax.lax.scan(step, init, None, length=steps)
+    p = flat0.size
+    dtype = flat0.dtype
+    init = (
+        flat0,
+        jnp.zeros_like(flat0),
+        jnp.asarray(1e-2, dtype),
+        jnp.asarray(jnp.inf, dtype),
+        jnp.zeros((p, p), dtype),
+        jnp.zeros((p,), dtype),
+    )
+    (flat, *_), (values, grad_norms) = jax.lax.scan(step, init, jnp.arange(steps + 1))
+    # Pass k (k >= 1) reports the loss after step k; the gradient norm that step k started
+    # from was reported by pass k - 1.
     fitted = _unpack(unravel(flat), guess, anchor_scale, offset_scale)
-    history = CalibrationHistory(loss=loss_hist, grad_norm=gn_hist, initial_loss=sq(r0) / n_meas)
+    history = CalibrationHistory(loss=values[1:], grad_norm=grad_norms[:-1], initial_loss=values[0])
     return fitted, history
 
 

@@ -72,16 +72,30 @@ def scaled_wrench(
 ) -> jax.Array:
     """The wrench made dimensionless: ``(F / (m g), M / (m g s))`` with ``s`` the platform
     size (largest ``|attachments|``), so force and moment errors weigh alike."""
+    return wrench(robot, pose, lengths, cable_model=cable_model) * _wrench_scale(robot)
+
+
+def _wrench_scale(robot: CableRobot) -> jax.Array:
+    """The factors ``(1, 1, 1, 1/s, 1/s, 1/s) / (m g)`` of :func:`scaled_wrench`, (6,)."""
     weight, size = _scales(robot)
-    W = wrench(robot, pose, lengths, cable_model=cable_model)
-    scale = jnp.concatenate([jnp.full((3,), 1.0), jnp.full((3,), 1.0 / size)]) / weight
-    return W * scale
+    return jnp.concatenate([jnp.full((3,), 1.0), jnp.full((3,), 1.0 / size)]) / weight
 
 
 def _anchor_spread(robot):
     a = jnp.asarray(robot.anchors)
     c = jnp.mean(a, axis=0)
     return jnp.max(jnp.sqrt(jnp.sum((a - jnp.broadcast_to(c, a.shape)) ** 2, axis=-1)))
+
+
+def _jacobian_and_value(fun, x):
+    """``(dfun/dx, fun(x))`` by forward mode from one evaluation of ``fun`` (its primal
+    output is returned as the aux value, so the cable solves are traced and run once)."""
+
+    def both(x):
+        y = fun(x)
+        return y, y
+
+    return jax.jacfwd(both, has_aux=True)(x)
 
 
 class _State(NamedTuple):
@@ -117,7 +131,7 @@ def _newton(cable_model, tol, max_steps, robot, lengths, pose0):
 
     def body(s):
         trial = s.pose + s.alpha * s.step
-        J, r = jax.jacfwd(lambda p: (res(p), res(p)), has_aux=True)(trial)
+        J, r = _jacobian_and_value(res, trial)
         norm = jnp.sqrt(r @ r)
         norm = jnp.where(jnp.isfinite(norm), norm, jnp.inf)
         accept = norm <= (1.0 - 1e-4 * s.alpha) * s.norm

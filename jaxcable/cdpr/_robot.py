@@ -139,8 +139,10 @@ def _forces_at(robot, p, R, lengths, cable_model):
     return f_on_B, B
 
 
-def _wrench_at(robot, p, R, lengths, cable_model):
-    """Wrench for a platform position ``p`` and rotation matrix ``R`` (see :func:`wrench`)."""
+def _wrench_and_forces(robot, p, R, lengths, cable_model):
+    """Wrench (see :func:`wrench`) for a platform position ``p`` and rotation matrix ``R``,
+    and the (m, 3) cable forces on the platform it was summed from (one cable solve for
+    callers that need both, e.g. the calibration residuals)."""
     f, B = _forces_at(robot, p, R, lengths, cable_model)
     up = jnp.asarray(UP, f.dtype)
     arm = B - jnp.broadcast_to(p, B.shape)
@@ -148,7 +150,19 @@ def _wrench_at(robot, p, R, lengths, cable_model):
     com_arm = R @ jnp.asarray(robot.com)
     force = jnp.sum(f, axis=0) + weight
     moment = jnp.sum(jnp.cross(arm, f), axis=0) + jnp.cross(com_arm, weight)
-    return jnp.concatenate([force, moment])
+    return jnp.concatenate([force, moment]), f
+
+
+def _wrench_at(robot, p, R, lengths, cable_model):
+    """Wrench for a platform position ``p`` and rotation matrix ``R`` (see :func:`wrench`)."""
+    return _wrench_and_forces(robot, p, R, lengths, cable_model)[0]
+
+
+def _magnitudes(f):
+    """Row norms of the (m, 3) forces, 0 (with a zero derivative) for a zero force."""
+    T2 = jnp.sum(f * f, axis=-1)
+    ok = T2 > 0
+    return jnp.where(ok, jnp.sqrt(jnp.where(ok, T2, 1.0)), 0.0)
 
 
 def wrench(
@@ -179,9 +193,7 @@ def cable_tensions(
     """Tension magnitude of each cable at its platform end B, (m,), N (0 for a slack
     straight cable, with a zero derivative there)."""
     f, _ = cable_forces(robot, pose, lengths, cable_model=cable_model)
-    T2 = jnp.sum(f * f, axis=-1)
-    ok = T2 > 0
-    return jnp.where(ok, jnp.sqrt(jnp.where(ok, T2, 1.0)), 0.0)
+    return _magnitudes(f)
 
 
 def lengths_for_tensions(

@@ -8,6 +8,8 @@ plausible, not those of a particular machine.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax.numpy as jnp
 
 from .._cable import Cable
@@ -16,27 +18,64 @@ from ._robot import CableRobot
 _CORNERS = ((1, 1), (-1, 1), (-1, -1), (1, -1))
 
 
-def _suspended_robot(half_frame, height, exit_gap, half_box, com, mass, cable_kw, dtype):
-    ax, ay = half_frame
-    bx, by, bz = half_box
+class _Design(NamedTuple):
+    """A suspended robot of :func:`_suspended_robot` and its workspace (SI units)."""
+
+    half_frame: tuple  # (x, y) half sizes of the rectangle of exit points
+    height: float  # height of the exit points
+    exit_gap: float  # inset of each corner's two exit points
+    half_box: tuple  # (x, y, z) half sizes of the platform box
+    com: tuple  # centre of mass in the platform frame
+    mass: float
+    cable: dict  # mu, E, A, g (the platform's g is the cable's)
+    workspace: dict  # x, y, z ranges of platform positions
+
+
+_BUILDING = _Design(
+    half_frame=(20.0, 15.0),
+    height=20.0,
+    exit_gap=0.5,
+    half_box=(1.0, 0.75, 0.5),
+    com=(0.0, 0.0, -0.3),
+    mass=300.0,
+    cable=dict(mu=0.25, E=100e9, A=2.5e-5, g=9.81),
+    workspace={"x": (-10.0, 10.0), "y": (-7.0, 7.0), "z": (4.0, 12.0)},
+)
+
+_LAB = _Design(
+    half_frame=(0.8, 0.6),
+    height=1.2,
+    exit_gap=0.03,
+    half_box=(0.08, 0.06, 0.04),
+    com=(0.0, 0.0, -0.02),
+    mass=1.5,
+    cable=dict(mu=6e-4, E=50e9, A=6e-7, g=9.81),
+    workspace={"x": (-0.4, 0.4), "y": (-0.3, 0.3), "z": (0.3, 0.7)},
+)
+
+
+def _suspended_robot(design: _Design, dtype) -> CableRobot:
+    ax, ay = design.half_frame
+    bx, by, bz = design.half_box
+    height, gap = design.height, design.exit_gap
     anchors, attach = [], []
     for sx, sy in _CORNERS:
         # Two exit points per corner, a little apart; one cable to the near top vertex,
         # the other to the bottom vertex on the far side in y (the crossing).
-        anchors.append((sx * (ax - exit_gap), sy * ay, height))
+        anchors.append((sx * (ax - gap), sy * ay, height))
         attach.append((sx * bx, sy * by, bz))
-        anchors.append((sx * ax, sy * (ay - exit_gap), height))
+        anchors.append((sx * ax, sy * (ay - gap), height))
         attach.append((sx * bx, -sy * by, -bz))
     m = len(anchors)
-    cable = Cable(**{k: jnp.full((m,), v, dtype) for k, v in cable_kw.items()})
+    cable = Cable(**{k: jnp.full((m,), v, dtype) for k, v in design.cable.items()})
     return CableRobot(
         anchors=jnp.asarray(anchors, dtype),
         attachments=jnp.asarray(attach, dtype),
         cable=cable,
-        mass=jnp.asarray(mass, dtype),
-        com=jnp.asarray(com, dtype),
+        mass=jnp.asarray(design.mass, dtype),
+        com=jnp.asarray(design.com, dtype),
         length_offsets=jnp.zeros((m,), dtype),
-        g=jnp.asarray(9.81, dtype),
+        g=jnp.asarray(design.cable["g"], dtype),
     )
 
 
@@ -49,16 +88,7 @@ def building_robot(dtype=float) -> CableRobot:
     to 1 kN the 30 m cables sag by tens of centimetres, so a straight-cable model puts the
     platform off by centimetres and more.
     """
-    return _suspended_robot(
-        half_frame=(20.0, 15.0),
-        height=20.0,
-        exit_gap=0.5,
-        half_box=(1.0, 0.75, 0.5),
-        com=(0.0, 0.0, -0.3),
-        mass=300.0,
-        cable_kw=dict(mu=0.25, E=100e9, A=2.5e-5, g=9.81),
-        dtype=dtype,
-    )
+    return _suspended_robot(_BUILDING, dtype)
 
 
 def lab_robot(dtype=float) -> CableRobot:
@@ -68,26 +98,17 @@ def lab_robot(dtype=float) -> CableRobot:
     centre. Cables: mu = 0.6 g/m, EA = 30 kN (E = 50 GPa on 0.6 mm^2). Sag is tiny here:
     the straight-cable model is nearly exact.
     """
-    return _suspended_robot(
-        half_frame=(0.8, 0.6),
-        height=1.2,
-        exit_gap=0.03,
-        half_box=(0.08, 0.06, 0.04),
-        com=(0.0, 0.0, -0.02),
-        mass=1.5,
-        cable_kw=dict(mu=6e-4, E=50e9, A=6e-7, g=9.81),
-        dtype=dtype,
-    )
+    return _suspended_robot(_LAB, dtype)
 
 
 def building_workspace() -> dict[str, tuple[float, float]]:
     """A box of reachable platform positions for :func:`building_robot` (m)."""
-    return {"x": (-10.0, 10.0), "y": (-7.0, 7.0), "z": (4.0, 12.0)}
+    return dict(_BUILDING.workspace)
 
 
 def lab_workspace() -> dict[str, tuple[float, float]]:
     """A box of reachable platform positions for :func:`lab_robot` (m)."""
-    return {"x": (-0.4, 0.4), "y": (-0.3, 0.3), "z": (0.3, 0.7)}
+    return dict(_LAB.workspace)
 
 
 def grid_poses(workspace: dict[str, tuple[float, float]], n: int, seed: int = 0, dtype=float):
