@@ -229,6 +229,9 @@ def implicit_root(residual):
 #: Cables per while_loop when an array is solved in chunks (measured on CPU: 1024 lanes
 #: keep the loop state in cache; 2.5x faster per cable than one loop over 1e5 lanes).
 CHUNK = 1024
+#: Chunk widths are a multiple of this, so every cable goes through XLA's vector code
+#: (a remainder loop evaluates transcendentals differently, in the last bits).
+LANES = 8
 # Stand-in for the padding lanes of the last chunk: a valid cable (x_m, z_m, eps, rm1).
 _PAD = (1.0, 0.0, 1.0, 0.0)
 
@@ -239,13 +242,12 @@ def _in_chunks(loop, theta):
     One ``lax.map`` runs the chunks one after another inside the compiled call, so the
     loop state stays in cache and each chunk stops at its own slowest cable instead of
     the whole array's. Small arrays go through the same ``lax.map`` (two chunks, as a map
-    of length one is inlined into different code), so a cable gets the same bits whatever
-    batch it is solved in.
+    of length one is compiled into different code) with widths a multiple of ``LANES``,
+    so a cable gets the same bits whatever batch it is solved in.
     """
     shape, n = theta[0].shape, theta[0].size
-    # At least two chunks: XLA inlines a map of length one into different code.
     rows = max(2, -(-n // CHUNK))
-    width = -(-n // rows)
+    width = -(-n // (rows * LANES)) * LANES
     chunks = tuple(
         jnp.pad(a.ravel(), (0, rows * width - n), constant_values=pad).reshape(rows, width)
         for a, pad in zip(theta, _PAD, strict=True)
