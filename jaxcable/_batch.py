@@ -157,7 +157,6 @@ def solve_batched(
     ]
     out = {k: np.empty(n, dtype) for k in _FLOAT_FIELDS}
     out["iterations"] = np.empty(n, np.int32)
-    out["converged"] = np.empty(n, bool)
     out["status"] = np.empty(n, np.int8)
 
     def chunk(f, start, stop):

@@ -47,8 +47,8 @@ class Solution:
         psi: the root of eq. (15.8), ``(alpha - beta)/2`` (15.5); small means taut.
         chi: ``(alpha + beta)/2`` (15.6), from eq. (15.9); the chord's "inclination".
         iterations: number of root updates computed (the chapter's iteration count).
-        converged: True where the tolerance was met on valid input.
-        status: :class:`Status` code (``0`` ok, ``1`` not converged, ``2`` invalid input).
+        status: :class:`Status` code (``0`` ok, ``1`` not converged, ``2`` invalid input);
+            the property ``converged`` is ``status == 0``.
     """
 
     Fx: Array
@@ -57,8 +57,12 @@ class Solution:
     psi: Array
     chi: Array
     iterations: Array
-    converged: Array
     status: Array
+
+    @property
+    def converged(self) -> Array:
+        """True where the tolerance was met on valid input (``status == Status.OK``)."""
+        return self.status == Status.OK
 
     @property
     def Fx_O(self) -> Array:

@@ -163,7 +163,6 @@ def _solve_arrays(arrays: dict[str, jax.Array], valid: jax.Array, opts: RootOpti
         psi=out(psi),
         chi=out(chi),
         iterations=iterations,
-        converged=status == Status.OK,
         status=status,
     )
 

@@ -167,7 +167,6 @@ def cable_forces_3d(
     sol = Solution(
         **{k: out(getattr(sol, k)) for k in ("Fx", "Fz", "Fz_O", "psi", "chi")},
         iterations=sol.iterations,
-        converged=status == Status.OK,
         status=status,
     )
     return out(f_on_B), out(f_on_P), sol
