@@ -189,11 +189,18 @@ def _realtime(args):
     geo = [jnp.asarray(a) for a in (s.x, s.z, s.L)]
     cab = jc.Cable(*(jnp.asarray(a) for a in (s.mu, s.E, s.A, s.g)))
     solve = jax.jit(jc.solve)
+    forces = jax.jit(lambda *a: (lambda s: (s.Fx, s.Fz))(jc.solve(*a)))
     trivial = jax.jit(lambda v: v + 1.0)
     calls = 200 if args.quick else 3000
-    t_solve = np.median(_timing.per_call_times(lambda i: solve(*geo, cab), calls, warmup=20))
-    t_triv = np.median(_timing.per_call_times(lambda i: trivial(geo[0]), calls, warmup=20))
-    return float(t_solve), float(t_triv)
+
+    def latency(fn):
+        return float(np.median(_timing.per_call_times(lambda i: fn(), calls, warmup=20)))
+
+    return (
+        latency(lambda: solve(*geo, cab)),
+        latency(lambda: forces(*geo, cab)),
+        latency(lambda: trivial(geo[0])),
+    )
 
 
 def main(argv=None) -> str:
@@ -228,7 +235,7 @@ def main(argv=None) -> str:
             rows.append([name, _timing.fmt_time(t), f"{t / base[0]:.3g}x", *errs])
         rows_by_set[set_name] = (rows, int(np.isnan(ref_fx).sum()))
 
-    t8, t_triv = _realtime(args)
+    t8, t8_forces, t_triv = _realtime(args)
     header = [
         "method",
         "time per cable",
@@ -264,9 +271,10 @@ def main(argv=None) -> str:
         "",
         "## Real-time latency",
         "",
-        f"One jitted `solve` of a robot's 8 cables: {_timing.fmt_time(t8)}; a trivial jitted "
-        f"`x + 1.0` on the same 8-vector: {_timing.fmt_time(t_triv)} "
-        f"(ratio {t8 / t_triv:.2f}x, target <= 4x).",
+        f"One jitted `solve` of a robot's 8 cables returning the whole `Solution`: "
+        f"{_timing.fmt_time(t8)} (ratio {t8 / t_triv:.2f}x); returning only `(Fx, Fz)`: "
+        f"{_timing.fmt_time(t8_forces)} (ratio {t8_forces / t_triv:.2f}x); a trivial jitted "
+        f"`x + 1.0` on the same 8-vector: {_timing.fmt_time(t_triv)} (target <= 4x).",
     ]
     text = "\n".join(parts) + "\n"
     return _timing.emit(text, args.out)

@@ -229,24 +229,27 @@ def implicit_root(residual):
 #: Cables per while_loop when an array is solved in chunks (measured on CPU: 1024 lanes
 #: keep the loop state in cache; 2.5x faster per cable than one loop over 1e5 lanes).
 CHUNK = 1024
-#: Chunk widths are a multiple of this, so every cable goes through XLA's vector code
-#: (a remainder loop evaluates transcendentals differently, in the last bits).
+#: Chunk widths are a multiple of this, so every cable of a chunked array goes through
+#: XLA's vector code (a remainder loop evaluates transcendentals differently).
 LANES = 8
 # Stand-in for the padding lanes of the last chunk: a valid cable (x_m, z_m, eps, rm1).
 _PAD = (1.0, 0.0, 1.0, 0.0)
 
 
 def _in_chunks(loop, theta):
-    """``loop(theta)`` elementwise, over chunks of at most ``CHUNK`` cables.
+    """``loop(theta)`` elementwise, over chunks of at most ``CHUNK`` cables for large arrays.
 
     One ``lax.map`` runs the chunks one after another inside the compiled call, so the
     loop state stays in cache and each chunk stops at its own slowest cable instead of
-    the whole array's. Small arrays go through the same ``lax.map`` (two chunks, as a map
-    of length one is compiled into different code) with widths a multiple of ``LANES``,
-    so a cable gets the same bits whatever batch it is solved in.
+    the whole array's. Chunk widths are a multiple of ``LANES``, so all arrays larger
+    than ``CHUNK`` give the same bits for a cable. Arrays up to ``CHUNK`` (and every
+    ``vmap`` over scalars) run one loop unpadded: padding would multiply their cost,
+    and their results may differ from the chunked ones in the last bits.
     """
     shape, n = theta[0].shape, theta[0].size
-    rows = max(2, -(-n // CHUNK))
+    if n <= CHUNK:
+        return loop(theta)
+    rows = -(-n // CHUNK)
     width = -(-n // (rows * LANES)) * LANES
     chunks = tuple(
         jnp.pad(a.ravel(), (0, rows * width - n), constant_values=pad).reshape(rows, width)

@@ -93,9 +93,9 @@ def solve(
     The O end is at the origin; the other end is at ``(x, z)`` (m, ``x > 0``, ``z`` up,
     gravity down); ``L`` is the unstrained length (m) and ``cable`` the material. Inputs
     broadcast against each other (scalars or arrays of any shape, including ``Cable``
-    fields); one compiled call solves the whole array, in chunks of 1024 cables (one
-    ``while_loop`` each, inside a ``lax.map``) so that each chunk stops at its own slowest
-    cable and the loop state stays in cache. Works under ``jit`` and
+    fields); one compiled call solves the whole array, arrays of more than 1024 cables
+    in chunks of 1024 (one ``while_loop`` each, inside a ``lax.map``) so that each chunk
+    stops at its own slowest cable and the loop state stays in cache. Works under ``jit`` and
     ``vmap``, and is differentiable in ``x, z, L`` and every ``Cable`` field through one
     implicit-function ``custom_jvp`` on the root of (15.8).
 

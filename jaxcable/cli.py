@@ -33,7 +33,7 @@ from ._io import (
     where,
 )
 from ._profile import cable_state
-from ._root import ALGORITHMS, METHODS
+from ._root import ALGORITHMS, CHUNK, METHODS
 from ._solution import Status, status_word
 from ._solve import solve
 
@@ -353,8 +353,11 @@ def _solve_table(args: argparse.Namespace) -> int:
     try:
         constants = _check_columns(reader.columns, reader.name, flags)
         dtype = _setup(args)
+        # Solve at least CHUNK + 1 rows at a time: solve() takes its chunked path for
+        # those sizes, which gives the same bits for a cable in any such batch.
+        kernel_rows = max(chunk_size, CHUNK + 1)
         kernel, compile_seconds = _compiled_table_kernel(
-            _solve_options(args), chunk_size, np.dtype(dtype).name
+            _solve_options(args), kernel_rows, np.dtype(dtype).name
         )
         writer = open_writer(
             out_path,
@@ -372,7 +375,7 @@ def _solve_table(args: argparse.Namespace) -> int:
             valid = chunk.valid
             inputs = []
             for name in INPUTS:
-                column = np.full(chunk_size, np.nan, dtype)
+                column = np.full(kernel_rows, np.nan, dtype)
                 if name in chunk.values:
                     column[: chunk.size] = np.where(valid, chunk.values[name], np.nan)
                 else:

@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import jaxcable as jc
+from jaxcable._root import CHUNK
 from jaxcable.cli import main
 
 try:
@@ -39,10 +40,11 @@ def _ref_kernel(x, z, L, mu, E, A, g):
 def reference(x, z, L, mu, E, A, g=9.81):
     """jit(jaxcable.solve) on one cable: the independent reference, float64.
 
-    The cable goes in as a batch of two copies: XLA compiles programs on one element (0-d or
-    shape (1,)) differently, and with the solver of today ~2 % of cables then differ from
-    the batched result in the last bit; batches of 2 or more elements agree bit for bit."""
-    out = _ref_kernel(*(np.full((2,), v, np.float64) for v in (x, z, L, mu, E, A, g)))
+    The cable goes in as a batch of CHUNK + 1 copies: solve() gives the same bits for a
+    cable in every batch of more than CHUNK cables (its chunked path), which is how the
+    CLI solves tables; smaller arrays may differ in the last bit."""
+    copies = CHUNK + 1
+    out = _ref_kernel(*(np.full((copies,), v, np.float64) for v in (x, z, L, mu, E, A, g)))
     Fx, Fz, Fz_O, T, T_O, it, status = (np.asarray(v)[0].item() for v in out)
     return {
         "Fx": Fx,
