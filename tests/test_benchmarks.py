@@ -125,3 +125,14 @@ def test_moorpy_sign_convention():
     fx, fz = _peers.moorpy_batch(*args, tol=1e-10)
     np.testing.assert_allclose(fx, ref[0], rtol=1e-8)
     np.testing.assert_allclose(fz, ref[1], rtol=1e-8)
+
+
+def test_domain_smoke(tmp_path):
+    import jaxcable
+
+    out = tmp_path / "domain.md"
+    _run("domain.py", "--n", "2000", "--n32", "50", "--out", str(out), tmp_path=tmp_path)
+    text = out.read_text()
+    # every random cable of the domain converges, in float64 and float32
+    assert "| secant | 0 |" in text and "| newton | 0 |" in text
+    assert text.count("| 50 / 50 | 50 |") == len(jaxcable.testsets.all_sets(2))
