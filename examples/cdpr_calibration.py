@@ -29,6 +29,8 @@ import numpy as np  # noqa: E402
 
 from jaxcable import cdpr  # noqa: E402
 
+TENSION_NOISE = 0.01  # relative noise of the force sensors
+
 
 def perturbed_robot(nominal: cdpr.CableRobot, seed: int) -> cdpr.CableRobot:
     """The 'true' robot: anchors off by ~2 cm, offsets ~2 cm, EA and mu by 10-30 %."""
@@ -104,7 +106,7 @@ def simulate(true, nominal, targets, seed, camera_noise=1e-3, encoder_noise=3e-4
         "poses": eq.pose + noise,
         "encoders": cmd + rng.normal(0, encoder_noise, (n, m)),
         "targets": targets,
-        "tensions": tensions * (1.0 + rng.normal(0, 0.01, (n, m))),
+        "tensions": tensions * (1.0 + rng.normal(0, TENSION_NOISE, (n, m))),
     }
 
 
@@ -154,6 +156,12 @@ def main(argv=None):
         f"{time.perf_counter() - t0:.1f} s"
     )
 
+    # Residuals in units of their noise: weighting="pose" turns each wrench residual into
+    # the pose change (mm, about one camera noise) that removes it, and a prior with the
+    # spread of the nominal model's errors (see perturbed_robot) makes the fit a maximum
+    # a-posteriori estimate: the parameter combinations the poses barely see stay at their
+    # nominal values instead of fitting noise.
+    prior = {"anchors": 0.02, "length_offsets": 0.02, "EA": 0.25, "mu": 0.25}
     results = {"nominal": (nominal, None)}
     for model in ("irvine", "straight"):
         t = time.perf_counter()
@@ -161,7 +169,10 @@ def main(argv=None):
             nominal,
             data["poses"][fit],
             data["encoders"][fit],
-            measured_tensions=data["tensions"][fit],
+            # A straight-cable stiffness is singular where the sagging cables are slack
+            # (it cannot weigh residuals), so that model is fitted on scaled wrenches.
+            weighting="pose" if model == "irvine" else "wrench",
+            prior=prior,
             cable_model=model,
             steps=steps,
         )

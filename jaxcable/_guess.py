@@ -24,7 +24,9 @@ def basis_start(k, basis: str):
     a, b = BASES[basis]
     km1 = jnp.maximum(k - 1.0, 0.0)
     if basis == "power":
-        return a * jnp.where(km1 > 0, jnp.where(km1 > 0, km1, 1.0) ** b, 0.0)
+        positive = km1 > 0
+        # exp(b log(.)) rather than ** b, which XLA evaluates twice as slowly on CPU.
+        return a * jnp.where(positive, jnp.exp(b * jnp.log(jnp.where(positive, km1, 1.0))), 0.0)
     return a * jnp.arccosh(jnp.maximum(k, 1.0))
 
 
@@ -63,7 +65,8 @@ def quartic_guess(x_m, eps, rm1, steps: int = 5):
     a = x_m * x_m / 3.0
     r_minus_1 = rm1 / (jnp.sqrt(1.0 + rm1) + 1.0)
     stretched = r_minus_1 > 0
-    bound = jnp.sqrt(jnp.maximum(-rm1, 0.0) / a) + jnp.cbrt(4.0 * eps / a) + eps
+    # exp(log(.)/3) costs half of cbrt on CPU; the bound needs no last-ulp accuracy.
+    bound = jnp.sqrt(jnp.maximum(-rm1, 0.0) / a) + jnp.exp(jnp.log(4.0 * eps / a) / 3.0) + eps
     bound_stretch = eps / jnp.where(stretched, r_minus_1, 1.0)
     psi = jnp.where(stretched, jnp.minimum(bound, bound_stretch), bound)
     for _ in range(steps):
@@ -89,11 +92,10 @@ def elastic_k_guess(x_m, z_m, eps, basis: str = "power", steps: int = 3):
     k = jnp.sqrt(jnp.maximum(1.0 - zr * zr, 0.0)) / x_m
     usable = k > 1.0 + 1e-6  # nearer k = 1 the quartic is the right model
     ks = jnp.where(usable, k, 2.0)
-    log_k = jnp.log(ks)
     psi = _asinh_pos(ks * basis_start(ks, basis))
     for _ in range(steps):
         em1 = jnp.expm1(-2.0 * psi)
-        phi = psi + jnp.log(-0.5 * em1) - jnp.log(eps + psi) - log_k
+        phi = psi + jnp.log(-0.5 * em1 / ((eps + psi) * ks))  # one log per step
         dphi = (2.0 + em1) / (-em1) - 1.0 / (eps + psi)  # coth(psi) - 1/(eps + psi)
         psi = jnp.maximum(psi - phi / dphi, 0.5 * psi)
     return jnp.where(usable, psi, jnp.nan)
@@ -116,7 +118,7 @@ def vertical_stretch_guess(x_m, z_m, eps, rm1):
     usable = (excess > 0) & (t < 1.0)
     t = jnp.where(usable, t, 0.5)
     psi = 0.5 * jnp.log((1.0 + t) / (1.0 - t))  # atanh(t)
-    u2 = (x_m * jnp.sinh(psi) / (eps + psi)) ** 2
+    u2 = (x_m * t / (jnp.sqrt(1.0 - t * t) * (eps + psi))) ** 2  # sinh(atanh t) = t/sqrt(1-t^2)
     slope = 2.0 * psi * eps * (1.0 - t * t) / (t * (eps + t))
     return jnp.where(usable, psi, jnp.nan), jnp.where(usable, u2 / slope, jnp.inf)
 
@@ -135,8 +137,8 @@ def robust_guess(x_m, z_m, eps, rm1, basis: str = "power"):
     slack = elastic_k_guess(x_m, z_m, eps, basis)
     ok = jnp.isfinite(slack)
     psi_k = jnp.where(ok, slack, 1.0)
-    em1 = jnp.expm1(-2.0 * psi_k)
-    coth_minus_1 = 2.0 * (1.0 + em1) / (-em1)
+    e2 = jnp.exp(-2.0 * psi_k)  # psi_k > 1e-3, so 1 - e2 keeps enough digits here
+    coth_minus_1 = 2.0 * e2 / (1.0 - e2)
     slope_scale = (2.0 / 3.0) * x_m * x_m * psi_k * psi_k + 2.0 * eps / psi_k
     k_error = jnp.where(ok, 2.0 * z_m * z_m * eps * coth_minus_1 / slope_scale, jnp.inf)
     q_error = jnp.where(jnp.isfinite(quartic), quartic * quartic / 15.0, jnp.inf)

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._cable import FIELDS, ArrayLike, Cable
-from ._root import RootOptions, default_tol, implicit_root
+from ._root import Evaluation, RootOptions, bracketed_root, default_tol, implicit_root
 from ._solution import Status
 from ._solve import _is_concrete, check_options, prepare_inputs, sanitize, solve
 
@@ -51,7 +51,9 @@ class LengthSolution:
         L: unstrained length on the taut branch, m (NaN where not found).
         T: the end tension the solve gives at that length, N.
         iterations: outer Newton/bisection updates.
-        converged: True where ``|T(L) - T_wanted| <= sqrt(eps_machine) T_wanted``.
+        converged: True where ``|T(L) - T_wanted| <= sqrt(eps_machine) T_wanted +
+            tol L |dT/dL|`` (the second term: on a steep taut cable a relative ``tol`` in L
+            moves T by more than ``sqrt(eps) T``).
         status: :class:`Status`: ``OK``; ``NOT_CONVERGED`` (``max_iter`` reached);
             ``INVALID_INPUT`` for invalid input *or* a wanted T at or below ``T_min``.
     """
@@ -86,92 +88,6 @@ def _derivs(tension, L, order: int):
     return T, T_L, T_LL
 
 
-class _State(NamedTuple):
-    s: jax.Array
-    g: jax.Array
-    g_s: jax.Array
-    lo: jax.Array
-    hi: jax.Array
-    iterations: jax.Array
-    done: jax.Array
-
-
-def _bracketed_newton(evaluate, s0, noise_scale, tol, max_iter, need_bracket=False):
-    """Root in s > 0 of an increasing (near the root) ``g``, kept inside a bracket.
-
-    ``evaluate(s) -> (g, g_s, above)``: value, slope and whether s lies above the root
-    (which may be decided by more than the sign of g, e.g. off the taut branch). Newton
-    steps are taken when the slope is positive and the step stays in the bracket, else a
-    bisection (geometric while the bracket spans more than a factor 4, growth by 4 while
-    it is open). Stops on a relative step or bracket width below ``tol``, or
-    ``|g| <= 8 eps noise_scale``.
-    """
-    eps = float(np.finfo(s0.dtype).eps)
-
-    def bracket(s, above, lo, hi):
-        return jnp.where(above, lo, jnp.maximum(lo, s)), jnp.where(above, jnp.minimum(hi, s), hi)
-
-    g0, gs0, above0 = evaluate(s0)
-    lo, hi = bracket(s0, above0, jnp.zeros_like(s0), jnp.full_like(s0, jnp.inf))
-    done0 = jnp.abs(g0) <= 8.0 * eps * noise_scale
-    zero = jnp.zeros(s0.shape, jnp.int32)
-    state = _State(s0, g0, gs0, lo, hi, zero, done0)
-
-    def cond(st):
-        return jnp.any(~st.done & (st.iterations < max_iter))
-
-    def body(st):
-        active = ~st.done & (st.iterations < max_iter)
-        ok_slope = jnp.isfinite(st.g_s) & (st.g_s > 0)
-        cand = st.s - st.g / jnp.where(ok_slope, st.g_s, 1.0)
-        inside = ok_slope & (cand > st.lo) & (cand < st.hi)
-        closed = (st.lo > 0) & jnp.isfinite(st.hi)
-        # A Newton step that crawls in a wide bracket (a steep, strongly curved g, as on the
-        # taut side of L*) is replaced by bisection.
-        crawl = closed & (st.hi - st.lo > 0.05 * st.hi)
-        crawl &= jnp.abs(cand - st.s) < 1e-3 * (st.hi - st.lo)
-        inside &= ~crawl
-        wide = (st.lo > 0) & (st.hi > 4.0 * st.lo)
-        fallback = jnp.where(
-            jnp.isinf(st.hi),
-            4.0 * jnp.maximum(st.lo, st.s),
-            jnp.where(
-                st.lo <= 0,
-                0.25 * st.hi,
-                jnp.where(wide, jnp.sqrt(st.lo * st.hi), 0.5 * (st.lo + st.hi)),
-            ),
-        )
-        new = jnp.where(inside, cand, fallback)
-        g, g_s, above = evaluate(new)
-        lo, hi = bracket(new, above, st.lo, st.hi)
-        small_step = jnp.abs(new - st.s) <= tol * new
-        if need_bracket:  # no residual test: trust small steps only in a narrow bracket
-            small_step &= (lo > 0) & jnp.isfinite(hi) & (hi - lo <= 1e-3 * hi)
-        tight = jnp.isfinite(hi) & ((hi - lo) <= tol * hi)
-        done = small_step | tight | (jnp.abs(g) <= 8.0 * eps * noise_scale)
-
-        def keep(a, b):
-            return jnp.where(active, a, b)
-
-        return _State(
-            s=keep(new, st.s),
-            g=keep(g, st.g),
-            g_s=keep(g_s, st.g_s),
-            lo=keep(lo, st.lo),
-            hi=keep(hi, st.hi),
-            iterations=st.iterations + active.astype(jnp.int32),
-            done=st.done | (active & done),
-        )
-
-    f = jax.lax.while_loop(cond, body, state)
-    # One last Newton step from the stored value and slope (no evaluation): it squares
-    # the error left by the step test, which matters where g is steep (taut steel).
-    ok_slope = jnp.isfinite(f.g_s) & (f.g_s > 0)
-    polished = f.s - f.g / jnp.where(ok_slope, f.g_s, 1.0)
-    use = ok_slope & (polished >= f.lo) & (polished <= f.hi)
-    return jnp.where(use, polished, f.s), f.iterations, f.done
-
-
 def _length_loop(theta, T_want, opts: _Options):
     tension = _tension_fn(theta, opts)
     dtype = T_want.dtype
@@ -186,17 +102,25 @@ def _length_loop(theta, T_want, opts: _Options):
     sag = (w * theta["x"] / T_want) ** 2 / 24.0
     s0 = (EA + T_mean) / (chord * EA * (1.0 + sag))
 
-    def evaluate(s):
+    ulp = float(np.finfo(dtype).eps)
+
+    def evaluate(s, with_slope):
         L = 1.0 / s
         T, T_L = _derivs(tension, L, 1)
         g = T - T_want
+        # T is known to ~ulp (T + L |dT/dL|): a steep taut cable amplifies the rounding of L.
+        noise = ulp * (T_want + L * jnp.abs(T_L))
         # Above the root: too short (T too high) and on the taut branch (T falls with L).
-        return g, -L * L * T_L, (g > 0) & (T_L < 0)
+        return Evaluation(g, -L * L * T_L, (g > 0) & (T_L < 0), jnp.abs(g) <= 8.0 * noise)
 
-    s, iterations, done = _bracketed_newton(evaluate, s0, T_want, tol, opts.max_iter)
+    s, iterations, done = bracketed_root(
+        evaluate, s0, tol=tol, max_iter=opts.max_iter, guard_crawl=True
+    )
     L = 1.0 / s
-    T = tension(L)
-    ok = done & (jnp.abs(T - T_want) <= float(np.sqrt(np.finfo(dtype).eps)) * T_want)
+    T, T_L = _derivs(tension, L, 1)
+    # Met to sqrt(eps) of T, plus the change a relative tol in L makes on a steep cable.
+    slack = float(np.sqrt(ulp)) * T_want + tol * L * jnp.abs(T_L)
+    ok = done & (jnp.abs(T - T_want) <= slack)
     # A loop that ends without meeting T has closed its bracket on L*: T is below T_min.
     status = jnp.where(ok, Status.OK, jnp.where(done, Status.INVALID_INPUT, Status.NOT_CONVERGED))
     return L, iterations, status.astype(jnp.int8)
@@ -211,16 +135,23 @@ def _min_loop(theta, opts: _Options):
     # brackets from there.
     s0 = 1.0 / (1.2577 * jnp.hypot(theta["x"], theta["z"]))
 
-    def evaluate(s):
+    def evaluate(s, with_slope):
         L = 1.0 / s
         _, T_L, T_LL = _derivs(tension, L, 2)
         L2 = L * L
         g = -L2 * T_L  # dT/ds, zero at the minimum, > 0 on the taut branch
         g_s = L2 * L * (2.0 * T_L + L * T_LL)
-        return g, g_s, g > 0
+        return Evaluation(g, g_s, g > 0, g == 0)
 
-    s, iterations, done = _bracketed_newton(
-        evaluate, s0, jnp.zeros_like(s0), tol, opts.max_iter, need_bracket=True
+    # No residual test (dT/dL is noise near its zero): small steps count only in a
+    # narrow bracket.
+    s, iterations, done = bracketed_root(
+        evaluate,
+        s0,
+        tol=tol,
+        max_iter=opts.max_iter,
+        guard_crawl=True,
+        trust_residual=False,
     )
     status = jnp.where(done, Status.OK, Status.NOT_CONVERGED).astype(jnp.int8)
     return 1.0 / s, iterations, status

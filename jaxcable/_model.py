@@ -8,13 +8,17 @@ cancel nor overflow anywhere in the valid domain; each rearrangement is noted.
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 from jax import custom_jvp
 
 from ._cable import ArrayLike, Cable
 
-# Below this psi the residual uses the cancellation-free small-psi form, above it the
+# Up to this psi (per dtype) the residual is log1p of a sum of terms that are small near
+# the root (well conditioned; exp(2 psi) stays far below overflow); above it the
 # logarithmic form that cannot overflow (both are the same function, eq. 15.8).
-PSI_SPLIT = 1.0
+PSI_SPLIT = {"float32": 32.0, "float64": 256.0}
+# sinh(psi) - psi by its Taylor series up to here, directly above (no cancellation).
+PSI_SERIES = 1.0
 
 
 def _where_safe(ok, value, fallback=1.0):
@@ -132,11 +136,6 @@ def sinh_minus_x(psi):
     return psi * p2 * (1.0 / 6.0 + p2 * series)
 
 
-def log_sinh(psi):
-    """``log(sinh(psi))`` for psi > 0 as ``psi + log(-expm1(-2 psi) / 2)``: no overflow."""
-    return psi + jnp.log(-0.5 * jnp.expm1(-2.0 * psi))
-
-
 def residual(psi, x_m, z_m, eps, rm1):
     """The root function of eq. (15.8) as ``log(1 + f(psi))``; see :func:`residual_with_scale`."""
     return residual_with_scale(psi, x_m, z_m, eps, rm1)[0]
@@ -155,9 +154,11 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1):
       ``p = (sinh psi - psi - eps)/(eps + psi)`` and ``q = eps/(eps + tanh psi)``. Every
       term is small near a taut root and computed to full relative accuracy, given
       ``rm1 = r^2 - 1`` from :func:`chord_excess`, so the root has full relative accuracy
-      even where ``psi`` is tiny.
+      even where ``psi`` is tiny; near any root the terms are at most ~1, so ``G`` is
+      known to a few ulp.
     * ``psi > PSI_SPLIT``: ``log(u^2 + v^2) = 2 psi + log((u^2 + v^2) exp(-2 psi))``, one
-      logarithm of terms that cannot overflow.
+      logarithm of terms that cannot overflow (it cancels to ``~ulp * 4 psi``, which
+      is why it is not used for moderate psi, where flat residuals cannot afford that).
 
     Arguments are the normalised geometry ``x_m = x/L``, ``z_m = z/L``, the strain
     parameter ``eps = w L / (2 EA)`` and ``rm1 = x_m^2 + z_m^2 - 1``.
@@ -166,52 +167,66 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1):
         ``(G, scale)``: the residual and the magnitude of the terms it sums, so that
         ``|G| <= 8 ulp * scale`` means psi is a root to working precision.
     """
-    small = psi <= PSI_SPLIT
-    em1 = jnp.expm1(-2.0 * psi)  # exp(-2 psi) - 1, in (-1, 0]
-    tanh_psi = -em1 / (2.0 + em1)
+    split = PSI_SPLIT[jnp.dtype(psi.dtype).name]
+    small = psi <= split
+    tanh_psi = jnp.tanh(psi)
     h = tanh_psi / (eps + tanh_psi)  # v / z_m = 1 / (eps coth psi + 1), in [0, 1)
 
-    psi_s = jnp.where(small, psi, PSI_SPLIT)
-    p = (sinh_minus_x(psi_s) - eps) / (eps + psi_s)
+    psi_s = jnp.where(small, psi, split)
+    series = psi_s <= PSI_SERIES
+    exp_psi = jnp.exp(jnp.where(series, PSI_SERIES, psi_s))
+    sinh_minus_psi = jnp.where(series, sinh_minus_x(psi_s), 0.5 * (exp_psi - 1.0 / exp_psi) - psi_s)
+    p = (sinh_minus_psi - eps) / (eps + psi_s)
     q = eps / (eps + jnp.where(small, tanh_psi, 1.0))
     x_term = x_m * x_m * (p * (2.0 + p))
     z_term = z_m * z_m * (q * (q - 2.0))
     f = rm1 + x_term + z_term
-    f_ok = f > -1.0
-    g_small = jnp.where(f_ok, jnp.log1p(_where_safe(f_ok, f, 0.0)), -jnp.inf)
 
-    # log(u^2 + v^2) = 2 psi + log(u^2 exp(-2 psi) + v^2 exp(-2 psi)): one log, and
-    # u^2 exp(-2 psi) = (x_m (1 - exp(-2 psi)) / (2 (eps + psi)))^2 cannot overflow.
-    psi_l = jnp.where(small, 2.0 * PSI_SPLIT, psi)
-    e2 = jnp.exp(-2.0 * psi_l)  # not 1 + em1, which has lost its digits for large psi
+    # log(u^2 + v^2) = 2 psi + log(u^2 exp(-2 psi) + v^2 exp(-2 psi)), whose terms cannot
+    # overflow: u^2 exp(-2 psi) = (x_m (1 - exp(-2 psi)) / (2 (eps + psi)))^2.
+    psi_l = jnp.where(small, 2.0 * split, psi)
+    e2 = jnp.exp(-2.0 * psi_l)
     h_l = jnp.where(small, 1.0, h)
     u2_scaled = (x_m * (1.0 - e2) / (2.0 * (eps + psi_l))) ** 2
     v2_scaled = (z_m * h_l) ** 2 * e2
-    g_large = 2.0 * psi_l + jnp.log(u2_scaled + v2_scaled)
+    # One log1p serves both branches (the costliest call here): log(S) = log1p(m - 1) +
+    # n log 2 with S = m 2^n, m in [1/2, 1), where m - 1 is exact (Sterbenz).
+    mantissa, exponent = jnp.frexp(u2_scaled + v2_scaled)
+    f_ok = f > -1.0
+    arg = jnp.where(small, jnp.where(f_ok, f, 0.0), mantissa - 1.0)
+    offset = 2.0 * psi_l + exponent.astype(psi.dtype) * float(np.log(2.0))
+    log_arg = jnp.log1p(arg)
+    g_small = jnp.where(f_ok, log_arg, -jnp.inf)
+    g_large = offset + log_arg
     scale_small = (jnp.abs(rm1) + jnp.abs(x_term) + jnp.abs(z_term)) / jnp.where(f_ok, 1.0 + f, 1.0)
     scale_large = 1.0 + 4.0 * psi_l
     G = jnp.where(small, g_small, g_large)
     return G, jnp.where(small, scale_small, scale_large)
 
 
-def tanh_chi(psi, z_m, eps):
-    """``tanh(chi) = z_m / (eps coth(psi) + 1)``, eq. (15.9)."""
-    tanh_psi = jnp.tanh(psi)
-    return z_m * tanh_psi / (eps + tanh_psi)
-
-
-def forces_from_psi(psi, x, z, L, w, eps):
+def forces_from_psi(psi, x, z, L, w, eps, rm1):
     """End tension ``(Fx, Fz)`` from the root psi of (15.8), by (15.4) with (15.7), (15.9).
 
     With ``sech(chi) = x_m sinh(psi)/(eps + psi)`` (first line of 15.7) and
     ``tanh(chi)`` from (15.9), eq. (15.4) ``Fx = w L / (2 cosh(chi) sinh(psi))``,
     ``Fz = Fx sinh(chi + psi)`` simplifies to
 
-        Fx = w x / (2 (eps + psi)),    Fz = (w L / 2) (1 + (z/L) / (eps + tanh psi)),
+        Fx = w x / (2 (eps + psi)),    Fz = (w L / 2) (eps + tanh psi + z_m) / (eps + tanh psi),
 
     which has no hyperbolic function of chi, cannot overflow for large psi, and keeps full
-    relative accuracy for small psi.
+    relative accuracy for small psi. For a cable hanging below O (``z_m < -1/2``,
+    ``tanh psi > 1/2``) the numerator may cancel (``z_m ~ -1``, ``tanh psi ~ 1``); there
+    it is summed as
+    ``eps + (1 + z_m) - (1 - tanh psi)`` with ``1 + z_m = (rm1 - x_m^2) / (z_m - 1)``
+    (``rm1 = x_m^2 + z_m^2 - 1``, accurate) and ``1 - tanh psi = 2 e / (1 + e)``,
+    ``e = exp(-2 psi)``.
     """
+    x_m, z_m = x / L, z / L
+    tanh_psi = jnp.tanh(psi)
+    e2 = jnp.exp(-2.0 * psi)
+    below = (z_m < -0.5) & (tanh_psi > 0.5)
+    one_plus_z = (rm1 - x_m * x_m) / jnp.where(below, z_m - 1.0, -1.0)
+    numerator = jnp.where(below, eps + one_plus_z - 2.0 * e2 / (1.0 + e2), eps + tanh_psi + z_m)
     Fx = w * x / (2.0 * (eps + psi))
-    Fz = 0.5 * w * L * (1.0 + (z / L) / (eps + jnp.tanh(psi)))
+    Fz = 0.5 * w * L * numerator / (eps + tanh_psi)
     return Fx, Fz

@@ -8,6 +8,7 @@ autodiff never sees the ``while_loop``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
 from typing import NamedTuple
 
@@ -54,78 +55,120 @@ def _with_slope(fn, psi, *params):
     return jax.jvp(lambda p: fn(p, *params), (psi,), (jnp.ones_like(psi),))
 
 
+class Evaluation(NamedTuple):
+    """One evaluation of a scalar root function ``g`` for :func:`bracketed_root`."""
+
+    value: jax.Array  # g(y)
+    slope: jax.Array | None  # dg/dy; None asks for the secant slope
+    above: jax.Array  # y lies above the root (usually g > 0)
+    at_noise: jax.Array  # |g| is within its rounding noise: y is a root to working precision
+
+
 class _State(NamedTuple):
-    psi: jax.Array
-    G: jax.Array
-    slope: jax.Array  # dG/dpsi: exact (Newton) or through the last two points (secant)
+    y: jax.Array
+    g: jax.Array
+    slope: jax.Array  # dg/dy: exact, or through the last two points (secant)
     lo: jax.Array
     hi: jax.Array
     iterations: jax.Array
     done: jax.Array
 
 
-def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):
-    dtype = x_m.dtype
-    tol = opts.tol if opts.tol is not None else default_tol(dtype)
-    noise = 8.0 * float(np.finfo(dtype).eps)
-    newton = opts.method == "newton"
-    params = (x_m, z_m, eps, rm1)
+def bracketed_root(
+    evaluate: Callable[[jax.Array, bool], Evaluation],
+    y0: jax.Array,
+    *,
+    tol: float,
+    max_iter: int,
+    secant: bool = False,
+    guard_crawl: bool = False,
+    trust_residual: bool = True,
+):
+    """Root in ``y > 0`` of a function increasing through its root, elementwise, in one
+    ``lax.while_loop``; every root of the package (psi of (15.8), lengths) uses it.
 
-    def evaluate(psi, with_slope):
-        if with_slope:
-            (G, scale), (dG, _) = _with_slope(residual_with_scale, psi, *params)
-            return G, scale, dG
-        G, scale = residual_with_scale(psi, *params)
-        return G, scale, None
+    ``evaluate(y, with_slope)`` returns an :class:`Evaluation`. The first update is a
+    Newton step with the exact slope at ``y0`` (a secant through a second point near an
+    accurate guess would need ``g`` to change by more than its rounding noise); later
+    updates use the exact slope, or with ``secant`` the slope through the last two points
+    (one evaluation without derivative per update). A step is taken only if it stays in
+    the bracket ``[lo, hi]`` of evaluated points below/above the root (closed: a step
+    landing on an evaluated end means the root is there, unless ``trust_residual`` is
+    False, for a ``g`` whose rounding noise is unknown); otherwise the bracket is
+    bisected, geometrically while it spans more than a factor 4, or grown/shrunk by 4
+    while it is open. ``guard_crawl`` also bisects when a step moves less than 1e-3 of a
+    bracket wider than 5% (steep, strongly curved ``g``).
 
-    def bracket(psi, G, lo, hi):
-        return jnp.where(G < 0, jnp.maximum(lo, psi), lo), jnp.where(
-            G > 0, jnp.minimum(hi, psi), hi
-        )
+    Stops per lane on ``at_noise``, a relative step ``<= tol`` (without
+    ``trust_residual``: only inside a bracket narrower than 1e-3), or a bracket narrower
+    than ``tol`` relative. The result is polished by one last step from
+    the stored value and slope (no evaluation; it squares the error the step test left),
+    kept in the bracket.
 
-    # Both methods start with the exact slope at the guess, so the first update is a
-    # Newton step: a secant through a second point near an accurate guess would need
-    # G to change by more than its rounding noise, which flat residuals do not.
-    psi0 = robust_guess(x_m, z_m, eps, rm1, opts.basis)
-    G0, scale0, dG0 = evaluate(psi0, True)
-    lo, hi = bracket(psi0, G0, jnp.zeros_like(psi0), jnp.full_like(psi0, jnp.inf))
-    zero = jnp.zeros(psi0.shape, jnp.int32)
-    state = _State(psi0, G0, dG0, lo, hi, zero, jnp.abs(G0) <= noise * scale0)
+    Returns:
+        ``(y, iterations, done)``.
+    """
+    dtype = y0.dtype
+    ulp = float(np.finfo(dtype).eps)
+
+    def bracket(y, above, lo, hi):
+        return jnp.where(above, lo, jnp.maximum(lo, y)), jnp.where(above, jnp.minimum(hi, y), hi)
+
+    first = evaluate(y0, True)
+    lo, hi = bracket(y0, first.above, jnp.zeros_like(y0), jnp.full_like(y0, jnp.inf))
+    zero = jnp.zeros(y0.shape, jnp.int32)
+    state = _State(y0, first.value, first.slope, lo, hi, zero, first.at_noise)
+
+    def step(s):
+        safe = jnp.isfinite(s.slope) & (s.slope > 0)
+        return safe, s.y - s.g / jnp.where(safe, s.slope, 1.0)
 
     def cond(s):
-        return jnp.any(~s.done & (s.iterations < opts.max_iter))
+        return jnp.any(~s.done & (s.iterations < max_iter))
 
     def body(s):
-        active = ~s.done & (s.iterations < opts.max_iter)
-        safe = jnp.isfinite(s.slope) & (s.slope > 0)
-        cand = s.psi - s.G / jnp.where(safe, s.slope, 1.0)
-        # Closed bracket: a step landing on an evaluated end means the root is there.
-        inside = safe & (cand >= s.lo) & (cand <= s.hi)
+        active = ~s.done & (s.iterations < max_iter)
+        safe, cand = step(s)
+        if trust_residual:
+            inside = safe & (cand >= s.lo) & (cand <= s.hi)
+        else:
+            inside = safe & (cand > s.lo) & (cand < s.hi)
+        closed = (s.lo > 0) & jnp.isfinite(s.hi)
+        if guard_crawl:
+            crawl = closed & (s.hi - s.lo > 0.05 * s.hi)
+            inside &= ~(crawl & (jnp.abs(cand - s.y) < 1e-3 * (s.hi - s.lo)))
         wide = (s.lo > 0) & (s.hi > 4.0 * s.lo)
         fallback = jnp.where(
             jnp.isinf(s.hi),
-            4.0 * jnp.maximum(s.lo, s.psi),
-            jnp.where(wide, jnp.sqrt(s.lo * s.hi), 0.5 * (s.lo + s.hi)),
+            4.0 * jnp.maximum(s.lo, s.y),
+            jnp.where(
+                s.lo <= 0,
+                0.25 * s.hi,
+                jnp.where(wide, jnp.sqrt(s.lo * s.hi), 0.5 * (s.lo + s.hi)),
+            ),
         )
         # A converging step may round onto a bracket end; it is accepted, not bisected.
-        small_step = safe & (jnp.abs(cand - s.psi) <= tol * s.psi)
+        small_step = safe & (jnp.abs(cand - s.y) <= tol * s.y)
+        if not trust_residual:
+            small_step &= closed & (s.hi - s.lo <= 1e-3 * s.hi)
         new = jnp.where(inside, cand, jnp.where(small_step, jnp.clip(cand, s.lo, s.hi), fallback))
-        G, scale, dG = evaluate(new, newton)
-        if not newton:
-            moved = new != s.psi
-            secant = (G - s.G) / jnp.where(moved, new - s.psi, 1.0)
-            dG = jnp.where(moved, secant, s.slope)
-        lo, hi = bracket(new, G, s.lo, s.hi)
-        tight = jnp.isfinite(hi) & ((hi - lo) <= 4.0 * float(np.finfo(dtype).eps) * hi)
-        done = small_step | (jnp.abs(G) <= noise * scale) | tight
+        e = evaluate(new, not secant)
+        if secant:
+            moved = new != s.y
+            slope = jnp.where(moved, (e.value - s.g) / jnp.where(moved, new - s.y, 1.0), s.slope)
+        else:
+            slope = e.slope
+        lo, hi = bracket(new, e.above, s.lo, s.hi)
+        tight = jnp.isfinite(hi) & ((hi - lo) <= jnp.maximum(tol, 4.0 * ulp) * hi)
+        done = small_step | e.at_noise | tight
 
         def keep(a, b):
             return jnp.where(active, a, b)
 
         return _State(
-            psi=keep(new, s.psi),
-            G=keep(G, s.G),
-            slope=keep(dG, s.slope),
+            y=keep(new, s.y),
+            g=keep(e.value, s.g),
+            slope=keep(slope, s.slope),
             lo=keep(lo, s.lo),
             hi=keep(hi, s.hi),
             iterations=s.iterations + active.astype(jnp.int32),
@@ -133,7 +176,27 @@ def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):
         )
 
     final = jax.lax.while_loop(cond, body, state)
-    return final.psi, final.iterations, final.done
+    safe, polished = step(final)
+    use = safe & (polished >= final.lo) & (polished <= final.hi)
+    return jnp.where(use, polished, final.y), final.iterations, final.done
+
+
+def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):
+    tol = opts.tol if opts.tol is not None else default_tol(x_m.dtype)
+    noise = 8.0 * float(np.finfo(x_m.dtype).eps)
+    params = (x_m, z_m, eps, rm1)
+
+    def evaluate(psi, with_slope):
+        if with_slope:
+            (G, scale), (dG, _) = _with_slope(residual_with_scale, psi, *params)
+        else:
+            (G, scale), dG = residual_with_scale(psi, *params), None
+        return Evaluation(G, dG, G > 0, jnp.abs(G) <= noise * scale)
+
+    psi0 = robust_guess(x_m, z_m, eps, rm1, opts.basis)
+    return bracketed_root(
+        evaluate, psi0, tol=tol, max_iter=opts.max_iter, secant=opts.method == "secant"
+    )
 
 
 class _ChapterState(NamedTuple):

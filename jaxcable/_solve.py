@@ -10,7 +10,7 @@ import numpy as np
 
 from ._cable import ArrayLike, Cable
 from ._guess import BASES
-from ._model import chord_excess, forces_from_psi, log_sinh
+from ._model import chord_excess, forces_from_psi
 from ._root import ALGORITHMS, METHODS, RootOptions, root_psi
 from ._solution import Solution, Status
 
@@ -149,7 +149,7 @@ def _solve_arrays(arrays: dict[str, jax.Array], valid: jax.Array, opts: RootOpti
     x_m, z_m = a["x"] / a["L"], a["z"] / a["L"]
     rm1 = chord_excess(a["x"], a["z"], a["L"])
     psi, iterations, status = root_psi((x_m, z_m, eps, rm1), opts)
-    Fx, Fz = forces_from_psi(psi, a["x"], a["z"], a["L"], w, eps)
+    Fx, Fz = forces_from_psi(psi, a["x"], a["z"], a["L"], w, eps, rm1)
     chi = _chi(psi, x_m, z_m, eps)
     status = jnp.where(valid, status, Status.INVALID_INPUT).astype(jnp.int8)
 
@@ -168,11 +168,21 @@ def _solve_arrays(arrays: dict[str, jax.Array], valid: jax.Array, opts: RootOpti
 
 
 def _chi(psi, x_m, z_m, eps):
-    """chi of eq. (15.9), ``atanh(v)``, written ``sign(v) log((1 + |v|) / u)`` for |v| near 1
-    where ``u = sech(chi) = x_m sinh(psi) / (eps + psi)`` (15.7) keeps it accurate."""
-    tanh_psi = jnp.tanh(psi)
+    """chi of eq. (15.9), ``atanh(v)``, by one ``log1p``.
+
+    ``|v| <= 1/2``: ``atanh(v) = log1p(2|v| / (1 - |v|)) / 2``. ``|v| > 1/2``:
+    ``|chi| = log((1 + |v|) / u)`` with ``u = sech(chi) = x_m sinh(psi) / (eps + psi)``
+    (15.7), which stays accurate as ``|v| -> 1``, written ``log(A) - psi`` with
+    ``A = (1 + |v|)(eps + psi) / (x_m (1 - exp(-2 psi)) / 2)`` (no overflow for large psi)
+    and ``log(A) = log1p(m - 1) + n log 2`` for ``A = m 2^n``, ``m - 1`` exact.
+    """
+    em1 = jnp.expm1(-2.0 * psi)
+    tanh_psi = -em1 / (2.0 + em1)
     v = z_m * tanh_psi / (eps + tanh_psi)
-    near_one = jnp.abs(v) > 0.5
-    u = x_m * jnp.exp(log_sinh(psi) - jnp.log(eps + psi))
-    far = jnp.sign(v) * jnp.log((1.0 + jnp.abs(v)) / jnp.where(near_one, u, 1.0))
-    return jnp.where(near_one, far, jnp.arctanh(jnp.where(near_one, 0.0, v)))
+    abs_v = jnp.abs(v)
+    near_one = abs_v > 0.5
+    mantissa, exponent = jnp.frexp((1.0 + abs_v) * (eps + psi) / (-0.5 * em1 * x_m))
+    arg = jnp.where(near_one, mantissa - 1.0, 2.0 * abs_v / (1.0 - jnp.where(near_one, 0.0, abs_v)))
+    log_arg = jnp.log1p(arg)
+    far = log_arg + exponent.astype(psi.dtype) * float(np.log(2.0)) - psi
+    return jnp.sign(v) * jnp.where(near_one, far, 0.5 * log_arg)

@@ -167,3 +167,43 @@ def test_bad_options_raise():
         cdpr.wrench(robot, target, jnp.ones(8), cable_model="catenary")
     with pytest.raises(ValueError, match="params"):
         cdpr.calibrate(robot, target[None], jnp.ones((1, 8)), params=("mass",))
+
+
+def test_tension_correction_predicts_equilibrium_tensions():
+    """T + S W at a pose off equilibrium recovers the equilibrium tensions to second order
+    in the offset (pose_linearisation, used by weighting="pose")."""
+    robot, target = _robot_and_pose("building")
+    L = _lengths(robot, target)
+    eq = EQ(robot, L, target)
+    assert bool(eq.converged)
+    T_eq = cdpr.cable_tensions(robot, eq.pose, L)
+    remaining = []
+    for scale in (1e-4, 1e-5):  # m and rad
+        off = eq.pose + scale * jnp.array([1.0, -0.5, 0.7, 0.3, -0.2, 0.4])
+        W = cdpr.wrench(robot, off, L)
+        _, S = cdpr.pose_linearisation(robot, off[None], L[None])
+        T_off = cdpr.cable_tensions(robot, off, L)
+        change = float(jnp.max(jnp.abs(T_off - T_eq)))
+        remaining.append(float(jnp.max(jnp.abs(T_off + S[0] @ W - T_eq))))
+        assert remaining[-1] < 1e-2 * change
+    assert remaining[1] < 0.03 * remaining[0]  # quadratic: a factor 100 for 10x smaller
+
+
+def test_calibration_prior():
+    """A tight prior keeps the guess; a bad prior name or sigma raises."""
+    nominal = cdpr.examples.building_robot()
+    targets = cdpr.examples.grid_poses(cdpr.examples.building_workspace(), 6, seed=3)
+    targets = targets * jnp.array([[0.7, 0.7, 1.0, 1.0, 1.0, 1.0]])  # away from the edges
+    cmd = jax.vmap(lambda p: _lengths(nominal, p))(targets)
+    poses = targets + 1e-3  # data that pull the parameters away from the guess
+    free, _ = cdpr.calibrate(nominal, poses, cmd, params=("anchors",), steps=10)
+    held, _ = cdpr.calibrate(
+        nominal, poses, cmd, params=("anchors",), steps=10, prior={"anchors": 1e-9}
+    )
+    moved = float(jnp.max(jnp.abs(free.anchors - nominal.anchors)))
+    assert moved > 1e-4
+    assert float(jnp.max(jnp.abs(held.anchors - nominal.anchors))) < 1e-3 * moved
+    with pytest.raises(ValueError, match="prior"):
+        cdpr.calibrate(nominal, poses, cmd, prior={"mass": 0.1})
+    with pytest.raises(ValueError, match="prior"):
+        cdpr.calibrate(nominal, poses, cmd, prior={"EA": 0.0})

@@ -67,6 +67,32 @@ def test_round_trip_property(x, angle, stretch, EA, mu):
         np.testing.assert_allclose(float(info.T), T, rtol=1e-10)
 
 
+def test_steep_taut_cables_round_trip():
+    """Stiff, nearly straight cables, where T(L) is steep (|dlnT/dlnL| up to ~1e5): the
+    rounding of L alone moves T by more than sqrt(eps) T, which once made the loop report
+    an in-range T as out of range (the first case below, found by the robot example)."""
+    rng = np.random.default_rng(7)
+    n = 400
+    x = np.concatenate([[0.6274385201545833], rng.uniform(0.05, 30.0, n)])
+    angle = np.concatenate([[np.arctan2(2.296786459909467, x[0])], rng.uniform(-1.55, 1.55, n)])
+    z = x * np.tan(angle)
+    EA = np.concatenate([[1.2e6], 10 ** rng.uniform(5, 9, n)])
+    stretch = np.concatenate([[0.0], 10 ** rng.uniform(-7, -3, n)])
+    cable = Cable(0.079, EA, 1.0)
+    chord = np.hypot(x, z)
+    L = chord * (1.0 - stretch)
+    L[0] = 2.380806663
+    T = np.array(solve(x, z, L, cable).T)
+    T[0] = 73.7
+    info = length_info(x, z, T, cable)
+    assert np.all(np.asarray(info.status) == Status.OK)
+    np.testing.assert_allclose(np.asarray(info.L)[1:], L[1:], rtol=1e-9)
+    T_back = np.asarray(solve(x, z, np.asarray(info.L), cable).T)
+    np.testing.assert_allclose(T_back, T, rtol=1e-6)
+    eager = jaxcable.length_for_tension(x[0], z[0], 73.7, Cable(0.079, 1e11, 1.2e-5))
+    np.testing.assert_allclose(float(eager), float(info.L[0]), rtol=1e-12)
+
+
 def test_min_tension_analytic_and_dense_sampling():
     # Nearly inextensible cable, ends at one height: c tanh c = 1 (see the docstring).
     c = brentq(lambda c: c * np.tanh(c) - 1.0, 0.5, 2.0)

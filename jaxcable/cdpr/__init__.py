@@ -13,6 +13,8 @@ from . import examples as examples
 from ._calibration import CalibrationHistory as CalibrationHistory
 from ._calibration import calibrate as calibrate
 from ._calibration import calibration_residuals as calibration_residuals
+from ._calibration import pose_linearisation as pose_linearisation
+from ._calibration import pose_weights as pose_weights
 from ._equilibrium import Equilibrium as Equilibrium
 from ._equilibrium import default_equilibrium_tol as default_equilibrium_tol
 from ._equilibrium import equilibrium as equilibrium

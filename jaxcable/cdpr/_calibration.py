@@ -10,6 +10,7 @@ needed inside the loop, only the cable model and its derivatives.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from functools import partial
 from typing import Any
 
@@ -57,6 +58,7 @@ def calibration_residuals(
     measured_tensions: ArrayLike | None = None,
     tension_weight: float = 1.0,
     weights: ArrayLike | None = None,
+    tension_correction: ArrayLike | None = None,
     cable_model: str = "irvine",
 ) -> jax.Array:
     """Residuals of the calibration for ``n`` measurements, shape ``(n, 6)`` or ``(n, 6 + m)``.
@@ -66,7 +68,11 @@ def calibration_residuals(
     lengths ``lengths[k]``, or, with ``weights`` (n, 6, 6), ``weights[k] @ W_k`` with the
     unscaled wrench ``W_k`` (see :func:`pose_weights`). With ``measured_tensions`` (n, m)
     (force sensors at the platform end, N) it is followed by
-    ``tension_weight * (T_model - T_measured) / (m g)``.
+    ``tension_weight * (T_model - T_measured) / (m g)``. With ``tension_correction``
+    (n, m, 6) matrices ``S_k`` (see :func:`pose_linearisation`), ``T_model`` is taken at
+    the pose that removes the wrench residual, to first order ``T_k + S_k W_k``: the
+    measured pose carries camera noise, and on stiff cables a millimetre of pose changes
+    the tension by far more than a force sensor's noise.
     """
     check_cable_model(cable_model)
     poses = jnp.asarray(poses)
@@ -84,6 +90,8 @@ def calibration_residuals(
         r = jax.vmap(jnp.matmul)(jnp.asarray(weights, poses.dtype), W)
     if measured_tensions is None:
         return r
+    if tension_correction is not None:
+        T = T + jax.vmap(jnp.matmul)(jnp.asarray(tension_correction, T.dtype), W)
     dT = (T - jnp.asarray(measured_tensions, T.dtype)) / (robot.mass * robot.g)
     return jnp.concatenate([r, tension_weight * dT], axis=-1)
 
@@ -108,10 +116,34 @@ def pose_weights(
     """
     _, size = _scales(robot)
     D = jnp.concatenate([jnp.ones((3,)), jnp.full((3,), size)]) / pose_unit
+    compliance, _ = pose_linearisation(robot, poses, lengths, cable_model=cable_model)
+    return D[:, None] * compliance
+
+
+def pose_linearisation(
+    robot: CableRobot, poses: ArrayLike, lengths: ArrayLike, *, cable_model: str = "irvine"
+) -> tuple[jax.Array, jax.Array]:
+    """Per pose, the compliance ``K_k^{-1}`` (n, 6, 6) and ``S_k = (dT/dd) K_k^{-1}``
+    (n, m, 6).
+
+    ``K_k`` is :func:`jaxcable.cdpr.platform_stiffness` at ``poses[k]``; a wrench ``W``
+    is removed by the displacement ``d = K^{-1} W`` (translation m, rotation rad, as in
+    ``platform_stiffness``), which changes the cable tensions at the platform by
+    ``S W`` to first order (the ``tension_correction`` of
+    :func:`calibration_residuals`).
+    """
+    check_cable_model(cable_model)
 
     def one(pose, L):
         K = platform_stiffness(robot, pose, L, cable_model=cable_model)
-        return D[:, None] * jnp.linalg.inv(K)
+        p, R = pose[:3], rotation_matrix(pose[3:])
+
+        def tensions(d):
+            Rd = rotation_matrix(d[3:]) @ R
+            return _magnitudes(_wrench_and_forces(robot, p + d[:3], Rd, L, cable_model)[1])
+
+        compliance = jnp.linalg.inv(K)
+        return compliance, jax.jacfwd(tensions)(jnp.zeros_like(pose)) @ compliance
 
     poses = jnp.asarray(poses)
     return jax.vmap(one)(poses, jnp.asarray(lengths, poses.dtype))
@@ -148,6 +180,7 @@ def _unpack(theta, guess: CableRobot, anchor_scale, offset_scale) -> CableRobot:
         "offset_scale",
         "weighting",
         "method",
+        "prior",
     ),
 )
 def _run(
@@ -166,37 +199,49 @@ def _run(
     offset_scale,
     weighting,
     method,
+    prior,
 ):
     import optax  # optional dependency (the "fit" extra)
 
-    weights = None
+    weights = correction = None
     if weighting == "pose":
         weights = pose_weights(guess, poses, lengths, cable_model=cable_model)
+        if measured_tensions is not None:
+            correction = pose_linearisation(guess, poses, lengths, cable_model=cable_model)[1]
 
     m = jnp.shape(guess.anchors)[0]
     dtype = jnp.asarray(poses).dtype
     shapes = {"anchors": (m, 3), "length_offsets": (m,), "EA": (m,), "mu": (m,)}
     theta0 = {k: jnp.zeros(shapes[k], dtype) for k in params}
 
+    n_poses = jnp.shape(poses)[0]
+    # Prior rows: the parameter's change from the guess over its standard deviation.
+    unit = {"anchors": anchor_scale, "length_offsets": offset_scale, "EA": _LOG_SCALE}
+    unit["mu"] = _LOG_SCALE
+    prior_scale = {k: unit[k] / sigma for k, sigma in prior if k in params}
+
     def loss_residuals(theta):
         robot = _unpack(theta, guess, anchor_scale, offset_scale)
-        return calibration_residuals(
+        r = calibration_residuals(
             robot,
             poses,
             lengths,
             measured_tensions=measured_tensions,
             tension_weight=tension_weight,
             weights=weights,
+            tension_correction=correction,
             cable_model=cable_model,
-        )
+        ).ravel()
+        rows = [r] + [(prior_scale[k] * theta[k]).ravel() for k in params if k in prior_scale]
+        return jnp.concatenate(rows)
 
     def loss(theta):
         r = loss_residuals(theta)
-        return jnp.mean(jnp.sum(r * r, axis=-1))
+        return jnp.sum(r * r) / n_poses
 
     if method == "gauss_newton":
         return _levenberg_marquardt(
-            theta0, loss_residuals, steps, guess, anchor_scale, offset_scale
+            theta0, loss_residuals, n_poses, steps, guess, anchor_scale, offset_scale
         )
 
     def tree_norm(t):
@@ -243,7 +288,7 @@ def _run(
     return fitted, CalibrationHistory(loss=loss_hist, grad_norm=gn_hist, initial_loss=initial)
 
 
-def _levenberg_marquardt(theta0, residuals, steps, guess, anchor_scale, offset_scale):
+def _levenberg_marquardt(theta0, residuals, n_meas, steps, guess, anchor_scale, offset_scale):
     """Levenberg-Marquardt on the flattened scaled parameters, ``steps`` passes of a scan.
 
     Each step: the damped normal equations ``(J^T J + lam diag(J^T J)) d = -J^T r`` at the
@@ -259,9 +304,7 @@ def _levenberg_marquardt(theta0, residuals, steps, guess, anchor_scale, offset_s
     flat0, unravel = ravel_pytree(theta0)
 
     def res(flat):
-        return residuals(unravel(flat)).ravel()
-
-    n_meas = jax.eval_shape(residuals, theta0).shape[0]
+        return residuals(unravel(flat))
 
     def sq(r):
         v = jnp.sum(r * r)
@@ -321,13 +364,15 @@ def calibrate(
     offset_scale: float = 0.01,
     weighting: str = "wrench",
     method: str = "gauss_newton",
+    prior: Mapping[str, float] | None = None,
 ) -> tuple[CableRobot, CalibrationHistory]:
     """Fit robot parameters to measured equilibrium poses by gradient-based optimisation.
 
-    Minimises ``mean_k |r_k|^2`` over the chosen parameters, with ``r_k`` the residuals of
-    :func:`calibration_residuals`: the scaled wrench at each measured pose with the
-    encoder lengths (zero at the true parameters without noise), and optionally tension
-    residuals. Gradients flow through the cable model (the implicit derivative of
+    Minimises ``(sum_k |r_k|^2 + |p|^2) / n`` over the chosen parameters, with ``r_k``
+    the residuals of :func:`calibration_residuals` for the ``n`` poses: the scaled wrench
+    at each measured pose with the encoder lengths (zero at the true parameters without
+    noise), and optionally tension residuals; ``p`` are the prior rows (below).
+    Gradients flow through the cable model (the implicit derivative of
     :func:`jaxcable.solve`); no equilibrium solve is needed. Parameters are scaled so all
     are of order one: anchors and length offsets as displacements in units of
     ``anchor_scale`` and ``offset_scale`` (m), ``EA`` and ``mu`` as log factors (so they
@@ -339,7 +384,10 @@ def calibrate(
 
     Identifiability: the world frame is the measurement (camera) frame and gravity is
     known, so with poses spread over the workspace anchors and length offsets do not
-    trade off. Fixed (not fitted): the platform attachment points, mass and centre of
+    trade off in principle, but with few poses and a stiff robot some combinations are
+    barely seen by the data (small singular values of the residual Jacobian), and
+    measurement noise then moves them by far more than the nominal errors: give a
+    ``prior``. Fixed (not fitted): the platform attachment points, mass and centre of
     mass (the weight sets the force scale), ``g``. With ``cable_model="straight"`` the
     cables have no weight, so ``"mu"`` has no effect and is dropped from ``params``.
 
@@ -355,8 +403,18 @@ def calibrate(
             L-BFGS (0 for none; ``method="lbfgs"`` only).
         learning_rate: Adam's learning rate (in scaled units).
         weighting: ``"wrench"`` (scaled wrench residuals) or ``"pose"`` (residuals
-            turned into pose errors with the guess's stiffness, :func:`pose_weights`).
+            turned into pose errors with the guess's stiffness, :func:`pose_weights`, and
+            tensions compared at the pose corrected to equilibrium, see
+            :func:`pose_linearisation`: a linearised errors-in-variables fit, right when
+            the camera is the main noise).
         method: ``"gauss_newton"`` or ``"lbfgs"``.
+        prior: standard deviations of the guess's errors, by parameter name: anchors and
+            length offsets in m (per coordinate), EA and mu as relative (log) factors,
+            e.g. ``{"anchors": 0.03, "length_offsets": 0.03, "EA": 0.3, "mu": 0.3}``.
+            Adds the rows ``(param - guess) / sigma``: a maximum a-posteriori estimate
+            when the data residuals are in units of their noise (``weighting="pose"``
+            measures them in mm of pose, about one camera noise). Parameters not named
+            have no prior.
         anchor_scale, offset_scale: parameter scales, m.
 
     Returns:
@@ -378,6 +436,10 @@ def calibrate(
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if weighting not in ("pose", "wrench"):
         raise ValueError(f"weighting must be 'pose' or 'wrench', got {weighting!r}")
+    prior = dict(prior or {})
+    bad = {k: v for k, v in prior.items() if k not in PARAMS or not float(v) > 0}
+    if bad:
+        raise ValueError(f"prior: names must be among {PARAMS} with sigma > 0, got {bad}")
     poses = jnp.asarray(measured_poses)
     return _run(
         robot_guess,
@@ -394,4 +456,5 @@ def calibrate(
         offset_scale=float(offset_scale),
         weighting=weighting,
         method=method,
+        prior=tuple(sorted((k, float(v)) for k, v in prior.items())),
     )
