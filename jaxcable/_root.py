@@ -102,8 +102,8 @@ def bracketed_root(
     Stops per lane on ``at_noise``, a relative step ``<= tol`` (without
     ``trust_residual``: only inside a bracket narrower than 1e-3), or a bracket narrower
     than ``tol`` relative. The result is polished by one last step from
-    the stored value and slope (no evaluation; it squares the error the step test left),
-    kept in the bracket.
+    the stored value and slope (no evaluation; it squares the error the step test left)
+    when that step stays within ``tol`` and the bracket.
 
     Returns:
         ``(y, iterations, done)``.
@@ -154,7 +154,8 @@ def bracketed_root(
         new = jnp.where(inside, cand, jnp.where(small_step, jnp.clip(cand, s.lo, s.hi), fallback))
         e = evaluate(new, not secant)
         if secant:
-            moved = new != s.y
+            # Through points closer than tol the secant is rounding noise: keep the slope.
+            moved = jnp.abs(new - s.y) > tol * s.y
             slope = jnp.where(moved, (e.value - s.g) / jnp.where(moved, new - s.y, 1.0), s.slope)
         else:
             slope = e.slope
@@ -177,7 +178,9 @@ def bracketed_root(
 
     final = jax.lax.while_loop(cond, body, state)
     safe, polished = step(final)
+    # Only a step within tol is a polish; a longer one means a stale or noisy slope.
     use = safe & (polished >= final.lo) & (polished <= final.hi)
+    use &= jnp.abs(polished - final.y) <= tol * final.y
     return jnp.where(use, polished, final.y), final.iterations, final.done
 
 

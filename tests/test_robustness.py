@@ -100,6 +100,34 @@ def test_property_residual_is_strictly_increasing(case, psis):
     assert float(g_lo) < float(g_hi)
 
 
+@pytest.mark.parametrize("method", ["secant", "newton"])
+def test_whole_domain_sweep_round_trips(method):
+    """60,000 random cables over the whole domain (as benchmarks/domain.py), plus a case
+    where a secant slope through two points one rounding apart once 'polished' a
+    converged root away by 4e-8: every lane converges and round-trips to 1e-13 L."""
+    rng = np.random.default_rng(11)
+    n = 60_000
+    L = rng.uniform(1e-3, 2e3, n)
+    angle = rng.uniform(-np.pi / 2, np.pi / 2, n)
+    angle[::5] = 0.0
+    taut = rng.uniform(size=n) < 0.5
+    ratio = np.where(taut, rng.uniform(0.9999, 1.0003, n), rng.uniform(1e-4, 1.0, n))
+    eps = 10.0 ** rng.uniform(-14, 0, n)
+    w = 10.0 ** rng.uniform(-4, np.log10(3e3), n)
+    x = np.maximum(L * ratio * np.cos(angle), 1e-6 * L)
+    z = L * ratio * np.sin(angle)
+    EA = w * L / (2.0 * eps)
+    case = [301.64096709606497, 0.5913592333900863, 301.64154676766975, 2343.7404168688213]
+    x, z, L, w = (np.append(a, c) for a, c in zip((x, z, L, w), case, strict=True))
+    EA = np.append(EA, 1817503.1490054168)
+    cable = jaxcable.Cable(w / 9.81, EA, 1.0)
+    sol = jax.jit(jaxcable.solve, static_argnames="method")(x, z, L, cable, method=method)
+    assert bool(np.all(np.asarray(sol.converged)))
+    xr, zr = jaxcable.forward(sol.Fx, sol.Fz, L, cable)
+    err = np.maximum(np.abs(np.asarray(xr) - x), np.abs(np.asarray(zr) - z)) / L
+    assert float(err.max()) < 1e-13
+
+
 def test_taut_limit_and_k_equals_one_have_finite_gradients():
     L = 10.0
     for ratio in (1 - 1e-4, 1 - 1e-12, 1.0, 1 + 1e-12, 1 + 3e-4):
