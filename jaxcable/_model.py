@@ -21,9 +21,13 @@ PSI_SPLIT = {"float32": 32.0, "float64": 256.0}
 PSI_SERIES = 1.0
 
 
-def _where_safe(ok, value, fallback=1.0):
-    """First half of the "double where": replace masked-out lanes before a singular op."""
-    return jnp.where(ok, value, fallback)
+def log_as_log1p(S):
+    """``(a, b)`` with ``log(S) = log1p(a) + b`` for ``S > 0``, exactly: ``S = m 2^n``,
+    ``m`` in [1/2, 1), ``a = m - 1`` (exact, Sterbenz), ``b = n log 2``. Lets one
+    ``log1p`` call serve a ``where`` whose other branch needs ``log1p`` of a small number
+    (transcendentals dominate the cost on CPU)."""
+    mantissa, exponent = jnp.frexp(S)
+    return mantissa - 1.0, exponent.astype(S.dtype) * float(np.log(2.0))
 
 
 def asinh_diff(a, b, d):
@@ -189,15 +193,12 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1):
     h_l = jnp.where(small, 1.0, h)
     u2_scaled = (x_m * (1.0 - e2) / (2.0 * (eps + psi_l))) ** 2
     v2_scaled = (z_m * h_l) ** 2 * e2
-    # One log1p serves both branches (the costliest call here): log(S) = log1p(m - 1) +
-    # n log 2 with S = m 2^n, m in [1/2, 1), where m - 1 is exact (Sterbenz).
-    mantissa, exponent = jnp.frexp(u2_scaled + v2_scaled)
+    # One log1p serves both branches (the costliest call here).
+    large_arg, large_offset = log_as_log1p(u2_scaled + v2_scaled)
     f_ok = f > -1.0
-    arg = jnp.where(small, jnp.where(f_ok, f, 0.0), mantissa - 1.0)
-    offset = 2.0 * psi_l + exponent.astype(psi.dtype) * float(np.log(2.0))
-    log_arg = jnp.log1p(arg)
+    log_arg = jnp.log1p(jnp.where(small, jnp.where(f_ok, f, 0.0), large_arg))
     g_small = jnp.where(f_ok, log_arg, -jnp.inf)
-    g_large = offset + log_arg
+    g_large = 2.0 * psi_l + large_offset + log_arg
     scale_small = (jnp.abs(rm1) + jnp.abs(x_term) + jnp.abs(z_term)) / jnp.where(f_ok, 1.0 + f, 1.0)
     scale_large = 1.0 + 4.0 * psi_l
     G = jnp.where(small, g_small, g_large)

@@ -10,7 +10,7 @@ import numpy as np
 
 from ._cable import ArrayLike, Cable
 from ._guess import BASES
-from ._model import chord_excess, forces_from_psi
+from ._model import chord_excess, forces_from_psi, log_as_log1p
 from ._root import ALGORITHMS, METHODS, RootOptions, root_psi
 from ._solution import Solution, Status
 
@@ -174,15 +174,15 @@ def _chi(psi, x_m, z_m, eps):
     ``|chi| = log((1 + |v|) / u)`` with ``u = sech(chi) = x_m sinh(psi) / (eps + psi)``
     (15.7), which stays accurate as ``|v| -> 1``, written ``log(A) - psi`` with
     ``A = (1 + |v|)(eps + psi) / (x_m (1 - exp(-2 psi)) / 2)`` (no overflow for large psi)
-    and ``log(A) = log1p(m - 1) + n log 2`` for ``A = m 2^n``, ``m - 1`` exact.
+    and ``log(A)`` by :func:`log_as_log1p`.
     """
     em1 = jnp.expm1(-2.0 * psi)
     tanh_psi = -em1 / (2.0 + em1)
     v = z_m * tanh_psi / (eps + tanh_psi)
     abs_v = jnp.abs(v)
     near_one = abs_v > 0.5
-    mantissa, exponent = jnp.frexp((1.0 + abs_v) * (eps + psi) / (-0.5 * em1 * x_m))
-    arg = jnp.where(near_one, mantissa - 1.0, 2.0 * abs_v / (1.0 - jnp.where(near_one, 0.0, abs_v)))
-    log_arg = jnp.log1p(arg)
-    far = log_arg + exponent.astype(psi.dtype) * float(np.log(2.0)) - psi
+    far_arg, far_offset = log_as_log1p((1.0 + abs_v) * (eps + psi) / (-0.5 * em1 * x_m))
+    near_arg = 2.0 * abs_v / (1.0 - jnp.where(near_one, 0.0, abs_v))
+    log_arg = jnp.log1p(jnp.where(near_one, far_arg, near_arg))
+    far = log_arg + far_offset - psi
     return jnp.sign(v) * jnp.where(near_one, far, 0.5 * log_arg)

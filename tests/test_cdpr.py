@@ -181,7 +181,9 @@ def test_tension_correction_predicts_equilibrium_tensions():
     for scale in (1e-4, 1e-5):  # m and rad
         off = eq.pose + scale * jnp.array([1.0, -0.5, 0.7, 0.3, -0.2, 0.4])
         W = cdpr.wrench(robot, off, L)
-        _, S = cdpr.pose_linearisation(robot, off[None], L[None])
+        compliance, S = cdpr.pose_linearisation(robot, off[None], L[None])
+        K = cdpr.platform_stiffness(robot, off, L)
+        np.testing.assert_allclose(compliance[0] @ K, np.eye(6), atol=1e-9)
         T_off = cdpr.cable_tensions(robot, off, L)
         change = float(jnp.max(jnp.abs(T_off - T_eq)))
         remaining.append(float(jnp.max(jnp.abs(T_off + S[0] @ W - T_eq))))

@@ -17,7 +17,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from ._equilibrium import _jacobian_and_value, _scales, _wrench_scale, platform_stiffness
+from ._equilibrium import _jacobian_and_value, _scales, _wrench_scale
 from ._robot import (
     CableRobot,
     _magnitudes,
@@ -114,9 +114,14 @@ def pose_weights(
     pose, so these residuals weigh the measurements by their information (stiff
     directions, where a millimetre of camera noise is a large force, count less).
     """
+    compliance, _ = pose_linearisation(robot, poses, lengths, cable_model=cable_model)
+    return _pose_scaled(robot, compliance, pose_unit)
+
+
+def _pose_scaled(robot: CableRobot, compliance: jax.Array, pose_unit: float) -> jax.Array:
+    """``D K^{-1} / pose_unit`` of :func:`pose_weights` from the compliances ``K^{-1}``."""
     _, size = _scales(robot)
     D = jnp.concatenate([jnp.ones((3,)), jnp.full((3,), size)]) / pose_unit
-    compliance, _ = pose_linearisation(robot, poses, lengths, cable_model=cable_model)
     return D[:, None] * compliance
 
 
@@ -126,7 +131,8 @@ def pose_linearisation(
     """Per pose, the compliance ``K_k^{-1}`` (n, 6, 6) and ``S_k = (dT/dd) K_k^{-1}``
     (n, m, 6).
 
-    ``K_k`` is :func:`jaxcable.cdpr.platform_stiffness` at ``poses[k]``; a wrench ``W``
+    ``K_k`` is :func:`jaxcable.cdpr.platform_stiffness` at ``poses[k]`` (computed with the
+    tension derivatives in one forward-mode pass); a wrench ``W``
     is removed by the displacement ``d = K^{-1} W`` (translation m, rotation rad, as in
     ``platform_stiffness``), which changes the cable tensions at the platform by
     ``S W`` to first order (the ``tension_correction`` of
@@ -135,15 +141,18 @@ def pose_linearisation(
     check_cable_model(cable_model)
 
     def one(pose, L):
-        K = platform_stiffness(robot, pose, L, cable_model=cable_model)
         p, R = pose[:3], rotation_matrix(pose[3:])
 
-        def tensions(d):
+        def wrench_and_tensions(d):
+            # The perturbation of platform_stiffness: p + d[:3], exp([d[3:]]_x) R.
             Rd = rotation_matrix(d[3:]) @ R
-            return _magnitudes(_wrench_and_forces(robot, p + d[:3], Rd, L, cable_model)[1])
+            W, f = _wrench_and_forces(robot, p + d[:3], Rd, L, cable_model)
+            return W, _magnitudes(f)
 
-        compliance = jnp.linalg.inv(K)
-        return compliance, jax.jacfwd(tensions)(jnp.zeros_like(pose)) @ compliance
+        # One forward-mode pass gives K = -dW/dd and dT/dd from the same cable solves.
+        dW, dT = jax.jacfwd(wrench_and_tensions)(jnp.zeros_like(pose))
+        compliance = jnp.linalg.inv(-dW)
+        return compliance, dT @ compliance
 
     poses = jnp.asarray(poses)
     return jax.vmap(one)(poses, jnp.asarray(lengths, poses.dtype))
@@ -205,9 +214,10 @@ def _run(
 
     weights = correction = None
     if weighting == "pose":
-        weights = pose_weights(guess, poses, lengths, cable_model=cable_model)
+        compliance, S = pose_linearisation(guess, poses, lengths, cable_model=cable_model)
+        weights = _pose_scaled(guess, compliance, 1e-3)  # pose_weights' default unit
         if measured_tensions is not None:
-            correction = pose_linearisation(guess, poses, lengths, cable_model=cable_model)[1]
+            correction = S
 
     m = jnp.shape(guess.anchors)[0]
     dtype = jnp.asarray(poses).dtype
@@ -216,8 +226,8 @@ def _run(
 
     n_poses = jnp.shape(poses)[0]
     # Prior rows: the parameter's change from the guess over its standard deviation.
-    unit = {"anchors": anchor_scale, "length_offsets": offset_scale, "EA": _LOG_SCALE}
-    unit["mu"] = _LOG_SCALE
+    unit = {"anchors": anchor_scale, "length_offsets": offset_scale}
+    unit |= {"EA": _LOG_SCALE, "mu": _LOG_SCALE}
     prior_scale = {k: unit[k] / sigma for k, sigma in prior if k in params}
 
     def loss_residuals(theta):
