@@ -16,7 +16,7 @@ def _asinh_pos(t):
     """``asinh(t)`` for t >= 0, as one log and one sqrt (guess accuracy only); ``log(2 t)``
     for large t, where ``t * t`` would overflow."""
     big = t > 1e8
-    return jnp.where(big, jnp.log(2.0 * t), jnp.log(t + jnp.sqrt(jnp.where(big, 0.0, t * t) + 1.0)))
+    return jnp.log(jnp.where(big, 2.0 * t, t + jnp.sqrt(jnp.where(big, 0.0, t * t) + 1.0)))
 
 
 def basis_start(k, basis: str):
@@ -77,7 +77,7 @@ def quartic_guess(x_m, eps, rm1, steps: int = 5):
     return psi
 
 
-def elastic_k_guess(x_m, z_m, eps, basis: str = "power", steps: int = 3):
+def elastic_k_guess(x_m, z_m, eps, basis: str = "power", steps: int = 2):
     """Slack-cable guess: eq. (15.12)-(15.14) with the strain of the cable included.
 
     For large psi, ``tanh(psi) ~ 1`` in (15.8) gives ``sinh(psi) / (eps + psi) = k_eps``

@@ -104,9 +104,10 @@ def _length_loop(theta, T_want, opts: _Options):
 
     ulp = float(np.finfo(dtype).eps)
 
-    def evaluate(s, with_slope):
+    def evaluate(s, params, order):
+        theta, T_want = params
         L = 1.0 / s
-        T, T_L = _derivs(tension, L, 1)
+        T, T_L = _derivs(_tension_fn(theta, opts), L, 1)
         g = T - T_want
         # T is known to ~ulp (T + L |dT/dL|): a steep taut cable amplifies the rounding of L.
         noise = ulp * (T_want + L * jnp.abs(T_L))
@@ -114,7 +115,13 @@ def _length_loop(theta, T_want, opts: _Options):
         return Evaluation(g, -L * L * T_L, (g > 0) & (T_L < 0), jnp.abs(g) <= 8.0 * noise)
 
     s, iterations, done = bracketed_root(
-        evaluate, s0, tol=tol, max_iter=opts.max_iter, guard_crawl=True
+        evaluate,
+        s0,
+        (theta, T_want),
+        tol=tol,
+        max_iter=opts.max_iter,
+        guard_crawl=True,
+        regroup=False,
     )
     L = 1.0 / s
     T, T_L = _derivs(tension, L, 1)
@@ -127,7 +134,6 @@ def _length_loop(theta, T_want, opts: _Options):
 
 
 def _min_loop(theta, opts: _Options):
-    tension = _tension_fn(theta, opts)
     # T is flat at its minimum: a relative error d in L* costs only ~d^2 in T_min, while
     # dT/dL there is known to a few ulp of T/L only, so aim for sqrt(eps) in L*.
     tol = opts.tol if opts.tol is not None else float(np.sqrt(np.finfo(theta["x"].dtype).eps))
@@ -135,9 +141,9 @@ def _min_loop(theta, opts: _Options):
     # brackets from there.
     s0 = 1.0 / (1.2577 * jnp.hypot(theta["x"], theta["z"]))
 
-    def evaluate(s, with_slope):
+    def evaluate(s, theta, order):
         L = 1.0 / s
-        _, T_L, T_LL = _derivs(tension, L, 2)
+        _, T_L, T_LL = _derivs(_tension_fn(theta, opts), L, 2)
         L2 = L * L
         g = -L2 * T_L  # dT/ds, zero at the minimum, > 0 on the taut branch
         g_s = L2 * L * (2.0 * T_L + L * T_LL)
@@ -148,10 +154,12 @@ def _min_loop(theta, opts: _Options):
     s, iterations, done = bracketed_root(
         evaluate,
         s0,
+        theta,
         tol=tol,
         max_iter=opts.max_iter,
         guard_crawl=True,
         trust_residual=False,
+        regroup=False,
     )
     status = jnp.where(done, Status.OK, Status.NOT_CONVERGED).astype(jnp.int8)
     return 1.0 / s, iterations, status

@@ -7,6 +7,7 @@ cancel nor overflow anywhere in the valid domain; each rearrangement is noted.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import custom_jvp
@@ -14,9 +15,11 @@ from jax import custom_jvp
 from ._cable import ArrayLike, Cable
 
 # Up to this psi (per dtype) the residual is log1p of a sum of terms that are small near
-# the root (well conditioned; exp(2 psi) stays far below overflow); above it the
-# logarithmic form that cannot overflow (both are the same function, eq. 15.8).
-PSI_SPLIT = {"float32": 32.0, "float64": 256.0}
+# the root (well conditioned); above it the logarithmic form that cannot overflow (both
+# are the same function, eq. 15.8). The split keeps exp(4 psi), which the second
+# derivative of the first form squares its way to, below overflow (Hessians through the
+# solve); the second form's cancellation, ~4 psi ulp in G, is ~2 ulp in psi there.
+PSI_SPLIT = {"float32": 16.0, "float64": 128.0}
 # sinh(psi) - psi by its Taylor series up to here, directly above (no cancellation).
 PSI_SERIES = 1.0
 
@@ -145,7 +148,7 @@ def residual(psi, x_m, z_m, eps, rm1):
     return residual_with_scale(psi, x_m, z_m, eps, rm1)[0]
 
 
-def residual_with_scale(psi, x_m, z_m, eps, rm1):
+def residual_with_scale(psi, x_m, z_m, eps, rm1, order: int = 0):
     """The root function of eq. (15.8), as ``log(1 + f(psi))``: same root, same sign.
 
     ``f(psi) = (x_m sinh(psi) / (eps + psi))^2 + (z_m / (eps coth(psi) + 1))^2 - 1``.
@@ -160,49 +163,85 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1):
       ``rm1 = r^2 - 1`` from :func:`chord_excess`, so the root has full relative accuracy
       even where ``psi`` is tiny; near any root the terms are at most ~1, so ``G`` is
       known to a few ulp.
-    * ``psi > PSI_SPLIT``: ``log(u^2 + v^2) = 2 psi + log((u^2 + v^2) exp(-2 psi))``, one
-      logarithm of terms that cannot overflow (it cancels to ``~ulp * 4 psi``, which
-      is why it is not used for moderate psi, where flat residuals cannot afford that).
+    * ``psi > PSI_SPLIT``: ``log(u^2 + v^2) = 2 psi + log(U + V)`` with
+      ``U = u^2 exp(-2 psi) = (x_m (1 - exp(-2 psi)) / (2 (eps + psi)))^2`` and
+      ``V = v^2 exp(-2 psi)``, one logarithm of terms that cannot overflow (it cancels to
+      ``~ulp * 4 psi``, which is why it is not used for moderate psi, where flat residuals
+      cannot afford that). There ``tanh psi = 1`` to working precision.
 
     Arguments are the normalised geometry ``x_m = x/L``, ``z_m = z/L``, the strain
-    parameter ``eps = w L / (2 EA)`` and ``rm1 = x_m^2 + z_m^2 - 1``.
+    parameter ``eps = w L / (2 EA)`` and ``rm1 = x_m^2 + z_m^2 - 1``. ``order`` (1 or 2)
+    adds the derivatives in psi, written out by hand for the root loop (nested autodiff
+    of the expression costs several times as much); autodiff of ``order=0`` gives the
+    same values and serves the implicit derivative.
+
+    Transcendental calls and divisions dominate the cost on CPU, so each branch's
+    operands are selected before one shared call: one ``exp`` (``exp(psi)`` for sinh, or
+    ``exp(-2 psi)``), one ``log1p`` (see :func:`log_as_log1p`), one ``rsqrt``, four
+    divisions.
 
     Returns:
         ``(G, scale)``: the residual and the magnitude of the terms it sums, so that
-        ``|G| <= 8 ulp * scale`` means psi is a root to working precision.
+        ``|G| <= 8 ulp * scale`` means psi is a root to working precision; then
+        ``dG/dpsi`` for ``order >= 1`` and ``d2G/dpsi2`` for ``order == 2``.
     """
     split = PSI_SPLIT[jnp.dtype(psi.dtype).name]
     small = psi <= split
-    tanh_psi = jnp.tanh(psi)
-    h = tanh_psi / (eps + tanh_psi)  # v / z_m = 1 / (eps coth psi + 1), in [0, 1)
-
     psi_s = jnp.where(small, psi, split)
     series = psi_s <= PSI_SERIES
-    exp_psi = jnp.exp(jnp.where(series, PSI_SERIES, psi_s))
-    sinh_minus_psi = jnp.where(series, sinh_minus_x(psi_s), 0.5 * (exp_psi - 1.0 / exp_psi) - psi_s)
-    p = (sinh_minus_psi - eps) / (eps + psi_s)
-    q = eps / (eps + jnp.where(small, tanh_psi, 1.0))
-    x_term = x_m * x_m * (p * (2.0 + p))
-    z_term = z_m * z_m * (q * (q - 2.0))
-    f = rm1 + x_term + z_term
-
-    # log(u^2 + v^2) = 2 psi + log(u^2 exp(-2 psi) + v^2 exp(-2 psi)), whose terms cannot
-    # overflow: u^2 exp(-2 psi) = (x_m (1 - exp(-2 psi)) / (2 (eps + psi)))^2.
-    psi_l = jnp.where(small, 2.0 * split, psi)
-    e2 = jnp.exp(-2.0 * psi_l)
-    h_l = jnp.where(small, 1.0, h)
-    u2_scaled = (x_m * (1.0 - e2) / (2.0 * (eps + psi_l))) ** 2
-    v2_scaled = (z_m * h_l) ** 2 * e2
+    # The barrier keeps XLA from rewriting 1 / exp(a) as a second exp(-a).
+    exp_arg = jnp.where(small, jnp.where(series, PSI_SERIES, psi_s), -2.0 * psi)
+    E = jax.lax.optimization_barrier(jnp.exp(exp_arg))
+    e2 = jnp.where(small, 0.0, E)  # exp(-2 psi) above the split
+    inv_E = 1.0 / jnp.where(small, E, 1.0 - e2)  # 1/exp(psi) below, 1/(1 - e2) above
+    S = jnp.where(series, sinh_minus_x(psi_s), 0.5 * (E - inv_E) - psi_s)  # sinh - psi
+    sh = psi_s + S
+    rs = jax.lax.rsqrt(1.0 + sh * sh)  # sech psi
+    tanh_psi = jnp.where(small, sh * rs, 1.0)
+    a = 1.0 / (eps + psi)
+    b = 1.0 / (eps + tanh_psi)  # also v / z_m = 1/(1 + eps) above the split
+    p = (S - eps) * a
+    q = eps * b
+    xx, zz = x_m * x_m, z_m * z_m
+    X = p * (2.0 + p)
+    Z = q * (q - 2.0)
+    f = rm1 + xx * X + zz * Z
+    U = (0.5 * x_m * (1.0 - e2) * a) ** 2
+    V = (z_m * b) ** 2 * e2
     # One log1p serves both branches (the costliest call here).
-    large_arg, large_offset = log_as_log1p(u2_scaled + v2_scaled)
+    large_arg, large_offset = log_as_log1p(U + V)
     f_ok = f > -1.0
     log_arg = jnp.log1p(jnp.where(small, jnp.where(f_ok, f, 0.0), large_arg))
-    g_small = jnp.where(f_ok, log_arg, -jnp.inf)
-    g_large = 2.0 * psi_l + large_offset + log_arg
-    scale_small = (jnp.abs(rm1) + jnp.abs(x_term) + jnp.abs(z_term)) / jnp.where(f_ok, 1.0 + f, 1.0)
-    scale_large = 1.0 + 4.0 * psi_l
-    G = jnp.where(small, g_small, g_large)
-    return G, jnp.where(small, scale_small, scale_large)
+    G = jnp.where(small, jnp.where(f_ok, log_arg, -jnp.inf), 2.0 * psi + large_offset + log_arg)
+    c = 1.0 / jnp.where(small, jnp.where(f_ok, 1.0 + f, 1.0), U + V)
+    scale = jnp.where(
+        small, (jnp.abs(rm1) + jnp.abs(xx * X) + jnp.abs(zz * Z)) * c, 1.0 + 4.0 * psi
+    )
+    if order == 0:
+        return G, scale
+
+    # Below the split: derivatives of p and q, with (sinh - psi)' = cosh - 1 =
+    # sinh^2 / (cosh + 1) and tanh' = sech^2.
+    ch = (1.0 + sh * sh) * rs
+    t1 = rs * rs
+    p1 = (sh * sh / (ch + 1.0) - p) * a
+    q1 = -q * b * t1
+    f1 = xx * (2.0 * p1 * (1.0 + p)) + zz * (2.0 * q1 * (q - 1.0))
+    # Above it: U' = 2 U (k - a) with k = 2 e2 / (1 - e2), V' = -2 V.
+    k = 2.0 * e2 * inv_E
+    U1 = 2.0 * U * (k - a)
+    W1 = (U1 - 2.0 * V) * c
+    G1 = jnp.where(small, f1 * c, 2.0 + W1)
+    if order == 1:
+        return G, scale, G1
+
+    t2 = -2.0 * tanh_psi * t1
+    p2 = (sh - 2.0 * p1) * a
+    q2 = -b * (2.0 * q1 * t1 + q * t2)
+    f2 = xx * (2.0 * (p2 * (1.0 + p) + p1 * p1)) + zz * (2.0 * (q2 * (q - 1.0) + q1 * q1))
+    U2 = 2.0 * U1 * (k - a) + 2.0 * U * (a * a - k * (2.0 + k))
+    G2 = jnp.where(small, f2 * c - G1 * G1, (U2 + 4.0 * V) * c - W1 * W1)
+    return G, scale, G1, G2
 
 
 def forces_from_psi(psi, x, z, L, w, eps, rm1):

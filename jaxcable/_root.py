@@ -59,9 +59,10 @@ class Evaluation(NamedTuple):
     """One evaluation of a scalar root function ``g`` for :func:`bracketed_root`."""
 
     value: jax.Array  # g(y)
-    slope: jax.Array | None  # dg/dy; None asks for the secant slope
+    slope: jax.Array | None  # dg/dy (order >= 1); None asks for the secant slope
     above: jax.Array  # y lies above the root (usually g > 0)
     at_noise: jax.Array  # |g| is within its rounding noise: y is a root to working precision
+    curvature: jax.Array | None = None  # d2g/dy2 (order 2, where the function provides it)
 
 
 class _State(NamedTuple):
@@ -75,60 +76,110 @@ class _State(NamedTuple):
 
 
 def bracketed_root(
-    evaluate: Callable[[jax.Array, bool], Evaluation],
+    evaluate: Callable[[jax.Array, object, int], Evaluation],
     y0: jax.Array,
+    params,
     *,
     tol: float,
     max_iter: int,
     secant: bool = False,
     guard_crawl: bool = False,
     trust_residual: bool = True,
+    regroup: bool = True,
 ):
-    """Root in ``y > 0`` of a function increasing through its root, elementwise, in one
-    ``lax.while_loop``; every root of the package (psi of (15.8), lengths) uses it.
+    """Root in ``y > 0`` of a function increasing through its root, elementwise; every
+    root of the package (psi of (15.8), lengths) uses it.
 
-    ``evaluate(y, with_slope)`` returns an :class:`Evaluation`. The first update is a
-    Newton step with the exact slope at ``y0`` (a secant through a second point near an
-    accurate guess would need ``g`` to change by more than its rounding noise); later
-    updates use the exact slope, or with ``secant`` the slope through the last two points
-    (one evaluation without derivative per update). A step is taken only if it stays in
-    the bracket ``[lo, hi]`` of evaluated points below/above the root (closed: a step
-    landing on an evaluated end means the root is there, unless ``trust_residual`` is
-    False, for a ``g`` whose rounding noise is unknown); otherwise the bracket is
-    bisected, geometrically while it spans more than a factor 4, or grown/shrunk by 4
-    while it is open. ``guard_crawl`` also bisects when a step moves less than 1e-3 of a
-    bracket wider than 5% (steep, strongly curved ``g``).
+    ``evaluate(y, params, order)`` returns an :class:`Evaluation` with derivatives up to
+    ``order`` (0, 1 or 2; the curvature is optional); ``params`` is a pytree of arrays
+    shaped like ``y0`` (the lanes' data, passed explicitly so that lanes can be
+    regrouped). The first update is a Newton step with the exact slope at ``y0`` (a secant
+    through a second point near an accurate guess would need ``g`` to change by more than
+    its rounding noise); later updates use the exact slope, or with ``secant`` the slope
+    through the last two points (one evaluation without derivative per update).
+    A step is taken only if it stays in the bracket ``[lo, hi]`` of evaluated points
+    below/above the root (closed: a step landing on an evaluated end means the root is
+    there, unless ``trust_residual`` is False, for a ``g`` whose rounding noise is
+    unknown); otherwise the bracket is bisected, geometrically while it spans more than a
+    factor 4, or grown/shrunk by 4 while it is open. ``guard_crawl`` also bisects when a
+    step moves less than 1e-3 of a bracket wider than 5% (steep, strongly curved ``g``).
 
     Stops per lane on ``at_noise``, a relative step ``<= tol`` (without
     ``trust_residual``: only inside a bracket narrower than 1e-3), or a bracket narrower
-    than ``tol`` relative. The result is polished by one last step from
-    the stored value and slope (no evaluation; it squares the error the step test left)
-    when that step stays within ``tol`` and the bracket.
+    than ``tol`` relative. The result is polished by one last step from the stored value
+    and slope (no evaluation; it squares the error the step test left) when that step
+    stays within ``tol`` and the bracket.
+
+    Near a good guess one step is enough, and is taken without a second evaluation: with
+    the curvature ``g''`` at ``y0`` the step is ``d + c d^2`` (``d = -g/g'``,
+    ``c = -g''/(2 g')``, Halley's correction), accepted when ``|c d^2| <= tol y`` and
+    ``|d| <= 0.01 y`` (the remaining error is ``O(d^3)``: below ~1e-17 relative in float64
+    at tol 1.8e-12); without it the plain step ``d`` when ``|d| <= tol y``. Only the other
+    lanes enter the ``while_loop``; with ``regroup``, in 1-D arrays they are first gathered
+    into groups (see :func:`_in_groups`), so a few slow lanes do not keep the whole array
+    iterating (it costs compile time: loops whose evaluation nests a solve leave it off).
 
     Returns:
-        ``(y, iterations, done)``.
+        ``(y, iterations, done)``; ``iterations`` counts the updates of ``y``.
     """
-    dtype = y0.dtype
-    ulp = float(np.finfo(dtype).eps)
+    first = evaluate(y0, params, 2)
+    lo, hi = _bracket(y0, first.above, jnp.zeros_like(y0), jnp.full_like(y0, jnp.inf))
+    safe, cand = _newton_step(first.value, first.slope, y0)
+    quick, y = jnp.zeros_like(first.at_noise), y0
+    if trust_residual:
+        step = cand - y0
+        if first.curvature is None:
+            small = jnp.abs(step) <= tol * y0
+        else:
+            correction = -0.5 * first.curvature / jnp.where(safe, first.slope, 1.0) * step**2
+            small = (jnp.abs(correction) <= tol * y0) & (jnp.abs(step) <= 0.01 * y0)
+            cand = cand + correction
+        quick = ~first.at_noise & safe & small
+        y = jnp.where(quick, cand, y0)
+    # A lane accepted here holds its final y with g = 0 (so the polish below keeps it).
+    g = jnp.where(quick, 0.0, first.value)
+    state = _State(y, g, first.slope, lo, hi, quick.astype(jnp.int32), first.at_noise | quick)
+    options = dict(
+        tol=tol,
+        max_iter=max_iter,
+        secant=secant,
+        guard_crawl=guard_crawl,
+        trust_residual=trust_residual,
+    )
+    iterate = partial(_iterate, evaluate, **options)
+    if regroup:
+        final = _in_groups(iterate, state, params, max_iter)
+    else:
+        final = iterate(state, params)
+    safe, polished = _newton_step(final.g, final.slope, final.y)
+    # Only a step within tol is a polish; a longer one means a stale or noisy slope.
+    use = safe & (polished >= final.lo) & (polished <= final.hi)
+    use &= jnp.abs(polished - final.y) <= tol * final.y
+    return jnp.where(use, polished, final.y), final.iterations, final.done
 
-    def bracket(y, above, lo, hi):
-        return jnp.where(above, lo, jnp.maximum(lo, y)), jnp.where(above, jnp.minimum(hi, y), hi)
 
-    first = evaluate(y0, True)
-    lo, hi = bracket(y0, first.above, jnp.zeros_like(y0), jnp.full_like(y0, jnp.inf))
-    zero = jnp.zeros(y0.shape, jnp.int32)
-    state = _State(y0, first.value, first.slope, lo, hi, zero, first.at_noise)
+def _bracket(y, above, lo, hi):
+    return jnp.where(above, lo, jnp.maximum(lo, y)), jnp.where(above, jnp.minimum(hi, y), hi)
 
-    def step(s):
-        safe = jnp.isfinite(s.slope) & (s.slope > 0)
-        return safe, s.y - s.g / jnp.where(safe, s.slope, 1.0)
 
-    def cond(s):
-        return jnp.any(~s.done & (s.iterations < max_iter))
+def _newton_step(g, slope, y):
+    safe = jnp.isfinite(slope) & (slope > 0)
+    return safe, y - g / jnp.where(safe, slope, 1.0)
+
+
+def _pending(s: _State, max_iter: int):
+    return ~s.done & (s.iterations < max_iter)
+
+
+def _iterate(
+    evaluate, state: _State, params, *, tol, max_iter, secant, guard_crawl, trust_residual
+):
+    """The ``while_loop`` of :func:`bracketed_root` from ``state`` until every lane stops."""
+    ulp = float(np.finfo(state.y.dtype).eps)
 
     def body(s):
-        active = ~s.done & (s.iterations < max_iter)
-        safe, cand = step(s)
+        active = _pending(s, max_iter)
+        safe, cand = _newton_step(s.g, s.slope, s.y)
         if trust_residual:
             inside = safe & (cand >= s.lo) & (cand <= s.hi)
         else:
@@ -152,14 +203,14 @@ def bracketed_root(
         if not trust_residual:
             small_step &= closed & (s.hi - s.lo <= 1e-3 * s.hi)
         new = jnp.where(inside, cand, jnp.where(small_step, jnp.clip(cand, s.lo, s.hi), fallback))
-        e = evaluate(new, not secant)
+        e = evaluate(new, params, 0 if secant else 1)
         if secant:
             # Through points closer than tol the secant is rounding noise: keep the slope.
             moved = jnp.abs(new - s.y) > tol * s.y
             slope = jnp.where(moved, (e.value - s.g) / jnp.where(moved, new - s.y, 1.0), s.slope)
         else:
             slope = e.slope
-        lo, hi = bracket(new, e.above, s.lo, s.hi)
+        lo, hi = _bracket(new, e.above, s.lo, s.hi)
         tight = jnp.isfinite(hi) & ((hi - lo) <= jnp.maximum(tol, 4.0 * ulp) * hi)
         done = small_step | e.at_noise | tight
 
@@ -176,29 +227,57 @@ def bracketed_root(
             done=s.done | (active & done),
         )
 
-    final = jax.lax.while_loop(cond, body, state)
-    safe, polished = step(final)
-    # Only a step within tol is a polish; a longer one means a stale or noisy slope.
-    use = safe & (polished >= final.lo) & (polished <= final.hi)
-    use &= jnp.abs(polished - final.y) <= tol * final.y
-    return jnp.where(use, polished, final.y), final.iterations, final.done
+    return jax.lax.while_loop(lambda s: jnp.any(_pending(s, max_iter)), body, state)
+
+
+#: Lanes that need the ``while_loop`` are gathered ``1/GROUP`` of a 1-D array at a time.
+GROUP = 16
+#: Arrays shorter than this iterate all their lanes together (regrouping costs more).
+GROUP_MIN = 64
+
+
+def _in_groups(iterate, state: _State, params, max_iter: int) -> _State:
+    """``iterate(state, params)`` on the lanes still pending, gathered into groups.
+
+    A ``while_loop`` over an array runs until its slowest lane stops, and every pass costs
+    the whole array. Here the pending lanes of a 1-D array (a chunk of
+    :func:`_in_chunks`) are gathered ``len // GROUP`` at a time (a static size: unused
+    slots are marked done), iterated, and scattered back, until none is pending; with a
+    good guess one group holds them all. Other shapes (scalars under ``vmap``, short
+    arrays) iterate in place.
+    """
+    if state.y.ndim != 1 or state.y.shape[0] < GROUP_MIN:
+        return iterate(state, params)
+    n = state.y.shape[0]
+    size = -(-n // (GROUP * LANES)) * LANES
+
+    def one_group(s):
+        index = jnp.nonzero(_pending(s, max_iter), size=size, fill_value=n)[0]
+        take = partial(jnp.take, indices=index, axis=0, mode="clip")
+        group = jax.tree.map(take, s)
+        group = iterate(group._replace(done=group.done | (index >= n)), jax.tree.map(take, params))
+        return jax.tree.map(lambda a, b: a.at[index].set(b, mode="drop"), s, group)
+
+    return jax.lax.while_loop(lambda s: jnp.any(_pending(s, max_iter)), one_group, state)
 
 
 def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):
     tol = opts.tol if opts.tol is not None else default_tol(x_m.dtype)
     noise = 8.0 * float(np.finfo(x_m.dtype).eps)
-    params = (x_m, z_m, eps, rm1)
 
-    def evaluate(psi, with_slope):
-        if with_slope:
-            (G, scale), (dG, _) = _with_slope(residual_with_scale, psi, *params)
-        else:
-            (G, scale), dG = residual_with_scale(psi, *params), None
-        return Evaluation(G, dG, G > 0, jnp.abs(G) <= noise * scale)
+    def evaluate(psi, params, order):
+        G, scale, *derivatives = residual_with_scale(psi, *params, order=order)
+        dG, ddG = (*derivatives, None, None)[:2]
+        return Evaluation(G, dG, G > 0, jnp.abs(G) <= noise * scale, ddG)
 
     psi0 = robust_guess(x_m, z_m, eps, rm1, opts.basis)
     return bracketed_root(
-        evaluate, psi0, tol=tol, max_iter=opts.max_iter, secant=opts.method == "secant"
+        evaluate,
+        psi0,
+        (x_m, z_m, eps, rm1),
+        tol=tol,
+        max_iter=opts.max_iter,
+        secant=opts.method == "secant",
     )
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -15,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import jaxcable
-from jaxcable._model import chord_excess, residual
+from jaxcable._model import chord_excess, residual, residual_with_scale
 from jaxcable.reference import reference_tension
 
 SETS = jaxcable.testsets.all_sets(2_000, seed=5)
@@ -220,3 +221,68 @@ def test_float32_with_x64_disabled_has_no_nan_anywhere():
     for name, (dtype, finite, converged, rt) in out.items():
         assert dtype == "float32" and finite == 500 and converged == 500, (name, out[name])
         assert rt < 1e-5, (name, rt)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_hand_written_residual_derivatives_match_autodiff(dtype):
+    """The root loop's slope and curvature of (15.8) are written out by hand; autodiff of
+    the plain residual is the independent check, over psi from 1e-6 to 1e3 (both forms).
+    Autodiff's second derivatives must be finite wherever G is (they serve Hessians
+    through the solve; once exp(4 psi) overflowed just below the split of the two forms)."""
+    rng = np.random.default_rng(2)
+    n = 50_000
+    top = 3 if dtype == np.float64 else 2
+    psi = 10.0 ** rng.uniform(-6, top, n)
+    x_m = 10.0 ** rng.uniform(-8, 0, n)
+    z_m = rng.uniform(-1.2, 1.2, n)
+    eps = 10.0 ** rng.uniform(-12, 0, n)
+    rm1 = x_m**2 + z_m**2 - 1.0
+    psi, *params = (jnp.asarray(a, dtype) for a in (psi, x_m, z_m, eps, rm1))
+
+    def autodiff(p):
+        def slope(q):
+            return jax.jvp(lambda r: residual(r, *params), (q,), (jnp.ones_like(q),))[1]
+
+        return slope(p), jax.jvp(slope, (p,), (jnp.ones_like(p),))[1]
+
+    G, _, G1, G2 = jax.jit(partial(residual_with_scale, order=2))(psi, *params)
+    ad1, ad2 = jax.jit(autodiff)(psi)
+    G = np.asarray(G)
+    assert np.all(G == np.asarray(jax.jit(residual)(psi, *params)))
+    defined = np.isfinite(G)  # G = -inf where f <= -1, far below a root
+    assert defined.mean() > 0.9
+    tight = dtype == np.float64
+    for hand, auto in ((G1, ad1), (G2, ad2)):
+        hand, auto = np.asarray(hand)[defined], np.asarray(auto)[defined]
+        assert np.all(np.isfinite(hand)) and np.all(np.isfinite(auto))
+        rel = np.abs(hand - auto) / np.abs(auto)
+        assert np.median(rel) < (1e-14 if tight else 1e-5)
+        assert np.percentile(rel, 99) < (1e-9 if tight else 1e-2)
+
+
+@pytest.mark.parametrize("max_iter", [1, 2, 25])
+@pytest.mark.parametrize("method", ["secant", "newton"])
+def test_regrouped_iteration_matches_iteration_in_place(method, max_iter):
+    """Pending lanes of an array are gathered into groups for the while_loop; a vmap over
+    scalars iterates them in place. Both give the same roots, counts and statuses,
+    including lanes stopped by max_iter (non-convergence stays data)."""
+    sets = jaxcable.testsets.regime_sets(64, seed=3)
+    fields = ("x", "z", "L", "mu", "E", "A", "g")
+    stacked = {k: np.concatenate([getattr(t, k) for t in sets.values()]) for k in fields}
+    s = jaxcable.testsets.CableSet("mixed", *(stacked[k] for k in fields))
+    n = len(s)
+    assert n >= jaxcable._root.GROUP_MIN
+
+    def one(x, z, L, cable):
+        return jaxcable.solve(x, z, L, cable, method=method, max_iter=max_iter)
+
+    grouped = jax.jit(one)(s.x, s.z, s.L, s.cable)
+    axes = jaxcable.Cable(0, 0, 0, 0)
+    in_place = jax.jit(jax.vmap(one, in_axes=(0, 0, 0, axes)))(s.x, s.z, s.L, s.cable)
+    loop_lanes = np.asarray(SOLVE(s.x, s.z, s.L, s.cable, method=method).iterations) > 1
+    assert loop_lanes.sum() > n // 32  # more than one small group's worth
+    np.testing.assert_array_equal(grouped.status, in_place.status)
+    np.testing.assert_array_equal(grouped.iterations, in_place.iterations)
+    np.testing.assert_allclose(grouped.psi, in_place.psi, rtol=1e-13)
+    if max_iter == 1:
+        assert not bool(np.all(np.asarray(grouped.converged)))
