@@ -124,6 +124,22 @@ def errors(robot, true):
     }
 
 
+def predicted_errors(parameter_std):
+    """The RMS errors that ``errors`` would show if the fit's standard deviations (see
+    ``CalibrationHistory.parameter_std``) were the errors: same units and norms."""
+
+    def rms(a):
+        return float(np.sqrt(np.mean(np.square(a))))
+
+    anchors = np.sqrt(np.sum(np.square(np.asarray(parameter_std["anchors"])), axis=-1))
+    return {
+        "anchors_mm": 1e3 * rms(anchors),
+        "offsets_mm": 1e3 * rms(parameter_std["length_offsets"]),
+        "EA_pct": 100 * rms(parameter_std["EA"]),
+        "mu_pct": 100 * rms(parameter_std["mu"]),
+    }
+
+
 def pose_errors(robot, truth, lengths, pose0, cable_model):
     """Position error (mm) of the equilibrium predicted by ``robot`` for ``lengths``,
     against the true equilibria ``truth`` (n, 6)."""
@@ -137,13 +153,14 @@ def main(argv=None):
     ap.add_argument("--out-dir", default="examples/images", help="where to write PNGs")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--poses", type=int, default=40, help="calibration targets (full run)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
 
     nominal = cdpr.examples.building_robot()
     true = perturbed_robot(nominal, args.seed)
     ws = cdpr.examples.building_workspace()
-    n_fit, n_val = (16, 8) if args.small else (40, 16)
+    n_fit, n_val = (16, 8) if args.small else (args.poses, 16)
     steps = 30 if args.small else 60
     targets = cdpr.examples.grid_poses(ws, n_fit + n_val, seed=args.seed)
     data = simulate(true, nominal, targets, args.seed)
@@ -183,17 +200,24 @@ def main(argv=None):
         )
 
     print()
-    print(f"{'parameter errors (RMS)':24s} {'nominal':>10s} {'irvine':>10s} {'straight':>10s}")
+    print(
+        f"{'parameter errors (RMS)':24s} {'nominal':>10s} {'irvine':>10s} "
+        f"{'irvine std':>10s} {'straight':>10s}"
+    )
     errs = {k: errors(r, true) for k, (r, _) in results.items()}
+    std = predicted_errors(results["irvine"][1].parameter_std)
     for key, label in [
         ("anchors_mm", "anchors (mm)"),
         ("offsets_mm", "length offsets (mm)"),
         ("EA_pct", "EA (%)"),
         ("mu_pct", "mu (%)"),
     ]:
-        row = [errs[k][key] for k in ("nominal", "irvine", "straight")]
+        row = [errs["nominal"][key], errs["irvine"][key], std[key], errs["straight"][key]]
         print(f"{label:24s} " + " ".join(f"{v:10.2f}" for v in row))
-    print("(the straight model has no cable weight: its mu is not fitted)")
+    print(
+        "(irvine std: the error the fit's own covariance predicts, data and prior together;\n"
+        " the straight model has no cable weight: its mu is not fitted)"
+    )
 
     lengths, pose0 = data["encoders"][val], data["targets"][val]
     truth = settle(true, lengths, pose0)[0].pose

@@ -155,6 +155,10 @@ def test_reduced_calibration_recovers_parameters():
     T = jax.vmap(lambda p, L: cdpr.cable_tensions(true, p, L))(poses, cmd)
     fit, hist = cdpr.calibrate(nominal, poses, cmd, measured_tensions=T, steps=60)
     assert float(hist.loss[-1]) < 1e-8 * float(hist.initial_loss)
+    # Noise-free data fitted exactly: no residual left, so no parameter uncertainty.
+    assert set(hist.parameter_std) == {"anchors", "length_offsets", "EA", "mu"}
+    assert hist.parameter_std["anchors"].shape == (8, 3)
+    assert float(jnp.max(hist.parameter_std["anchors"])) < 1e-4
     np.testing.assert_allclose(fit.anchors, true.anchors, atol=1e-3)
     np.testing.assert_allclose(fit.length_offsets, true.length_offsets, atol=1e-3)
     np.testing.assert_allclose(fit.cable.EA, true.cable.EA, rtol=1e-2)
@@ -209,3 +213,35 @@ def test_calibration_prior():
         cdpr.calibrate(nominal, poses, cmd, prior={"mass": 0.1})
     with pytest.raises(ValueError, match="prior"):
         cdpr.calibrate(nominal, poses, cmd, prior={"EA": 0.0})
+
+
+def test_parameter_std_is_the_least_squares_covariance():
+    """On a linear least-squares problem the reported standard deviations are
+    sqrt(diag(s^2 (A^T A)^-1)) with s^2 = |r|^2 / (rows - parameters), in physical units
+    (anchors and offsets times their scales, EA and mu times the log-factor unit)."""
+    from jax.flatten_util import ravel_pytree
+
+    from jaxcable.cdpr._calibration import _LOG_SCALE, _parameter_std
+
+    rng = np.random.default_rng(0)
+    m = 3
+    theta = {
+        "anchors": jnp.asarray(rng.normal(size=(m, 3))),
+        "length_offsets": jnp.asarray(rng.normal(size=m)),
+        "mu": jnp.asarray(rng.normal(size=m)),
+    }
+    flat, unravel = ravel_pytree(theta)
+    rows = 40
+    A = rng.normal(size=(rows, flat.size)) * rng.uniform(0.1, 10.0, flat.size)
+    b = rng.normal(size=rows)
+
+    def residuals(t):
+        return jnp.asarray(A) @ ravel_pytree(t)[0] - jnp.asarray(b)
+
+    std = _parameter_std(residuals, theta, anchor_scale=0.01, offset_scale=0.02)
+    r = A @ np.asarray(flat) - b
+    s2 = r @ r / (rows - flat.size)
+    expected = unravel(jnp.asarray(np.sqrt(s2 * np.diag(np.linalg.inv(A.T @ A)))))
+    scales = {"anchors": 0.01, "length_offsets": 0.02, "mu": _LOG_SCALE}
+    for k in theta:
+        np.testing.assert_allclose(std[k], scales[k] * expected[k], rtol=1e-10)

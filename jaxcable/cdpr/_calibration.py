@@ -43,11 +43,18 @@ class CalibrationHistory:
         loss: (adam_steps + steps,) loss after each optimiser step.
         grad_norm: (adam_steps + steps,) norm of the gradient in the scaled parameters.
         initial_loss: loss of the initial guess.
+        parameter_std: standard deviations of the fitted parameters, by name, shaped
+            like them: anchors (m, 3) and length offsets (m,) in m, EA and mu (m,) as
+            relative (log) factors. The Laplace approximation at the fit,
+            ``s^2 (J^T J)^-1`` over all residual rows (prior rows included) with
+            ``s^2 = sum(r^2) / (rows - parameters)``: what the data and the prior
+            determine; a large value marks a combination the poses barely see.
     """
 
     loss: Any
     grad_norm: Any
     initial_loss: Any
+    parameter_std: Any
 
 
 def calibration_residuals(
@@ -190,6 +197,7 @@ def _unpack(theta, guess: CableRobot, anchor_scale, offset_scale) -> CableRobot:
         "weighting",
         "method",
         "prior",
+        "linearisations",
     ),
 )
 def _run(
@@ -209,16 +217,8 @@ def _run(
     weighting,
     method,
     prior,
+    linearisations,
 ):
-    import optax  # optional dependency (the "fit" extra)
-
-    weights = correction = None
-    if weighting == "pose":
-        compliance, S = pose_linearisation(guess, poses, lengths, cable_model=cable_model)
-        weights = _pose_scaled(guess, compliance, 1e-3)  # pose_weights' default unit
-        if measured_tensions is not None:
-            correction = S
-
     m = jnp.shape(guess.anchors)[0]
     dtype = jnp.asarray(poses).dtype
     shapes = {"anchors": (m, 3), "length_offsets": (m,), "EA": (m,), "mu": (m,)}
@@ -230,7 +230,17 @@ def _run(
     unit |= {"EA": _LOG_SCALE, "mu": _LOG_SCALE}
     prior_scale = {k: unit[k] / sigma for k, sigma in prior if k in params}
 
-    def loss_residuals(theta):
+    def linearisation(theta):
+        """Pose weights and tension corrections at the robot ``theta`` (weighting="pose")."""
+        if weighting != "pose":
+            return None, None
+        robot = _unpack(theta, guess, anchor_scale, offset_scale)
+        compliance, S = pose_linearisation(robot, poses, lengths, cable_model=cable_model)
+        weights = _pose_scaled(robot, compliance, 1e-3)  # pose_weights' default unit
+        return weights, None if measured_tensions is None else S
+
+    def loss_residuals(theta, linear):
+        weights, correction = linear
         robot = _unpack(theta, guess, anchor_scale, offset_scale)
         r = calibration_residuals(
             robot,
@@ -245,20 +255,42 @@ def _run(
         rows = [r] + [(prior_scale[k] * theta[k]).ravel() for k in params if k in prior_scale]
         return jnp.concatenate(rows)
 
-    def loss(theta):
-        r = loss_residuals(theta)
-        return jnp.sum(r * r) / n_poses
+    fit = _levenberg_marquardt if method == "gauss_newton" else _lbfgs
+    options = {} if method == "gauss_newton" else {"adam_steps": adam_steps, "lr": learning_rate}
 
-    if method == "gauss_newton":
-        return _levenberg_marquardt(
-            theta0, loss_residuals, n_poses, steps, guess, anchor_scale, offset_scale
-        )
+    def one_round(theta, _):
+        # The weights depend on the parameters: each round linearises at the last fit.
+        residuals = partial(loss_residuals, linear=linearisation(theta))
+        theta, history = fit(theta, residuals, n_poses, steps, **options)
+        return theta, history
+
+    theta, rounds = jax.lax.scan(one_round, theta0, None, length=linearisations)
+    residuals = partial(loss_residuals, linear=linearisation(theta))
+    std = _parameter_std(residuals, theta, anchor_scale, offset_scale)
+    history = CalibrationHistory(
+        loss=rounds.loss.reshape(-1),
+        grad_norm=rounds.grad_norm.reshape(-1),
+        initial_loss=rounds.initial_loss[0],
+        parameter_std=std,
+    )
+    return _unpack(theta, guess, anchor_scale, offset_scale), history
+
+
+def _lbfgs(theta0, residuals, n_meas, steps, *, adam_steps, lr):
+    """Optionally ``adam_steps`` of ``optax.adam``, then ``steps`` of ``optax.lbfgs`` (zoom
+    line search) on ``sum(residuals^2) / n_meas``. Returns ``(theta, history)`` as
+    :func:`_levenberg_marquardt`."""
+    import optax  # optional dependency (the "fit" extra)
+
+    def loss(theta):
+        r = residuals(theta)
+        return jnp.sum(r * r) / n_meas
 
     def tree_norm(t):
         return jnp.sqrt(sum(jnp.sum(v * v) for v in jax.tree_util.tree_leaves(t)))
 
     # Stage 1 (optional): Adam, robust far from the optimum.
-    adam = optax.adam(learning_rate)
+    adam = optax.adam(lr)
 
     def adam_step(carry, _):
         theta, state = carry
@@ -294,11 +326,29 @@ def _run(
         loss_hist = jnp.concatenate([lbfgs_loss[1:], loss(theta)[None]])
         gn_hist = lbfgs_gn
     initial = adam_loss[0] if adam_steps else lbfgs_loss[0]
-    fitted = _unpack(theta, guess, anchor_scale, offset_scale)
-    return fitted, CalibrationHistory(loss=loss_hist, grad_norm=gn_hist, initial_loss=initial)
+    history = CalibrationHistory(
+        loss=loss_hist, grad_norm=gn_hist, initial_loss=initial, parameter_std=None
+    )
+    return theta, history
 
 
-def _levenberg_marquardt(theta0, residuals, n_meas, steps, guess, anchor_scale, offset_scale):
+def _parameter_std(residuals, theta, anchor_scale, offset_scale):
+    """Standard deviations of the parameters at ``theta`` (see ``CalibrationHistory``),
+    from the residual Jacobian there, in physical units."""
+    from jax.flatten_util import ravel_pytree
+
+    flat, unravel = ravel_pytree(theta)
+    J, r = _jacobian_and_value(lambda f: residuals(unravel(f)), flat)
+    A = J.T @ J
+    # A tiny ridge keeps directions the rows do not see finite and huge, not NaN.
+    A = A + jnp.diag(jnp.full(flat.shape, 1e-12 * jnp.max(jnp.diag(A))))
+    s2 = (r @ r) / max(r.size - flat.size, 1)
+    std = unravel(jnp.sqrt(s2 * jnp.diag(jnp.linalg.inv(A))))
+    unit = {"anchors": anchor_scale, "length_offsets": offset_scale}
+    return {k: unit.get(k, _LOG_SCALE) * v for k, v in std.items()}
+
+
+def _levenberg_marquardt(theta0, residuals, n_meas, steps):
     """Levenberg-Marquardt on the flattened scaled parameters, ``steps`` passes of a scan.
 
     Each step: the damped normal equations ``(J^T J + lam diag(J^T J)) d = -J^T r`` at the
@@ -308,6 +358,8 @@ def _levenberg_marquardt(theta0, residuals, n_meas, steps, guess, anchor_scale, 
     serves both the acceptance test and, if accepted, the next normal equations; a
     rejected step keeps ``J^T J`` and ``J^T r`` instead of recomputing them. The scan
     runs ``steps + 1`` passes: the first evaluates the initial point (``d = 0``).
+
+    Returns ``(theta, history)`` (``history.parameter_std`` is left ``None``).
     """
     from jax.flatten_util import ravel_pytree
 
@@ -353,9 +405,10 @@ def _levenberg_marquardt(theta0, residuals, n_meas, steps, guess, anchor_scale, 
     (flat, *_), (values, grad_norms) = jax.lax.scan(step, init, jnp.arange(steps + 1))
     # Pass k (k >= 1) reports the loss after step k; the gradient norm that step k started
     # from was reported by pass k - 1.
-    fitted = _unpack(unravel(flat), guess, anchor_scale, offset_scale)
-    history = CalibrationHistory(loss=values[1:], grad_norm=grad_norms[:-1], initial_loss=values[0])
-    return fitted, history
+    history = CalibrationHistory(
+        loss=values[1:], grad_norm=grad_norms[:-1], initial_loss=values[0], parameter_std=None
+    )
+    return unravel(flat), history
 
 
 def calibrate(
@@ -375,6 +428,7 @@ def calibrate(
     weighting: str = "wrench",
     method: str = "gauss_newton",
     prior: Mapping[str, float] | None = None,
+    linearisations: int | None = None,
 ) -> tuple[CableRobot, CalibrationHistory]:
     """Fit robot parameters to measured equilibrium poses by gradient-based optimisation.
 
@@ -413,10 +467,15 @@ def calibrate(
             L-BFGS (0 for none; ``method="lbfgs"`` only).
         learning_rate: Adam's learning rate (in scaled units).
         weighting: ``"wrench"`` (scaled wrench residuals) or ``"pose"`` (residuals
-            turned into pose errors with the guess's stiffness, :func:`pose_weights`, and
+            turned into pose errors with the robot's stiffness, :func:`pose_weights`, and
             tensions compared at the pose corrected to equilibrium, see
             :func:`pose_linearisation`: a linearised errors-in-variables fit, right when
             the camera is the main noise).
+        linearisations: rounds of ``steps`` each; every round recomputes the pose weights
+            at the last round's fit (the first at the guess). The stiffness at a measured
+            pose depends strongly on the parameters (a cable near slack in the guess may
+            be taut in truth), so weights from the guess alone can be off by orders of
+            magnitude. Default 3 for ``weighting="pose"``, 1 for ``"wrench"``.
         method: ``"gauss_newton"`` or ``"lbfgs"``.
         prior: standard deviations of the guess's errors, by parameter name: anchors and
             length offsets in m (per coordinate), EA and mu as relative (log) factors,
@@ -428,7 +487,9 @@ def calibrate(
         anchor_scale, offset_scale: parameter scales, m.
 
     Returns:
-        ``(robot_fitted, history)`` with :class:`CalibrationHistory` (loss per step).
+        ``(robot_fitted, history)`` with :class:`CalibrationHistory` (loss per step, all
+        rounds one after another: the loss jumps where the weights change; and the
+        standard deviations of the fitted parameters).
 
     Raises:
         ValueError: for an unknown parameter name or cable model.
@@ -450,6 +511,10 @@ def calibrate(
     bad = {k: v for k, v in prior.items() if k not in PARAMS or not float(v) > 0}
     if bad:
         raise ValueError(f"prior: names must be among {PARAMS} with sigma > 0, got {bad}")
+    if linearisations is None:
+        linearisations = 3 if weighting == "pose" else 1
+    if not (isinstance(linearisations, int) and linearisations >= 1):
+        raise ValueError(f"linearisations must be a positive int, got {linearisations!r}")
     poses = jnp.asarray(measured_poses)
     return _run(
         robot_guess,
@@ -467,4 +532,5 @@ def calibrate(
         weighting=weighting,
         method=method,
         prior=tuple(sorted((k, float(v)) for k, v in prior.items())),
+        linearisations=linearisations,
     )
