@@ -113,8 +113,8 @@ def bracketed_root(
     Near a good guess one step is enough, and is taken without a second evaluation: with
     the curvature ``g''`` at ``y0`` the step is ``d + c d^2`` (``d = -g/g'``,
     ``c = -g''/(2 g')``, Halley's correction), accepted when ``|c d^2| <= tol y`` and
-    ``|d| <= 0.01 y`` (the remaining error is ``O(d^3)``: below ~1e-17 relative in float64
-    at tol 1.8e-12); without it the plain step ``d`` when ``|d| <= tol y``. Only the other
+    ``|d| <= eps^(1/3) y`` (the remaining error is ``O(d^3)``, about ``eps y``, also where
+    ``g''`` nearly vanishes); without it the plain step ``d`` when ``|d| <= tol y``. Only the other
     lanes enter the ``while_loop``; with ``regroup``, in 1-D arrays they are first gathered
     into groups (see :func:`_in_groups`), so a few slow lanes do not keep the whole array
     iterating (it costs compile time: loops whose evaluation nests a solve leave it off).
@@ -132,7 +132,9 @@ def bracketed_root(
             small = jnp.abs(step) <= tol * y0
         else:
             correction = -0.5 * first.curvature / jnp.where(safe, first.slope, 1.0) * step**2
-            small = (jnp.abs(correction) <= tol * y0) & (jnp.abs(step) <= 0.01 * y0)
+            # The remaining error is O(d^3) with G''' in it, not bounded by the correction.
+            cubic_ok = jnp.abs(step) <= float(np.finfo(y0.dtype).eps) ** (1 / 3) * y0
+            small = (jnp.abs(correction) <= tol * y0) & cubic_ok
             cand = cand + correction
         quick = ~first.at_noise & safe & small
         y = jnp.where(quick, cand, y0)

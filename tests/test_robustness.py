@@ -103,9 +103,8 @@ def test_property_residual_is_strictly_increasing(case, psis):
 
 @pytest.mark.parametrize("method", ["secant", "newton"])
 def test_whole_domain_sweep_round_trips(method):
-    """60,000 random cables over the whole domain (as benchmarks/domain.py), plus a case
-    where a secant slope through two points one rounding apart once 'polished' a
-    converged root away by 4e-8: every lane converges and round-trips to 1e-13 L."""
+    """60,000 random cables over the whole domain (as benchmarks/domain.py), plus cases
+    that once failed (below): every lane converges and round-trips to 1e-14 L."""
     rng = np.random.default_rng(11)
     n = 60_000
     L = rng.uniform(1e-3, 2e3, n)
@@ -118,15 +117,41 @@ def test_whole_domain_sweep_round_trips(method):
     x = np.maximum(L * ratio * np.cos(angle), 1e-6 * L)
     z = L * ratio * np.sin(angle)
     EA = w * L / (2.0 * eps)
-    case = [301.64096709606497, 0.5913592333900863, 301.64154676766975, 2343.7404168688213]
-    x, z, L, w = (np.append(a, c) for a, c in zip((x, z, L, w), case, strict=True))
-    EA = np.append(EA, 1817503.1490054168)
+    # (x, z, L, w, EA): a secant-polish case, and three whose Halley-corrected first step
+    # was once accepted with a 1e-11 error (nearly zero curvature, third order dominant).
+    cases = np.array(
+        [
+            [
+                301.64096709606497,
+                0.5913592333900863,
+                301.64154676766975,
+                2343.7404168688213,
+                1817503.1490054168,
+            ],
+            [
+                96.411825445521927,
+                72.558317965130001,
+                120.65272024998904,
+                56.904351532086665,
+                2876888.7364807767,
+            ],
+            [1.0000007646272875, 0.0, 1.0, 507.17907925570728, 3171783.4021083759],
+            [
+                1042.5685890096179,
+                -1166.0819184503946,
+                1564.1780593843421,
+                0.00027146874132945444,
+                1502.7491273950279,
+            ],
+        ]
+    )
+    x, z, L, w, EA = (np.append(a, c) for a, c in zip((x, z, L, w, EA), cases.T, strict=True))
     cable = jaxcable.Cable(w / 9.81, EA, 1.0)
     sol = jax.jit(jaxcable.solve, static_argnames="method")(x, z, L, cable, method=method)
     assert bool(np.all(np.asarray(sol.converged)))
     xr, zr = jaxcable.forward(sol.Fx, sol.Fz, L, cable)
     err = np.maximum(np.abs(np.asarray(xr) - x), np.abs(np.asarray(zr) - z)) / L
-    assert float(err.max()) < 1e-13
+    assert float(err.max()) < 1e-14  # measured 1.1e-15 over 400,000 (benchmarks/domain.py)
 
 
 def test_taut_limit_and_k_equals_one_have_finite_gradients():
