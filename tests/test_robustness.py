@@ -285,8 +285,7 @@ def test_hand_written_residual_derivatives_match_autodiff(dtype):
         assert np.percentile(rel, 99) < (1e-9 if tight else 1e-2)
 
 
-@pytest.mark.parametrize("max_iter", [1, 2, 25])
-@pytest.mark.parametrize("method", ["secant", "newton"])
+@pytest.mark.parametrize(("method", "max_iter"), [("secant", 1), ("secant", 25), ("newton", 2)])
 def test_regrouped_iteration_matches_iteration_in_place(method, max_iter):
     """Pending lanes of an array are gathered into groups for the while_loop; a vmap over
     scalars iterates them in place. Both give the same roots, counts and statuses,

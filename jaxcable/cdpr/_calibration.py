@@ -40,8 +40,9 @@ class CalibrationHistory:
     """Progress of :func:`calibrate` (a pytree).
 
     Attributes:
-        loss: (adam_steps + steps,) loss after each optimiser step.
-        grad_norm: (adam_steps + steps,) norm of the gradient in the scaled parameters.
+        loss: (linearisations * (adam_steps + steps),) loss after each optimiser step,
+            the rounds one after another (the loss jumps where the weights change).
+        grad_norm: same shape, norm of the gradient in the scaled parameters.
         initial_loss: loss of the initial guess.
         parameter_std: standard deviations of the fitted parameters, by name, shaped
             like them: anchors (m, 3) and length offsets (m,) in m, EA and mu (m,) as
