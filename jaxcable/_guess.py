@@ -88,17 +88,25 @@ def elastic_k_guess(x_m, z_m, eps, basis: str = "power", steps: int = 2):
     chapter's fixed-point iteration (15.13) contracts slowly near k = 1. NaN where
     ``k_eps <= 1 + 1e-6`` (no sag, or so little that the quartic models it better).
     """
+    return _elastic_k_iterate(x_m, z_m, eps, basis, steps)[0]
+
+
+def _elastic_k_iterate(x_m, z_m, eps, basis, steps):
+    """:func:`elastic_k_guess` and ``expm1(-2 psi)`` at its last Newton iterate."""
     zr = z_m / (1.0 + eps)
     k = jnp.sqrt(jnp.maximum(1.0 - zr * zr, 0.0)) / x_m
     usable = k > 1.0 + 1e-6  # nearer k = 1 the quartic is the right model
     ks = jnp.where(usable, k, 2.0)
+    inv_k = 1.0 / ks
     psi = _asinh_pos(ks * basis_start(ks, basis))
+    em1 = jnp.expm1(-2.0 * psi)
     for _ in range(steps):
         em1 = jnp.expm1(-2.0 * psi)
-        phi = psi + jnp.log(-0.5 * em1 / ((eps + psi) * ks))  # one log per step
-        dphi = (2.0 + em1) / (-em1) - 1.0 / (eps + psi)  # coth(psi) - 1/(eps + psi)
-        psi = jnp.maximum(psi - phi / dphi, 0.5 * psi)
-    return jnp.where(usable, psi, jnp.nan)
+        r = 1.0 / (eps + psi)
+        phi = psi + jnp.log(-0.5 * em1 * r * inv_k)  # one log per step
+        # phi' = coth(psi) - r = (2 + em1 + em1 r) / (-em1): two divisions per step.
+        psi = jnp.maximum(psi - phi * (-em1) / (2.0 + em1 + em1 * r), 0.5 * psi)
+    return jnp.where(usable, psi, jnp.nan), em1
 
 
 def vertical_stretch_guess(x_m, z_m, eps, rm1):
@@ -134,11 +142,12 @@ def robust_guess(x_m, z_m, eps, rm1, basis: str = "power"):
     estimated error is taken.
     """
     quartic = quartic_guess(x_m, eps, rm1)
-    slack = elastic_k_guess(x_m, z_m, eps, basis)
+    slack, em1 = _elastic_k_iterate(x_m, z_m, eps, basis, steps=2)
     ok = jnp.isfinite(slack)
     psi_k = jnp.where(ok, slack, 1.0)
-    e2 = jnp.exp(-2.0 * psi_k)  # psi_k > 1e-3, so 1 - e2 keeps enough digits here
-    coth_minus_1 = 2.0 * e2 / (1.0 - e2)
+    # coth - 1 = 2 e2 / (1 - e2), e2 = exp(-2 psi), at the last Newton iterate (close
+    # enough for an error estimate; saves an exp).
+    coth_minus_1 = jnp.where(ok, -2.0 * (1.0 + em1) / em1, 1.0)
     slope_scale = (2.0 / 3.0) * x_m * x_m * psi_k * psi_k + 2.0 * eps / psi_k
     k_error = jnp.where(ok, 2.0 * z_m * z_m * eps * coth_minus_1 / slope_scale, jnp.inf)
     q_error = jnp.where(jnp.isfinite(quartic), quartic * quartic / 15.0, jnp.inf)
