@@ -110,34 +110,36 @@ def simulate(true, nominal, targets, seed, camera_noise=1e-3, encoder_noise=3e-4
     }
 
 
-def errors(robot, true):
-    """Parameter errors: anchors (mm, RMS), offsets (mm, RMS), EA and mu (%, RMS)."""
+def _rms_summary(anchors, offsets, EA, mu):
+    """RMS over the cables: anchors (m, 3) as vector norms in mm, offsets (m) in mm,
+    relative EA and mu in %."""
 
     def rms(a):
         return float(np.sqrt(np.mean(np.square(a))))
 
     return {
-        "anchors_mm": 1e3 * rms(np.linalg.norm(robot.anchors - true.anchors, axis=-1)),
-        "offsets_mm": 1e3 * rms(robot.length_offsets - true.length_offsets),
-        "EA_pct": 100 * rms(robot.cable.EA / true.cable.EA - 1),
-        "mu_pct": 100 * rms(robot.cable.mu / true.cable.mu - 1),
+        "anchors_mm": 1e3 * rms(np.linalg.norm(np.asarray(anchors), axis=-1)),
+        "offsets_mm": 1e3 * rms(offsets),
+        "EA_pct": 100 * rms(EA),
+        "mu_pct": 100 * rms(mu),
     }
+
+
+def errors(robot, true):
+    """Parameter errors: anchors (mm, RMS), offsets (mm, RMS), EA and mu (%, RMS)."""
+    return _rms_summary(
+        robot.anchors - true.anchors,
+        robot.length_offsets - true.length_offsets,
+        robot.cable.EA / true.cable.EA - 1,
+        robot.cable.mu / true.cable.mu - 1,
+    )
 
 
 def predicted_errors(parameter_std):
     """The RMS errors that ``errors`` would show if the fit's standard deviations (see
     ``CalibrationHistory.parameter_std``) were the errors: same units and norms."""
-
-    def rms(a):
-        return float(np.sqrt(np.mean(np.square(a))))
-
-    anchors = np.sqrt(np.sum(np.square(np.asarray(parameter_std["anchors"])), axis=-1))
-    return {
-        "anchors_mm": 1e3 * rms(anchors),
-        "offsets_mm": 1e3 * rms(parameter_std["length_offsets"]),
-        "EA_pct": 100 * rms(parameter_std["EA"]),
-        "mu_pct": 100 * rms(parameter_std["mu"]),
-    }
+    std = parameter_std
+    return _rms_summary(std["anchors"], std["length_offsets"], std["EA"], std["mu"])
 
 
 def pose_errors(robot, truth, lengths, pose0, cable_model):
