@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from ._elementary import log_rough as log
+
 #: Basis constants of eq. (15.14): power basis a (k - 1)^b, and acosh basis a acosh(k).
 BASES = {"power": (2.120, 0.413), "acosh": (1.666, None)}
 
@@ -16,7 +18,7 @@ def _asinh_pos(t):
     """``asinh(t)`` for t >= 0, as one log and one sqrt (guess accuracy only); ``log(2 t)``
     for large t, where ``t * t`` would overflow."""
     big = t > 1e8
-    return jnp.log(jnp.where(big, 2.0 * t, t + jnp.sqrt(jnp.where(big, 0.0, t * t) + 1.0)))
+    return log(jnp.where(big, 2.0 * t, t + jnp.sqrt(jnp.where(big, 0.0, t * t) + 1.0)))
 
 
 def basis_start(k, basis: str):
@@ -26,7 +28,7 @@ def basis_start(k, basis: str):
     if basis == "power":
         positive = km1 > 0
         # exp(b log(.)) rather than ** b, which XLA evaluates twice as slowly on CPU.
-        return a * jnp.where(positive, jnp.exp(b * jnp.log(jnp.where(positive, km1, 1.0))), 0.0)
+        return a * jnp.where(positive, jnp.exp(b * log(jnp.where(positive, km1, 1.0))), 0.0)
     return a * jnp.arccosh(jnp.maximum(k, 1.0))
 
 
@@ -66,7 +68,7 @@ def quartic_guess(x_m, eps, rm1, steps: int = 5):
     r_minus_1 = rm1 / (jnp.sqrt(1.0 + rm1) + 1.0)
     stretched = r_minus_1 > 0
     # exp(log(.)/3) costs half of cbrt on CPU; the bound needs no last-ulp accuracy.
-    bound = jnp.sqrt(jnp.maximum(-rm1, 0.0) / a) + jnp.exp(jnp.log(4.0 * eps / a) / 3.0) + eps
+    bound = jnp.sqrt(jnp.maximum(-rm1, 0.0) / a) + jnp.exp(log(4.0 * eps / a) / 3.0) + eps
     bound_stretch = eps / jnp.where(stretched, r_minus_1, 1.0)
     psi = jnp.where(stretched, jnp.minimum(bound, bound_stretch), bound)
     for _ in range(steps):
@@ -92,18 +94,22 @@ def elastic_k_guess(x_m, z_m, eps, basis: str = "power", steps: int = 2):
 
 
 def _elastic_k_iterate(x_m, z_m, eps, basis, steps):
-    """:func:`elastic_k_guess` and ``expm1(-2 psi)`` at its last Newton iterate."""
+    """:func:`elastic_k_guess` and ``exp(-2 psi) - 1`` at its last Newton iterate.
+
+    ``exp(.) - 1`` rather than ``expm1``: XLA on CPU calls ``expm1`` as a scalar function,
+    which keeps the whole fused loop from vectorising; here psi > 2e-3 (k > 1 + 1e-6), so
+    the difference loses at most 2e-14 relative, far below what a guess needs."""
     zr = z_m / (1.0 + eps)
     k = jnp.sqrt(jnp.maximum(1.0 - zr * zr, 0.0)) / x_m
     usable = k > 1.0 + 1e-6  # nearer k = 1 the quartic is the right model
     ks = jnp.where(usable, k, 2.0)
     inv_k = 1.0 / ks
     psi = _asinh_pos(ks * basis_start(ks, basis))
-    em1 = jnp.expm1(-2.0 * psi)
+    em1 = jnp.exp(-2.0 * psi) - 1.0
     for _ in range(steps):
-        em1 = jnp.expm1(-2.0 * psi)
+        em1 = jnp.exp(-2.0 * psi) - 1.0
         r = 1.0 / (eps + psi)
-        phi = psi + jnp.log(-0.5 * em1 * r * inv_k)  # one log per step
+        phi = psi + log(-0.5 * em1 * r * inv_k)  # one log per step
         # phi' = coth(psi) - r = (2 + em1 + em1 r) / (-em1): two divisions per step.
         psi = jnp.maximum(psi - phi * (-em1) / (2.0 + em1 + em1 * r), 0.5 * psi)
     return jnp.where(usable, psi, jnp.nan), em1
@@ -120,15 +126,18 @@ def vertical_stretch_guess(x_m, z_m, eps, rm1):
         ``(psi, error)``: the guess and an estimate of its relative error, the dropped
         ``u^2 = (x_m sinh(psi) / (eps + psi))^2`` over ``psi d(v^2)/dpsi``.
     """
-    abs_z = jnp.abs(z_m)
-    excess = (rm1 - x_m * x_m) / (abs_z + 1.0)  # |z_m| - 1
-    t = eps / jnp.where(excess > 0, excess, 1.0)
-    usable = (excess > 0) & (t < 1.0)
+    # |z_m| - 1 = (rm1 - x_m^2) / (|z_m| + 1); divisions are merged (XLA stores each
+    # division's result as an array of its own).
+    excess_times = rm1 - x_m * x_m
+    t = eps * (jnp.abs(z_m) + 1.0) / jnp.where(excess_times > 0, excess_times, 1.0)
+    usable = (excess_times > 0) & (t < 1.0)
     t = jnp.where(usable, t, 0.5)
-    psi = 0.5 * jnp.log((1.0 + t) / (1.0 - t))  # atanh(t)
-    u2 = (x_m * t / (jnp.sqrt(1.0 - t * t) * (eps + psi))) ** 2  # sinh(atanh t) = t/sqrt(1-t^2)
-    slope = 2.0 * psi * eps * (1.0 - t * t) / (t * (eps + t))
-    return jnp.where(usable, psi, jnp.nan), jnp.where(usable, u2 / slope, jnp.inf)
+    psi = 0.5 * log((1.0 + t) / (1.0 - t))  # atanh(t)
+    # u^2 = (x_m t / (sqrt(1 - t^2) (eps + psi)))^2 (sinh(atanh t) = t / sqrt(1 - t^2)) over
+    # psi d(v^2)/dpsi = 2 psi eps (1 - t^2) / (t (eps + t)), as one quotient.
+    one_minus_t2 = 1.0 - t * t
+    error = (x_m * x_m * t**3 * (eps + t)) / (2.0 * psi * eps * (one_minus_t2 * (eps + psi)) ** 2)
+    return jnp.where(usable, psi, jnp.nan), jnp.where(usable, error, jnp.inf)
 
 
 def robust_guess(x_m, z_m, eps, rm1, basis: str = "power"):
@@ -147,9 +156,10 @@ def robust_guess(x_m, z_m, eps, rm1, basis: str = "power"):
     psi_k = jnp.where(ok, slack, 1.0)
     # coth - 1 = 2 e2 / (1 - e2), e2 = exp(-2 psi), at the last Newton iterate (close
     # enough for an error estimate; saves an exp).
-    coth_minus_1 = jnp.where(ok, -2.0 * (1.0 + em1) / em1, 1.0)
-    slope_scale = (2.0 / 3.0) * x_m * x_m * psi_k * psi_k + 2.0 * eps / psi_k
-    k_error = jnp.where(ok, 2.0 * z_m * z_m * eps * coth_minus_1 / slope_scale, jnp.inf)
+    # The error as one quotient: 2 z_m^2 eps (coth - 1) / ((2/3) x_m^2 psi^2 + 2 eps / psi).
+    numerator = -4.0 * z_m * z_m * eps * (1.0 + em1) * psi_k
+    denominator = em1 * ((2.0 / 3.0) * x_m * x_m * psi_k**3 + 2.0 * eps)
+    k_error = jnp.where(ok, numerator / jnp.where(ok, denominator, 1.0), jnp.inf)
     q_error = jnp.where(jnp.isfinite(quartic), quartic * quartic / 15.0, jnp.inf)
     psi_v, v_error = vertical_stretch_guess(x_m, z_m, eps, rm1)
     use_k = ok & (k_error < q_error)

@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import custom_jvp
 
+from . import _elementary
 from ._cable import ArrayLike, Cable
 
 # Up to this psi (per dtype) the residual is log1p of a sum of terms that are small near
@@ -29,8 +30,8 @@ def log_as_log1p(S):
     ``m`` in [1/2, 1), ``a = m - 1`` (exact, Sterbenz), ``b = n log 2``. Lets one
     ``log1p`` call serve a ``where`` whose other branch needs ``log1p`` of a small number
     (transcendentals dominate the cost on CPU)."""
-    mantissa, exponent = jnp.frexp(S)
-    return mantissa - 1.0, exponent.astype(S.dtype) * float(np.log(2.0))
+    mantissa, exponent = _elementary.frexp(S)
+    return mantissa - 1.0, exponent * float(np.log(2.0))
 
 
 def asinh_diff(a, b, d):
@@ -194,7 +195,7 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1, order: int = 0):
     E = jax.lax.optimization_barrier(jnp.exp(exp_arg))
     e2 = jnp.where(small, 0.0, E)  # exp(-2 psi) above the split
     inv_E = 1.0 / jnp.where(small, E, 1.0 - e2)  # 1/exp(psi) below, 1/(1 - e2) above
-    S = jnp.where(series, sinh_minus_x(psi_s), 0.5 * (E - inv_E) - psi_s)  # sinh - psi
+    S = _elementary.stored(jnp.where(series, sinh_minus_x(psi_s), 0.5 * (E - inv_E) - psi_s))
     sh = psi_s + S
     rs = jax.lax.rsqrt(1.0 + sh * sh)  # sech psi
     tanh_psi = jnp.where(small, sh * rs, 1.0)
@@ -205,13 +206,13 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1, order: int = 0):
     xx, zz = x_m * x_m, z_m * z_m
     X = p * (2.0 + p)
     Z = q * (q - 2.0)
-    f = rm1 + xx * X + zz * Z
+    f = _elementary.stored(rm1 + xx * X + zz * Z)
     U = (0.5 * x_m * (1.0 - e2) * a) ** 2
     V = (z_m * b) ** 2 * e2
     # One log1p serves both branches (the costliest call here).
     large_arg, large_offset = log_as_log1p(U + V)
     f_ok = f > -1.0
-    log_arg = jnp.log1p(jnp.where(small, jnp.where(f_ok, f, 0.0), large_arg))
+    log_arg = _elementary.log1p(jnp.where(small, jnp.where(f_ok, f, 0.0), large_arg))
     G = jnp.where(small, jnp.where(f_ok, log_arg, -jnp.inf), 2.0 * psi + large_offset + log_arg)
     c = 1.0 / jnp.where(small, jnp.where(f_ok, 1.0 + f, 1.0), U + V)
     scale = jnp.where(

@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._elementary import stored
 from ._guess import chapter_guesses, robust_guess
 from ._model import residual, residual_with_scale
 from ._solution import Status
@@ -114,33 +115,52 @@ def bracketed_root(
     the curvature ``g''`` at ``y0`` the step is ``d + c d^2`` (``d = -g/g'``,
     ``c = -g''/(2 g')``, Halley's correction), accepted when ``|c d^2| <= tol y`` and
     ``|d| <= eps^(1/3) y`` (the remaining error is ``O(d^3)``, about ``eps y``, also where
-    ``g''`` nearly vanishes); without it the plain step ``d`` when ``|d| <= tol y``. Only the other
-    lanes enter the ``while_loop``; with ``regroup``, in 1-D arrays they are first gathered
-    into groups (see :func:`_in_groups`), so a few slow lanes do not keep the whole array
-    iterating (it costs compile time: loops whose evaluation nests a solve leave it off).
+    ``g''`` nearly vanishes); without it the plain step ``d`` when ``|d| <= tol y``. With
+    the curvature, the other lanes (``max_iter >= 2``) take Halley's step
+    ``d / (1 - c d)`` as a second straight-line update, evaluated with its curvature and
+    accepted by the same test. Only lanes still pending enter the ``while_loop``, whose
+    first step is again Halley's; with ``regroup`` the loop is skipped when none is
+    pending, and in 1-D arrays they are gathered into groups first (see
+    :func:`_in_groups`), so a few slow lanes do not keep the whole array iterating (it
+    costs compile time: loops whose evaluation nests a solve leave it off).
+
+    Why straight-line updates: on CPU a pass of the ``while_loop``, with its bracket logic
+    and the regrouping, costs several times an evaluation (chapter's set: 98.5 % of the
+    cables finish at the guess, the rest at the second point, and no loop runs).
 
     Returns:
         ``(y, iterations, done)``; ``iterations`` counts the updates of ``y``.
     """
     first = evaluate(y0, params, 2)
     lo, hi = _bracket(y0, first.above, jnp.zeros_like(y0), jnp.full_like(y0, jnp.inf))
-    safe, cand = _newton_step(first.value, first.slope, y0)
-    quick, y = jnp.zeros_like(first.at_noise), y0
-    if trust_residual:
-        step = cand - y0
-        if first.curvature is None:
-            small = jnp.abs(step) <= tol * y0
-        else:
-            correction = -0.5 * first.curvature / jnp.where(safe, first.slope, 1.0) * step**2
-            # The remaining error is O(d^3) with G''' in it, not bounded by the correction.
-            cubic_ok = jnp.abs(step) <= float(np.finfo(y0.dtype).eps) ** (1 / 3) * y0
-            small = (jnp.abs(correction) <= tol * y0) & cubic_ok
-            cand = cand + correction
-        quick = ~first.at_noise & safe & small
-        y = jnp.where(quick, cand, y0)
+    quick, accepted, slope, halley = _first_step(first, y0, tol, trust_residual)
+    y = jnp.where(quick, accepted, y0)
     # A lane accepted here holds its final y with g = 0 (so the polish below keeps it).
     g = jnp.where(quick, 0.0, first.value)
-    state = _State(y, g, first.slope, lo, hi, quick.astype(jnp.int32), first.at_noise | quick)
+    state = _State(y, g, slope, lo, hi, quick.astype(jnp.int32), first.at_noise | quick)
+    if first.curvature is not None and trust_residual and max_iter >= 2:
+        # A second straight-line update for the lanes left: Halley's step, evaluated with
+        # its curvature and accepted by the same test. It costs less than a pass of the
+        # loop, and usually leaves no lane pending (the loop is then skipped).
+        moving = ~state.done & (halley > lo) & (halley < hi)
+        y1 = jnp.where(moving, halley, y0)
+        second = evaluate(y1, params, 2)
+        lo1, hi1 = _bracket(y1, second.above, lo, hi)
+        quick2, accepted2, slope2, _ = _first_step(second, y1, tol, trust_residual)
+        quick2 &= moving
+
+        def pick(after_second, now):
+            return jnp.where(moving, after_second, now)
+
+        state = _State(
+            y=pick(jnp.where(quick2, accepted2, y1), y),
+            g=pick(jnp.where(quick2, 0.0, second.value), g),
+            slope=pick(slope2, slope),
+            lo=pick(lo1, lo),
+            hi=pick(hi1, hi),
+            iterations=state.iterations + moving.astype(jnp.int32) + quick2.astype(jnp.int32),
+            done=state.done | (moving & (second.at_noise | quick2)),
+        )
     options = dict(
         tol=tol,
         max_iter=max_iter,
@@ -150,7 +170,12 @@ def bracketed_root(
     )
     iterate = partial(_iterate, evaluate, **options)
     if regroup:
-        final = _in_groups(iterate, state, params, max_iter)
+        final = jax.lax.cond(
+            jnp.any(_pending(state, max_iter)),
+            lambda s: _in_groups(iterate, s, params, max_iter),
+            lambda s: s,
+            state,
+        )
     else:
         final = iterate(state, params)
     safe, polished = _newton_step(final.g, final.slope, final.y)
@@ -158,6 +183,35 @@ def bracketed_root(
     use = safe & (polished >= final.lo) & (polished <= final.hi)
     use &= jnp.abs(polished - final.y) <= tol * final.y
     return jnp.where(use, polished, final.y), final.iterations, final.done
+
+
+def _first_step(ev: Evaluation, y, tol, trust_residual):
+    """The update from an evaluation at ``y`` outside the loop (the guess, or the second
+    point). Returns ``(quick, accepted, slope, halley)``: ``quick`` marks lanes whose step
+    is final without another evaluation and ``accepted`` is where it ends; ``slope`` is the
+    slope to store for the next update, scaled where the curvature is known so that
+    ``y - g / slope`` is Halley's step ``d / (1 - c d)``, and ``halley`` is where that step
+    ends (NaN where the slope is unusable).
+    """
+    safe, cand = _newton_step(ev.value, ev.slope, y)
+    quick, slope, halley = jnp.zeros_like(ev.at_noise), ev.slope, jnp.where(safe, cand, jnp.nan)
+    if trust_residual:
+        step = cand - y
+        if ev.curvature is None:
+            small = jnp.abs(step) <= tol * y
+        else:
+            correction = -0.5 * ev.curvature / jnp.where(safe, ev.slope, 1.0) * step**2
+            # The remaining error is O(d^3) with G''' in it, not bounded by the correction.
+            cubic_ok = jnp.abs(step) <= float(np.finfo(y.dtype).eps) ** (1 / 3) * y
+            small = (jnp.abs(correction) <= tol * y) & cubic_ok
+            cand = cand + correction
+            # 1 - c d = 1 - correction / d, used only while it is near 1.
+            factor = 1.0 - correction / jnp.where(step == 0, 1.0, step)
+            scaled = safe & (factor > 0.5) & (factor < 2.0)
+            slope = jnp.where(scaled, ev.slope * factor, slope)
+            halley = jnp.where(scaled, y + step / jnp.where(scaled, factor, 1.0), halley)
+        quick = ~ev.at_noise & safe & small
+    return quick, cand, slope, halley
 
 
 def _bracket(y, above, lo, hi):
@@ -254,7 +308,7 @@ def _in_groups(iterate, state: _State, params, max_iter: int) -> _State:
     size = -(-n // (GROUP * LANES)) * LANES
 
     def one_group(s):
-        index = jnp.nonzero(_pending(s, max_iter), size=size, fill_value=n)[0]
+        index = _first_true(_pending(s, max_iter), size)
         take = partial(jnp.take, indices=index, axis=0, mode="clip")
         group = jax.tree.map(take, s)
         group = iterate(group._replace(done=group.done | (index >= n)), jax.tree.map(take, params))
@@ -263,16 +317,28 @@ def _in_groups(iterate, state: _State, params, max_iter: int) -> _State:
     return jax.lax.while_loop(lambda s: jnp.any(_pending(s, max_iter)), one_group, state)
 
 
+def _first_true(mask: jax.Array, size: int) -> jax.Array:
+    """Indices of the first ``size`` true entries of the 1-D ``mask`` in order, padded with
+    ``len(mask)``: ``jnp.nonzero(mask, size=size, fill_value=len(mask))[0]``, computed with
+    a log-depth prefix sum and one scatter (XLA on CPU evaluates ``nonzero``'s cumulative
+    sum as a reduce-window, about three times slower here)."""
+    n = mask.shape[0]
+    count = jax.lax.associative_scan(jnp.add, mask.astype(jnp.int32))
+    slot = jnp.where(mask, count - 1, size)  # past the end: dropped
+    index = jnp.full(size, n, jnp.int32)
+    return index.at[slot].set(jnp.arange(n, dtype=jnp.int32), mode="drop")
+
+
 def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):
     tol = opts.tol if opts.tol is not None else default_tol(x_m.dtype)
     noise = 8.0 * float(np.finfo(x_m.dtype).eps)
 
     def evaluate(psi, params, order):
-        G, scale, *derivatives = residual_with_scale(psi, *params, order=order)
+        G, scale, *derivatives = stored(*residual_with_scale(psi, *params, order=order))
         dG, ddG = (*derivatives, None, None)[:2]
         return Evaluation(G, dG, G > 0, jnp.abs(G) <= noise * scale, ddG)
 
-    psi0 = robust_guess(x_m, z_m, eps, rm1, opts.basis)
+    psi0 = stored(robust_guess(x_m, z_m, eps, rm1, opts.basis))
     return bracketed_root(
         evaluate,
         psi0,
@@ -373,9 +439,11 @@ def implicit_root(residual):
     return wrap
 
 
-#: Cables per while_loop when an array is solved in chunks (measured on CPU: 1024 lanes
-#: keep the loop state in cache; 2.5x faster per cable than one loop over 1e5 lanes).
-CHUNK = 1024
+#: Cables per chunk when an array is solved in chunks: bounds the memory of the
+#: intermediate arrays (1e7 cables in float64 stay near 1 GiB) and keeps the regrouped
+#: ``while_loop`` at ``CHUNK // GROUP`` lanes, in cache. Measured on CPU, chunks of 2048
+#: to 16384 cables cost the same per cable.
+CHUNK = 16384
 #: Chunk widths are a multiple of this, so every cable of a chunked array goes through
 #: XLA's vector code (a remainder loop evaluates transcendentals differently).
 LANES = 8

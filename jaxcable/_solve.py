@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _elementary
 from ._cable import ArrayLike, Cable
 from ._guess import BASES
 from ._model import chord_excess, forces_from_psi, log_as_log1p
@@ -93,10 +94,10 @@ def solve(
     The O end is at the origin; the other end is at ``(x, z)`` (m, ``x > 0``, ``z`` up,
     gravity down); ``L`` is the unstrained length (m) and ``cable`` the material. Inputs
     broadcast against each other (scalars or arrays of any shape, including ``Cable``
-    fields); one compiled call solves the whole array, arrays of more than 1024 cables
-    in chunks of 1024 (one ``while_loop`` each, inside a ``lax.map``) so that each chunk
-    stops at its own slowest cable and the loop state stays in cache. Works under ``jit`` and
-    ``vmap``, and is differentiable in ``x, z, L`` and every ``Cable`` field through one
+    fields); one compiled call solves the whole array, arrays of more than 16384 cables
+    in chunks of 16384 (inside a ``lax.map``, so memory stays bounded and each chunk
+    iterates only its own slow cables). Works under ``jit`` and ``vmap``, and is
+    differentiable in ``x, z, L`` and every ``Cable`` field through one
     implicit-function ``custom_jvp`` on the root of (15.8).
 
     The root psi of (15.8) is found from the normalised geometry ``x_m = x/L``,
@@ -176,13 +177,15 @@ def _chi(psi, x_m, z_m, eps):
     ``A = (1 + |v|)(eps + psi) / (x_m (1 - exp(-2 psi)) / 2)`` (no overflow for large psi)
     and ``log(A)`` by :func:`log_as_log1p`.
     """
-    em1 = jnp.expm1(-2.0 * psi)
-    tanh_psi = -em1 / (2.0 + em1)
+    # 1 - exp(-2 psi) = tanh(psi) (1 + exp(-2 psi)): no expm1, which XLA calls as a
+    # scalar function (the fused loop would not vectorise); forces_from_psi shares both.
+    tanh_psi = jnp.tanh(psi)
+    one_minus_e2 = tanh_psi * (1.0 + jnp.exp(-2.0 * psi))
     v = z_m * tanh_psi / (eps + tanh_psi)
     abs_v = jnp.abs(v)
     near_one = abs_v > 0.5
-    far_arg, far_offset = log_as_log1p((1.0 + abs_v) * (eps + psi) / (-0.5 * em1 * x_m))
+    far_arg, far_offset = log_as_log1p((1.0 + abs_v) * (eps + psi) / (0.5 * one_minus_e2 * x_m))
     near_arg = 2.0 * abs_v / (1.0 - jnp.where(near_one, 0.0, abs_v))
-    log_arg = jnp.log1p(jnp.where(near_one, far_arg, near_arg))
+    log_arg = _elementary.log1p(jnp.where(near_one, far_arg, near_arg))
     far = log_arg + far_offset - psi
     return jnp.sign(v) * jnp.where(near_one, far, 0.5 * log_arg)
