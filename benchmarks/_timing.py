@@ -46,7 +46,7 @@ def block(tree):
     return jax.block_until_ready(tree)
 
 
-def median_time(fn: Callable[[], object], repeats: int = 5, warmup: int = 1) -> float:
+def median_time(fn: Callable[[], object], repeats: int = 5, warmup: int = 3) -> float:
     """Median wall time in seconds of ``fn()`` (blocked until ready) over ``repeats`` runs."""
     for _ in range(warmup):
         block(fn())
@@ -56,6 +56,21 @@ def median_time(fn: Callable[[], object], repeats: int = 5, warmup: int = 1) -> 
         block(fn())
         times.append(time.perf_counter() - start)
     return statistics.median(times)
+
+
+def interleaved_medians(fns: dict[str, Callable[[], object]], rounds: int) -> dict[str, float]:
+    """Median wall time in seconds of each ``fn()`` over ``rounds`` rounds that call every
+    function once in turn (after one warm-up call each), so that a machine whose speed
+    drifts during the run slows all of them alike and their ratios stay meaningful."""
+    for fn in fns.values():
+        block(fn())
+    times: dict[str, list[float]] = {name: [] for name in fns}
+    for _ in range(max(1, rounds)):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            block(fn())
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(t) for name, t in times.items()}
 
 
 def per_call_times(fn: Callable[[int], object], n: int, warmup: int = 3) -> list[float]:

@@ -31,6 +31,7 @@ def _parse(argv):
     p.add_argument("--n", type=int, default=10_000, help="cables per set")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--repeats", type=int, default=7, help="timing repeats (median)")
+    p.add_argument("--rounds", type=int, default=31, help="rounds of the head-to-head timing")
     p.add_argument("--n-ref", type=int, default=300, help="cables per set checked vs mpmath")
     p.add_argument("--n-slow", type=int, default=200, help="cables per set for MoorPy/fsolve")
     p.add_argument("--n-python", type=int, default=2000, help="cables for pure Python")
@@ -41,7 +42,7 @@ def _parse(argv):
     p.add_argument("--out", default=os.path.join(_common.RESULTS, "compare.md"))
     a = p.parse_args(argv)
     if a.quick:
-        a.repeats = 1
+        a.repeats = a.rounds = 1
         a.n_ref, a.n_slow, a.n_python, a.n_single = (
             min(v, a.n, 10) for v in (a.n_ref, a.n_slow, a.n_python, a.n_single)
         )
@@ -203,6 +204,35 @@ def _realtime(args):
     )
 
 
+def _head_to_head(s, args):
+    """The target's ratio, jaxcable against numba's Algorithm 1, timed in alternation.
+
+    Returns ``{name: seconds per cable}`` for batched ``jaxcable.solve`` (float64, the whole
+    ``Solution`` and only ``(Fx, Fz)``) and the numba scalar loop, or None without numba.
+    """
+    import _peers
+    import jax
+    import jax.numpy as jnp
+
+    import jaxcable as jc
+
+    if "numba" in set(args.skip.split(",")) or not _peers.available("numba"):
+        return None
+    geo = [jnp.asarray(a) for a in (s.x, s.z, s.L)]
+    cab = jc.Cable(*(jnp.asarray(a) for a in (s.mu, s.E, s.A, s.g)))
+    solve = jax.jit(jc.solve)
+    forces = jax.jit(lambda *a: (lambda r: (r.Fx, r.Fz))(jc.solve(*a)))
+    nb = _peers.algorithm1_numba()
+    full = (s.x, s.z, s.L, s.mu * s.g, s.E * s.A)
+    fns = {
+        "jaxcable.solve, batched, float64, whole Solution": lambda: solve(*geo, cab),
+        "jaxcable.solve, batched, float64, only (Fx, Fz)": lambda: forces(*geo, cab),
+        "Algorithm 1, numba @njit scalar loop": lambda: nb(*full),
+    }
+    medians = _timing.interleaved_medians(fns, args.rounds)
+    return {name: t / len(s) for name, t in medians.items()}
+
+
 def main(argv=None) -> str:
     args = _parse(argv)
     _timing.setup(one_core=not args.all_cores)
@@ -233,7 +263,7 @@ def main(argv=None) -> str:
                 mx, md, wrong, checked = _common.error_summary(e)
                 errs = (_common.fmt_err(mx), _common.fmt_err(md), f"{wrong} / {checked}")
             rows.append([name, _timing.fmt_time(t), f"{t / base[0]:.3g}x", *errs])
-        rows_by_set[set_name] = (rows, int(np.isnan(ref_fx).sum()))
+        rows_by_set[set_name] = (rows, int(np.isnan(ref_fx).sum()), _head_to_head(s, args))
 
     t8, t8_forces, t_triv = _realtime(args)
     header = [
@@ -258,7 +288,7 @@ def main(argv=None) -> str:
         f"{args.n_slow} cables, pure Python on the first {args.n_python}, single jitted calls on "
         f"the first {args.n_single} (median per call).",
     ]
-    for set_name, (rows, missing) in rows_by_set.items():
+    for set_name, (rows, missing, duel) in rows_by_set.items():
         label = (
             "the chapter's set (section 6)"
             if set_name == "chapter"
@@ -267,6 +297,18 @@ def main(argv=None) -> str:
         parts += ["", f"## {args.n} cables, {label}", "", _timing.markdown_table(header, rows)]
         if missing:
             parts.append(f"\n{missing} cables had no mpmath reference and are left out.")
+        if duel:
+            numba = duel.pop("Algorithm 1, numba @njit scalar loop")
+            ratios = "; ".join(
+                f"{name}: {_timing.fmt_time(t)}, **{t / numba:.2f}x** numba's"
+                for name, t in duel.items()
+            )
+            parts += [
+                "",
+                f"Head to head, the three timed in alternation ({args.rounds} rounds, medians; "
+                f"the target is <= 0.25x): numba's Algorithm 1 {_timing.fmt_time(numba)}; "
+                f"{ratios}.",
+            ]
     parts += [
         "",
         "## Real-time latency",

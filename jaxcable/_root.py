@@ -440,10 +440,10 @@ def implicit_root(residual):
 
 
 #: Cables per chunk when an array is solved in chunks: bounds the memory of the
-#: intermediate arrays (1e7 cables in float64 stay near 1 GiB) and keeps the regrouped
-#: ``while_loop`` at ``CHUNK // GROUP`` lanes, in cache. Measured on CPU, chunks of 2048
-#: to 16384 cables cost the same per cable.
-CHUNK = 16384
+#: intermediate arrays (the solve stores about a hundred of them; 1e7 cables in float64
+#: stay near 1 GiB) and keeps them in cache. Measured on CPU, chunks of 1024 to 16384 cost
+#: within 5 % of each other per cable; 2048 was the fastest.
+CHUNK = 2048
 #: Chunk widths are a multiple of this, so every cable of a chunked array goes through
 #: XLA's vector code (a remainder loop evaluates transcendentals differently).
 LANES = 8

@@ -94,8 +94,8 @@ def solve(
     The O end is at the origin; the other end is at ``(x, z)`` (m, ``x > 0``, ``z`` up,
     gravity down); ``L`` is the unstrained length (m) and ``cable`` the material. Inputs
     broadcast against each other (scalars or arrays of any shape, including ``Cable``
-    fields); one compiled call solves the whole array, arrays of more than 16384 cables
-    in chunks of 16384 (inside a ``lax.map``, so memory stays bounded and each chunk
+    fields); one compiled call solves the whole array, arrays of more than 2048 cables
+    in chunks of 2048 (inside a ``lax.map``, so memory stays bounded and each chunk
     iterates only its own slow cables). Works under ``jit`` and ``vmap``, and is
     differentiable in ``x, z, L`` and every ``Cable`` field through one
     implicit-function ``custom_jvp`` on the root of (15.8).
