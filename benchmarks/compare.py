@@ -192,6 +192,11 @@ def _realtime(args):
     solve = jax.jit(jc.solve)
     forces = jax.jit(lambda *a: (lambda s: (s.Fx, s.Fz))(jc.solve(*a)))
     trivial = jax.jit(lambda v: v + 1.0)
+    # The same trivial work with solve's 7 input arrays and 7 (or 2) outputs: JAX's
+    # dispatch costs per array, so these show how much of the latency is buffers.
+    leaves = [*geo, *jax.tree.leaves(cab)]
+    trivial_io = jax.jit(lambda *a: tuple(v + 1.0 for v in a))
+    trivial_io2 = jax.jit(lambda *a: (sum(a), a[0] * a[1]))
     calls = 200 if args.quick else 3000
 
     def latency(fn):
@@ -201,6 +206,8 @@ def _realtime(args):
         latency(lambda: solve(*geo, cab)),
         latency(lambda: forces(*geo, cab)),
         latency(lambda: trivial(geo[0])),
+        latency(lambda: trivial_io(*leaves)),
+        latency(lambda: trivial_io2(*leaves)),
     )
 
 
@@ -265,7 +272,7 @@ def main(argv=None) -> str:
             rows.append([name, _timing.fmt_time(t), f"{t / base[0]:.3g}x", *errs])
         rows_by_set[set_name] = (rows, int(np.isnan(ref_fx).sum()), _head_to_head(s, args))
 
-    t8, t8_forces, t_triv = _realtime(args)
+    t8, t8_forces, t_triv, t_triv_io, t_triv_io2 = _realtime(args)
     header = [
         "method",
         "time per cable",
@@ -317,6 +324,12 @@ def main(argv=None) -> str:
         f"{_timing.fmt_time(t8)} (ratio {t8 / t_triv:.2f}x); returning only `(Fx, Fz)`: "
         f"{_timing.fmt_time(t8_forces)} (ratio {t8_forces / t_triv:.2f}x); a trivial jitted "
         f"`x + 1.0` on the same 8-vector: {_timing.fmt_time(t_triv)} (target <= 4x).",
+        "",
+        "JAX's dispatch costs per array: the same trivial work with solve's 7 input arrays "
+        f"takes {_timing.fmt_time(t_triv_io)} returning 7 arrays and "
+        f"{_timing.fmt_time(t_triv_io2)} returning 2, so the solve itself adds "
+        f"{_timing.fmt_time(t8 - t_triv_io)} and {_timing.fmt_time(t8_forces - t_triv_io2)} "
+        f"(ratios {t8 / t_triv_io:.2f}x and {t8_forces / t_triv_io2:.2f}x to those calls).",
     ]
     text = "\n".join(parts) + "\n"
     return _timing.emit(text, args.out)
