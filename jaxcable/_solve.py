@@ -184,8 +184,12 @@ def _chi(psi, x_m, z_m, eps):
     v = z_m * tanh_psi / (eps + tanh_psi)
     abs_v = jnp.abs(v)
     near_one = abs_v > 0.5
-    far_arg, far_offset = log_as_log1p((1.0 + abs_v) * (eps + psi) / (0.5 * one_minus_e2 * x_m))
-    near_arg = 2.0 * abs_v / (1.0 - jnp.where(near_one, 0.0, abs_v))
+    # One division serves both branches (XLA stores each division's result).
+    quotient = jnp.where(near_one, (1.0 + abs_v) * (eps + psi), 2.0 * abs_v) / jnp.where(
+        near_one, 0.5 * one_minus_e2 * x_m, 1.0 - abs_v
+    )
+    far_arg, far_offset = log_as_log1p(quotient)
+    near_arg = quotient
     log_arg = _elementary.log1p(jnp.where(near_one, far_arg, near_arg))
     far = log_arg + far_offset - psi
     return jnp.sign(v) * jnp.where(near_one, far, 0.5 * log_arg)
