@@ -1,13 +1,16 @@
-"""``log`` and ``log1p`` written as vector arithmetic (about 2 ulp), for the hot paths.
+"""Elementwise arithmetic for the solve's hot paths, written for XLA on CPU.
 
-XLA on CPU evaluates ``log`` at about 3.5 ns and ``log1p`` at about 4.7 ns per float64
-element on the CPU of the README's benchmarks, against 1.4 ns for ``exp``; the solve calls
-a logarithm about ten times per cable. These versions reduce the argument with ``frexp``
-(bit operations) and sum the series of ``2 atanh(s) = log((1 + s)/(1 - s))`` with
-``|s| <= 3 - 2 sqrt(2) = 0.1716``: about 1.6 ns per element, vectorised like a
-polynomial. Both carry a ``custom_jvp`` (``d log(x) = dx / x``), so autodiff never goes
-through ``frexp``. Subnormal arguments count as zero, as everywhere in XLA on CPU, which
-flushes them.
+* ``log`` and ``log1p`` as vector arithmetic (about 2 ulp). XLA on CPU evaluates its own
+  ``log`` at about 3.5 ns and ``log1p`` at about 4.7 ns per float64 element on the CPU of
+  the README's benchmarks (scalar calls), against 1.4 ns for ``exp``; the solve takes a
+  logarithm about ten times per cable. These reduce the argument with ``frexp`` (bit
+  operations) and sum the series of ``2 atanh(s) = log((1 + s)/(1 - s))`` with
+  ``|s| <= 3 - 2 sqrt(2) = 0.1716``: about 1.6 ns per element. Both carry a ``custom_jvp``
+  (``d log(x) = dx / x``). ``log_rough`` is the shorter series the guesses use.
+* ``frexp`` from the bits alone, with ``jnp.frexp``'s derivative.
+* ``stored``: values XLA computes once instead of inside each consumer.
+
+Subnormal arguments count as zero, as everywhere in XLA on CPU, which flushes them.
 """
 
 from __future__ import annotations

@@ -178,8 +178,9 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1, order: int = 0):
 
     Transcendental calls and divisions dominate the cost on CPU, so each branch's
     operands are selected before one shared call: one ``exp`` (``exp(psi)`` for sinh, or
-    ``exp(-2 psi)``), one ``log1p`` (see :func:`log_as_log1p`), one ``rsqrt``, four
-    divisions.
+    ``exp(-2 psi)``), one ``log1p`` (vectorised, see ``_elementary``; and
+    :func:`log_as_log1p`), one ``rsqrt``, four divisions. ``sinh - psi`` and ``f`` go
+    through ``_elementary.stored`` (computed once, not inside each consumer).
 
     Returns:
         ``(G, scale)``: the residual and the magnitude of the terms it sums, so that
@@ -195,6 +196,7 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1, order: int = 0):
     E = jax.lax.optimization_barrier(jnp.exp(exp_arg))
     e2 = jnp.where(small, 0.0, E)  # exp(-2 psi) above the split
     inv_E = 1.0 / jnp.where(small, E, 1.0 - e2)  # 1/exp(psi) below, 1/(1 - e2) above
+    # sinh(psi) - psi
     S = _elementary.stored(jnp.where(series, sinh_minus_x(psi_s), 0.5 * (E - inv_E) - psi_s))
     sh = psi_s + S
     rs = jax.lax.rsqrt(1.0 + sh * sh)  # sech psi
