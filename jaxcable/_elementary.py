@@ -79,7 +79,7 @@ def _special(u, value):
 def log(x):
     """Natural logarithm, elementwise, to about 2 ulp (see the module docstring)."""
     s, e = _reduce(jnp.where((x > 0) & (x < jnp.inf), x, 1.0))
-    return jax.lax.optimization_barrier(_special(x, _atanh_series(s, e)))
+    return _special(x, _atanh_series(s, e))
 
 
 @log.defjvp
@@ -100,7 +100,7 @@ def log1p(x):
     near = (x > _SQRT_HALF - 1.0) & (x < 1.0 / _SQRT_HALF - 1.0)
     s_far, e_far = _reduce(jnp.where((u > 0) & (u < jnp.inf), u, 1.0))
     s = jnp.where(near, x / (2.0 + jnp.where(near, x, 0.0)), s_far)
-    return jax.lax.optimization_barrier(_special(u, _atanh_series(s, jnp.where(near, 0.0, e_far))))
+    return _special(u, _atanh_series(s, jnp.where(near, 0.0, e_far)))
 
 
 @log1p.defjvp

@@ -119,8 +119,8 @@ def bracketed_root(
     the curvature, the other lanes (``max_iter >= 2``) take Halley's step
     ``d / (1 - c d)`` as a second straight-line update, evaluated with its curvature and
     accepted by the same test. Only lanes still pending enter the ``while_loop``, whose
-    first step is again Halley's; with ``regroup`` the loop is skipped when none is
-    pending, and in 1-D arrays they are gathered into groups first (see
+    first step is again Halley's (no pass runs when none is pending); with ``regroup``,
+    in 1-D arrays they are gathered into groups first (see
     :func:`_in_groups`), so a few slow lanes do not keep the whole array iterating (it
     costs compile time: loops whose evaluation nests a solve leave it off).
 
@@ -170,12 +170,7 @@ def bracketed_root(
     )
     iterate = partial(_iterate, evaluate, **options)
     if regroup:
-        final = jax.lax.cond(
-            jnp.any(_pending(state, max_iter)),
-            lambda s: _in_groups(iterate, s, params, max_iter),
-            lambda s: s,
-            state,
-        )
+        final = _in_groups(iterate, state, params, max_iter)
     else:
         final = iterate(state, params)
     safe, polished = _newton_step(final.g, final.slope, final.y)

@@ -189,7 +189,6 @@ def _chi(psi, x_m, z_m, eps):
         near_one, 0.5 * one_minus_e2 * x_m, 1.0 - abs_v
     )
     far_arg, far_offset = log_as_log1p(quotient)
-    near_arg = quotient
-    log_arg = _elementary.log1p(jnp.where(near_one, far_arg, near_arg))
+    log_arg = _elementary.log1p(jnp.where(near_one, far_arg, quotient))
     far = log_arg + far_offset - psi
     return jnp.sign(v) * jnp.where(near_one, far, 0.5 * log_arg)
