@@ -178,19 +178,30 @@ def _peer_methods(s, args):
     return out
 
 
+def _jitted_solves(s):
+    """Set ``s`` as device arrays ``(geo, cab)``, and jitted ``solve`` returning the whole
+    ``Solution`` and only ``(Fx, Fz)``."""
+    import jax
+    import jax.numpy as jnp
+
+    import jaxcable as jc
+
+    geo = [jnp.asarray(a) for a in (s.x, s.z, s.L)]
+    cab = jc.Cable(*(jnp.asarray(a) for a in (s.mu, s.E, s.A, s.g)))
+    solve = jax.jit(jc.solve)
+    forces = jax.jit(lambda *a: (lambda r: (r.Fx, r.Fz))(jc.solve(*a)))
+    return geo, cab, solve, forces
+
+
 def _realtime(args):
     """Median latency of one jitted solve of 8 cables vs a trivial jitted call."""
     import jax
-    import jax.numpy as jnp
     import numpy as np
 
     import jaxcable as jc
 
     s = jc.testsets.paper_set(8, args.seed)
-    geo = [jnp.asarray(a) for a in (s.x, s.z, s.L)]
-    cab = jc.Cable(*(jnp.asarray(a) for a in (s.mu, s.E, s.A, s.g)))
-    solve = jax.jit(jc.solve)
-    forces = jax.jit(lambda *a: (lambda s: (s.Fx, s.Fz))(jc.solve(*a)))
+    geo, cab, solve, forces = _jitted_solves(s)
     trivial = jax.jit(lambda v: v + 1.0)
     # The same trivial work with solve's 7 input arrays and 7 (or 2) outputs: JAX's
     # dispatch costs per array, so these show how much of the latency is buffers.
@@ -218,17 +229,10 @@ def _head_to_head(s, args):
     ``Solution`` and only ``(Fx, Fz)``) and the numba scalar loop, or None without numba.
     """
     import _peers
-    import jax
-    import jax.numpy as jnp
-
-    import jaxcable as jc
 
     if "numba" in set(args.skip.split(",")) or not _peers.available("numba"):
         return None
-    geo = [jnp.asarray(a) for a in (s.x, s.z, s.L)]
-    cab = jc.Cable(*(jnp.asarray(a) for a in (s.mu, s.E, s.A, s.g)))
-    solve = jax.jit(jc.solve)
-    forces = jax.jit(lambda *a: (lambda r: (r.Fx, r.Fz))(jc.solve(*a)))
+    geo, cab, solve, forces = _jitted_solves(s)
     nb = _peers.algorithm1_numba()
     full = (s.x, s.z, s.L, s.mu * s.g, s.E * s.A)
     fns = {
