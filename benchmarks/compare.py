@@ -40,6 +40,10 @@ def _parse(argv):
     p.add_argument("--all-cores", action="store_true", help="do not pin to one core")
     p.add_argument("--skip", default="", help="comma list of peers to skip: numba,moorpy,fsolve")
     p.add_argument("--out", default=os.path.join(_common.RESULTS, "compare.md"))
+    # Internal: the latency line in a process of its own (JAX's CPU dispatch mode is fixed
+    # when its backend starts).
+    p.add_argument("--latency-only", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--synchronous", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.quick:
         a.repeats = a.rounds = 1
@@ -193,8 +197,12 @@ def _jitted_solves(s):
     return geo, cab, solve, forces
 
 
-def _realtime(args):
-    """Median latency of one jitted solve of 8 cables vs a trivial jitted call."""
+def _realtime(args) -> dict[str, float]:
+    """Median latencies (seconds) of one jitted solve of 8 cables returning the whole
+    ``Solution`` or only ``(Fx, Fz)``, with the cable's 4 fields as inputs or fixed in the
+    jitted function (a robot's material does not change between calls), and of trivial
+    jitted calls: ``x + 1.0`` on one 8-vector, and the same work on solve's 7 input arrays
+    returning 7 or 2 arrays (JAX's dispatch costs per array)."""
     import jax
     import numpy as np
 
@@ -202,9 +210,9 @@ def _realtime(args):
 
     s = jc.testsets.paper_set(8, args.seed)
     geo, cab, solve, forces = _jitted_solves(s)
+    solve_fixed = jax.jit(lambda x, z, L: jc.solve(x, z, L, s.cable))
+    forces_fixed = jax.jit(lambda x, z, L: (lambda r: (r.Fx, r.Fz))(jc.solve(x, z, L, s.cable)))
     trivial = jax.jit(lambda v: v + 1.0)
-    # The same trivial work with solve's 7 input arrays and 7 (or 2) outputs: JAX's
-    # dispatch costs per array, so these show how much of the latency is buffers.
     leaves = [*geo, *jax.tree.leaves(cab)]
     trivial_io = jax.jit(lambda *a: tuple(v + 1.0 for v in a))
     trivial_io2 = jax.jit(lambda *a: (sum(a), a[0] * a[1]))
@@ -213,13 +221,31 @@ def _realtime(args):
     def latency(fn):
         return float(np.median(_timing.per_call_times(lambda i: fn(), calls, warmup=20)))
 
-    return (
-        latency(lambda: solve(*geo, cab)),
-        latency(lambda: forces(*geo, cab)),
-        latency(lambda: trivial(geo[0])),
-        latency(lambda: trivial_io(*leaves)),
-        latency(lambda: trivial_io2(*leaves)),
-    )
+    return {
+        "whole": latency(lambda: solve(*geo, cab)),
+        "forces": latency(lambda: forces(*geo, cab)),
+        "whole, cable fixed": latency(lambda: solve_fixed(*geo)),
+        "forces, cable fixed": latency(lambda: forces_fixed(*geo)),
+        "trivial": latency(lambda: trivial(geo[0])),
+        "trivial, 7 in 7 out": latency(lambda: trivial_io(*leaves)),
+        "trivial, 7 in 2 out": latency(lambda: trivial_io2(*leaves)),
+    }
+
+
+def _realtime_synchronous(args):
+    """:func:`_realtime` in a new process whose JAX runs CPU computations on the calling
+    thread (``jax_cpu_enable_async_dispatch=False``), or None if that process fails."""
+    import json
+    import subprocess
+
+    command = [sys.executable, os.path.abspath(__file__), "--latency-only", "--synchronous"]
+    command += ["--seed", str(args.seed)] + (["--quick"] if args.quick else [])
+    command += ["--all-cores"] if args.all_cores else []
+    run = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    if run.returncode != 0:
+        print(run.stderr[-2000:], file=sys.stderr)
+        return None
+    return json.loads(run.stdout.strip().splitlines()[-1])
 
 
 def _head_to_head(s, args):
@@ -247,6 +273,15 @@ def _head_to_head(s, args):
 def main(argv=None) -> str:
     args = _parse(argv)
     _timing.setup(one_core=not args.all_cores)
+    if args.synchronous:
+        import jax
+
+        jax.config.update("jax_cpu_enable_async_dispatch", False)
+    if args.latency_only:
+        import json
+
+        print(json.dumps(_realtime(args)))
+        return ""
     import numpy as np
 
     sets = _common.chapter_and_hard(args.n, args.seed)
@@ -276,7 +311,10 @@ def main(argv=None) -> str:
             rows.append([name, _timing.fmt_time(t), f"{t / base[0]:.3g}x", *errs])
         rows_by_set[set_name] = (rows, int(np.isnan(ref_fx).sum()), _head_to_head(s, args))
 
-    t8, t8_forces, t_triv, t_triv_io, t_triv_io2 = _realtime(args)
+    latencies = {"JAX's default (asynchronous)": _realtime(args)}
+    synchronous = _realtime_synchronous(args)
+    if synchronous is not None:
+        latencies["synchronous (`jax_cpu_enable_async_dispatch=False`)"] = synchronous
     header = [
         "method",
         "time per cable",
@@ -320,23 +358,57 @@ def main(argv=None) -> str:
                 f"the target is <= 0.25x): numba's Algorithm 1 {_timing.fmt_time(numba)}; "
                 f"{ratios}.",
             ]
-    parts += [
-        "",
-        "## Real-time latency",
-        "",
-        f"One jitted `solve` of a robot's 8 cables returning the whole `Solution`: "
-        f"{_timing.fmt_time(t8)} (ratio {t8 / t_triv:.2f}x); returning only `(Fx, Fz)`: "
-        f"{_timing.fmt_time(t8_forces)} (ratio {t8_forces / t_triv:.2f}x); a trivial jitted "
-        f"`x + 1.0` on the same 8-vector: {_timing.fmt_time(t_triv)} (target <= 4x).",
-        "",
-        "JAX's dispatch costs per array: the same trivial work with solve's 7 input arrays "
-        f"takes {_timing.fmt_time(t_triv_io)} returning 7 arrays and "
-        f"{_timing.fmt_time(t_triv_io2)} returning 2, so the solve itself adds "
-        f"{_timing.fmt_time(t8 - t_triv_io)} and {_timing.fmt_time(t8_forces - t_triv_io2)} "
-        f"(ratios {t8 / t_triv_io:.2f}x and {t8_forces / t_triv_io2:.2f}x to those calls).",
-    ]
+    parts += ["", "## Real-time latency", "", _latency_text(latencies)]
     text = "\n".join(parts) + "\n"
     return _timing.emit(text, args.out)
+
+
+def _latency_text(latencies: dict[str, dict[str, float]]) -> str:
+    """The real-time section: a table with a row per CPU dispatch mode and cable input."""
+    fmt = _timing.fmt_time
+    rows = []
+    for mode, t in latencies.items():
+        trivial = t["trivial"]
+        variants = (("4 input arrays", ""), ("fixed in the jitted function", ", cable fixed"))
+        for cable, suffix in variants:
+            whole, forces = t["whole" + suffix], t["forces" + suffix]
+            rows.append(
+                [
+                    mode,
+                    cable,
+                    f"{fmt(whole)} (**{whole / trivial:.2f}x**)",
+                    f"{fmt(forces)} (**{forces / trivial:.2f}x**)",
+                    fmt(trivial),
+                ]
+            )
+    header = [
+        "dispatch",
+        "cable",
+        "8 cables, whole `Solution`",
+        "8 cables, only `(Fx, Fz)`",
+        "trivial `x + 1.0`",
+    ]
+    io = "; ".join(
+        f"{mode}: {fmt(t['trivial, 7 in 7 out'])} and {fmt(t['trivial, 7 in 2 out'])}"
+        for mode, t in latencies.items()
+    )
+    return "\n".join(
+        [
+            "One jitted `solve` of a robot's 8 cables, median latency, and in bold its ratio to "
+            "a trivial jitted `x + 1.0` on the same 8-vector (target <= 4x).",
+            "",
+            "By default JAX on CPU hands a computation that is not trivially cheap to a "
+            "worker thread and returns at once; a caller that waits for the result pays the "
+            "hand-over. Real-time loops avoid it by setting "
+            '`jax.config.update("jax_cpu_enable_async_dispatch", False)` before the first '
+            "computation (measured in a process of its own).",
+            "",
+            _timing.markdown_table(header, rows),
+            "",
+            "JAX's dispatch costs per array: the trivial work on solve's 7 input arrays, "
+            f"returning 7 or 2 arrays, takes {io}.",
+        ]
+    )
 
 
 if __name__ == "__main__":

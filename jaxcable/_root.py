@@ -118,7 +118,8 @@ def bracketed_root(
     ``g''`` nearly vanishes); without it the plain step ``d`` when ``|d| <= tol y``. With
     the curvature, the other lanes (``max_iter >= 2``) take Halley's step
     ``d / (1 - c d)`` as a second straight-line update, evaluated with its curvature and
-    accepted by the same test. Only lanes still pending enter the ``while_loop``, whose
+    accepted by the same test (with ``regroup``, on those lanes only: see
+    :func:`_second_in_groups`). Only lanes still pending enter the ``while_loop``, whose
     first step is again Halley's (no pass runs when none is pending); with ``regroup``,
     in 1-D arrays they are gathered into groups first (see
     :func:`_in_groups`), so a few slow lanes do not keep the whole array iterating (it
@@ -141,26 +142,13 @@ def bracketed_root(
     if first.curvature is not None and trust_residual and max_iter >= 2:
         # A second straight-line update for the lanes left: Halley's step, evaluated with
         # its curvature and accepted by the same test. It costs less than a pass of the
-        # loop, and usually leaves no lane pending (the loop is then skipped).
+        # loop, and usually leaves no lane pending (the loop then runs no pass).
         moving = ~state.done & (halley > lo) & (halley < hi)
-        y1 = jnp.where(moving, halley, y0)
-        second = evaluate(y1, params, 2)
-        lo1, hi1 = _bracket(y1, second.above, lo, hi)
-        quick2, accepted2, slope2, _ = _first_step(second, y1, tol, trust_residual)
-        quick2 &= moving
-
-        def pick(after_second, now):
-            return jnp.where(moving, after_second, now)
-
-        state = _State(
-            y=pick(jnp.where(quick2, accepted2, y1), y),
-            g=pick(jnp.where(quick2, 0.0, second.value), g),
-            slope=pick(slope2, slope),
-            lo=pick(lo1, lo),
-            hi=pick(hi1, hi),
-            iterations=state.iterations + moving.astype(jnp.int32) + quick2.astype(jnp.int32),
-            done=state.done | (moving & (second.at_noise | quick2)),
-        )
+        second = partial(_second_update, evaluate, tol=tol, trust_residual=trust_residual)
+        if regroup and _groupable(y0):
+            state = _second_in_groups(second, moving, state, halley, params)
+        else:
+            state = second(moving, state, halley, params)
     options = dict(
         tol=tol,
         max_iter=max_iter,
@@ -207,6 +195,30 @@ def _first_step(ev: Evaluation, y, tol, trust_residual):
             halley = jnp.where(scaled, y + step / jnp.where(scaled, factor, 1.0), halley)
         quick = ~ev.at_noise & safe & small
     return quick, cand, slope, halley
+
+
+def _second_update(evaluate, moving, state: _State, halley, params, *, tol, trust_residual):
+    """The second straight-line update of :func:`bracketed_root`: lanes ``moving`` go to
+    Halley's end point ``halley``, evaluated with its curvature and accepted by the test of
+    :func:`_first_step`; the other lanes keep ``state``."""
+    y1 = jnp.where(moving, halley, state.y)
+    second = evaluate(y1, params, 2)
+    lo1, hi1 = _bracket(y1, second.above, state.lo, state.hi)
+    quick, accepted, slope, _ = _first_step(second, y1, tol, trust_residual)
+    quick &= moving
+
+    def pick(after_second, now):
+        return jnp.where(moving, after_second, now)
+
+    return _State(
+        y=pick(jnp.where(quick, accepted, y1), state.y),
+        g=pick(jnp.where(quick, 0.0, second.value), state.g),
+        slope=pick(slope, state.slope),
+        lo=pick(lo1, state.lo),
+        hi=pick(hi1, state.hi),
+        iterations=state.iterations + moving.astype(jnp.int32) + quick.astype(jnp.int32),
+        done=state.done | (moving & (second.at_noise | quick)),
+    )
 
 
 def _bracket(y, above, lo, hi):
@@ -283,8 +295,26 @@ def _iterate(
 
 #: Lanes that need the ``while_loop`` are gathered ``1/GROUP`` of a 1-D array at a time.
 GROUP = 16
+#: Lanes of the second straight-line update are gathered ``1/SECOND_GROUP`` at a time.
+SECOND_GROUP = 8
 #: Arrays shorter than this iterate all their lanes together (regrouping costs more).
 GROUP_MIN = 64
+
+
+def _groupable(y: jax.Array) -> bool:
+    return y.ndim == 1 and y.shape[0] >= GROUP_MIN
+
+
+def _group_size(n: int, fraction: int) -> int:
+    return -(-n // (fraction * LANES)) * LANES
+
+
+def _gather(tree, index):
+    return jax.tree.map(partial(jnp.take, indices=index, axis=0, mode="clip"), tree)
+
+
+def _scatter(tree, index, values):
+    return jax.tree.map(lambda a, b: a.at[index].set(b, mode="drop"), tree, values)
 
 
 def _in_groups(iterate, state: _State, params, max_iter: int) -> _State:
@@ -297,31 +327,76 @@ def _in_groups(iterate, state: _State, params, max_iter: int) -> _State:
     good guess one group holds them all. Other shapes (scalars under ``vmap``, short
     arrays) iterate in place.
     """
-    if state.y.ndim != 1 or state.y.shape[0] < GROUP_MIN:
+    if not _groupable(state.y):
         return iterate(state, params)
     n = state.y.shape[0]
-    size = -(-n // (GROUP * LANES)) * LANES
+    size = _group_size(n, GROUP)
 
     def one_group(s):
         index = _first_true(_pending(s, max_iter), size)
-        take = partial(jnp.take, indices=index, axis=0, mode="clip")
-        group = jax.tree.map(take, s)
-        group = iterate(group._replace(done=group.done | (index >= n)), jax.tree.map(take, params))
-        return jax.tree.map(lambda a, b: a.at[index].set(b, mode="drop"), s, group)
+        group = _gather(s, index)
+        group = iterate(group._replace(done=group.done | (index >= n)), _gather(params, index))
+        return _scatter(s, index, group)
 
     return jax.lax.while_loop(lambda s: jnp.any(_pending(s, max_iter)), one_group, state)
 
 
+def _second_in_groups(second, moving, state: _State, halley, params) -> _State:
+    """``second(moving, state, halley, params)`` (:func:`_second_update`) computed only
+    on the lanes ``moving`` of a 1-D array, gathered ``len // SECOND_GROUP`` at a time.
+
+    Most lanes are final after the first update (98.5 % of the chapter's set), so one
+    group usually holds all the others; computed on the whole array, the second update
+    was a quarter of the chapter's set's solve, and the solve now costs about 9 % less
+    (the hard set, 27 % of its lanes moving, about the same). Each lane's arithmetic is
+    the same as in place, and so are its bits.
+    """
+    n = state.y.shape[0]
+    size = _group_size(n, SECOND_GROUP)
+
+    def one_group(carry):
+        s, todo = carry
+        index = _first_true(todo, size)
+        group = second(index < n, _gather(s, index), _gather(halley, index), _gather(params, index))
+        return _scatter(s, index, group), todo.at[index].set(False, mode="drop")
+
+    return jax.lax.while_loop(lambda c: jnp.any(c[1]), one_group, (state, moving))[0]
+
+
+#: Row length of the blocked running count of :func:`_first_true`.
+_ROW = 64
+
+
 def _first_true(mask: jax.Array, size: int) -> jax.Array:
     """Indices of the first ``size`` true entries of the 1-D ``mask`` in order, padded with
-    ``len(mask)``: ``jnp.nonzero(mask, size=size, fill_value=len(mask))[0]``, computed with
-    a log-depth prefix sum and one scatter (XLA on CPU evaluates ``nonzero``'s cumulative
-    sum as a reduce-window, about three times slower here)."""
+    ``len(mask)``: ``jnp.nonzero(mask, size=size, fill_value=len(mask))[0]``.
+
+    Each true entry is scattered to its slot, its running count minus one
+    (:func:`_running_count`). XLA on CPU evaluates ``nonzero``'s cumulative sum as a
+    reduce-window, about four times slower, and a log-depth prefix sum as some forty
+    small kernels, twice slower.
+    """
     n = mask.shape[0]
-    count = jax.lax.associative_scan(jnp.add, mask.astype(jnp.int32))
+    count = _running_count(mask.astype(jnp.float32)).astype(jnp.int32)
     slot = jnp.where(mask, count - 1, size)  # past the end: dropped
     index = jnp.full(size, n, jnp.int32)
     return index.at[slot].set(jnp.arange(n, dtype=jnp.int32), mode="drop")
+
+
+def _running_count(ones: jax.Array) -> jax.Array:
+    """Inclusive prefix sum of a 1-D float32 array of zeros and ones, exact below 2^24:
+    products with triangular matrices of ones, within rows of ``_ROW`` and then, the same
+    way, over the rows' totals."""
+    n = ones.shape[0]
+    exact = dict(precision=jax.lax.Precision.HIGHEST, preferred_element_type=jnp.float32)
+    if n <= _ROW:
+        return jnp.matmul(ones, np.triu(np.ones((n, n), np.float32)), **exact)
+    rows = -(-n // _ROW)
+    blocks = jnp.pad(ones, (0, rows * _ROW - n)).reshape(rows, _ROW)
+    within = jnp.matmul(blocks, np.triu(np.ones((_ROW, _ROW), np.float32)), **exact)
+    totals = within[:, -1]
+    before = _running_count(totals) - totals
+    return (within + before[:, None]).reshape(-1)[:n]
 
 
 def _robust_loop(x_m, z_m, eps, rm1, opts: RootOptions):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import operator
 from typing import Any
 
 import jax
@@ -30,7 +31,6 @@ def status_word(code: int) -> str:
     return Status(int(code)).word
 
 
-@jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class Solution:
     """Tension of a suspended elastic cable, one entry per cable (arrays broadcast together).
@@ -88,3 +88,28 @@ class Solution:
     def beta(self) -> Array:
         """``asinh((Fz - w L) / Fx) = chi - psi`` (15.6): slope parameter at the O end."""
         return self.chi - self.psi
+
+
+_FIELDS = tuple(field.name for field in dataclasses.fields(Solution))
+_KEYS = tuple(jax.tree_util.GetAttrKey(name) for name in _FIELDS)
+_leaves = operator.attrgetter(*_FIELDS)
+
+
+def _flatten(solution: Solution):
+    return _leaves(solution), None
+
+
+def _flatten_with_keys(solution: Solution):
+    return tuple(zip(_KEYS, _leaves(solution), strict=True)), None
+
+
+def _unflatten(_, leaves) -> Solution:
+    # Every jitted call returning a Solution builds one. A frozen dataclass's __init__ sets
+    # each field through object.__setattr__ (2.5 us for seven fields, a tenth of an 8-cable
+    # solve); filling the instance's dict directly takes 0.9 us.
+    solution = object.__new__(Solution)
+    solution.__dict__.update(zip(_FIELDS, leaves, strict=False))
+    return solution
+
+
+jax.tree_util.register_pytree_with_keys(Solution, _flatten_with_keys, _unflatten, _flatten)

@@ -119,6 +119,20 @@ def test_first_true_is_nonzero_with_a_static_size(mask, size):
     np.testing.assert_array_equal(index, expected)
 
 
+@pytest.mark.parametrize("n", [64, 2048, 4097, 70_000])
+def test_first_true_on_long_masks(n):
+    """Rows of 64, then rows of rows: two and three levels of the blocked running count,
+    and counts beyond one block's products."""
+    rng = np.random.default_rng(n)
+    for density, size in ((0.02, n // 8), (0.5, n), (1.0, n // 2)):
+        mask = rng.random(n) < density
+        index = np.asarray(jax.jit(_first_true, static_argnums=1)(jnp.asarray(mask), size))
+        expected = np.full(size, n)
+        hits = np.nonzero(mask)[0][:size]
+        expected[: len(hits)] = hits
+        np.testing.assert_array_equal(index, expected)
+
+
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_frexp_and_rough_log_on_positive_normal_numbers(dtype):
     info = np.finfo(dtype)
