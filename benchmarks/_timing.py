@@ -17,6 +17,17 @@ import time
 from collections.abc import Callable
 
 ONE_CORE_XLA = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+#: XLA's CPU code uses 256-bit vectors by default; on AVX-512 machines this asks for 512.
+WIDE_VECTORS_XLA = "--xla_cpu_prefer_vector_width=512"
+
+
+def has_avx512() -> bool:
+    """True if this CPU has AVX-512F (from /proc/cpuinfo; False where that is unreadable)."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            return any(line.startswith("flags") and " avx512f" in line for line in fh)
+    except OSError:
+        return False
 
 
 def setup(one_core: bool = True, x64: bool = True, devices: int | None = None) -> None:
@@ -58,18 +69,23 @@ def median_time(fn: Callable[[], object], repeats: int = 5, warmup: int = 3) -> 
     return statistics.median(times)
 
 
-def interleaved_medians(fns: dict[str, Callable[[], object]], rounds: int) -> dict[str, float]:
+def interleaved_medians(
+    fns: dict[str, Callable[[], object]], rounds: int, per_round: int = 3
+) -> dict[str, float]:
     """Median wall time in seconds of each ``fn()`` over ``rounds`` rounds that call every
-    function once in turn (after one warm-up call each), so that a machine whose speed
-    drifts during the run slows all of them alike and their ratios stay meaningful."""
-    for fn in fns.values():
-        block(fn())
+    function in turn, so that a machine whose speed drifts during the run slows all of them
+    alike and their ratios stay meaningful. In each round a function is called once untimed
+    and then timed ``per_round`` times: each is measured warm, as a loop calling only it
+    would run (the first call after another method's is up to 20 % slower here, its data
+    and code evicted from the caches)."""
     times: dict[str, list[float]] = {name: [] for name in fns}
     for _ in range(max(1, rounds)):
         for name, fn in fns.items():
-            start = time.perf_counter()
             block(fn())
-            times[name].append(time.perf_counter() - start)
+            for _ in range(per_round):
+                start = time.perf_counter()
+                block(fn())
+                times[name].append(time.perf_counter() - start)
     return {name: statistics.median(t) for name, t in times.items()}
 
 

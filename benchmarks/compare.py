@@ -40,10 +40,11 @@ def _parse(argv):
     p.add_argument("--all-cores", action="store_true", help="do not pin to one core")
     p.add_argument("--skip", default="", help="comma list of peers to skip: numba,moorpy,fsolve")
     p.add_argument("--out", default=os.path.join(_common.RESULTS, "compare.md"))
-    # Internal: the latency line in a process of its own (JAX's CPU dispatch mode is fixed
-    # when its backend starts).
+    # Internal: parts measured in a process of their own (JAX's CPU dispatch mode and XLA's
+    # flags are fixed when its backend starts).
     p.add_argument("--latency-only", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--synchronous", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--head-to-head-only", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.quick:
         a.repeats = a.rounds = 1
@@ -204,7 +205,6 @@ def _realtime(args) -> dict[str, float]:
     jitted calls: ``x + 1.0`` on one 8-vector, and the same work on solve's 7 input arrays
     returning 7 or 2 arrays (JAX's dispatch costs per array)."""
     import jax
-    import numpy as np
 
     import jaxcable as jc
 
@@ -216,32 +216,32 @@ def _realtime(args) -> dict[str, float]:
     leaves = [*geo, *jax.tree.leaves(cab)]
     trivial_io = jax.jit(lambda *a: tuple(v + 1.0 for v in a))
     trivial_io2 = jax.jit(lambda *a: (sum(a), a[0] * a[1]))
-    calls = 200 if args.quick else 3000
-
-    def latency(fn):
-        return float(np.median(_timing.per_call_times(lambda i: fn(), calls, warmup=20)))
-
-    return {
-        "whole": latency(lambda: solve(*geo, cab)),
-        "forces": latency(lambda: forces(*geo, cab)),
-        "whole, cable fixed": latency(lambda: solve_fixed(*geo)),
-        "forces, cable fixed": latency(lambda: forces_fixed(*geo)),
-        "trivial": latency(lambda: trivial(geo[0])),
-        "trivial, 7 in 7 out": latency(lambda: trivial_io(*leaves)),
-        "trivial, 7 in 2 out": latency(lambda: trivial_io2(*leaves)),
+    geo0 = geo[0]
+    fns = {
+        "whole": lambda: solve(*geo, cab),
+        "forces": lambda: forces(*geo, cab),
+        "whole, cable fixed": lambda: solve_fixed(*geo),
+        "forces, cable fixed": lambda: forces_fixed(*geo),
+        "trivial": lambda: trivial(geo0),
+        "trivial, 7 in 7 out": lambda: trivial_io(*leaves),
+        "trivial, 7 in 2 out": lambda: trivial_io2(*leaves),
     }
+    # In alternation, so that the machine's drifts slow every call alike.
+    return _timing.interleaved_medians(fns, 2 if args.quick else 10, 100 if args.quick else 300)
 
 
-def _realtime_synchronous(args):
-    """:func:`_realtime` in a new process whose JAX runs CPU computations on the calling
-    thread (``jax_cpu_enable_async_dispatch=False``), or None if that process fails."""
+def _in_subprocess(args, flags: list[str], xla_flags: str = ""):
+    """The JSON that ``compare.py <flags>`` prints on its last line, run in a new process
+    (with ``xla_flags`` added to ``XLA_FLAGS``), or None if that process fails."""
     import json
     import subprocess
 
-    command = [sys.executable, os.path.abspath(__file__), "--latency-only", "--synchronous"]
-    command += ["--seed", str(args.seed)] + (["--quick"] if args.quick else [])
-    command += ["--all-cores"] if args.all_cores else []
-    run = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    command = [sys.executable, os.path.abspath(__file__), *flags, "--seed", str(args.seed)]
+    command += ["--n", str(args.n), "--rounds", str(args.rounds), "--skip", args.skip]
+    command += (["--quick"] if args.quick else []) + (["--all-cores"] if args.all_cores else [])
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} {xla_flags}".strip()
+    run = subprocess.run(command, capture_output=True, text=True, timeout=1200, env=env)
     if run.returncode != 0:
         print(run.stderr[-2000:], file=sys.stderr)
         return None
@@ -277,10 +277,14 @@ def main(argv=None) -> str:
         import jax
 
         jax.config.update("jax_cpu_enable_async_dispatch", False)
-    if args.latency_only:
+    if args.latency_only or args.head_to_head_only:
         import json
 
-        print(json.dumps(_realtime(args)))
+        if args.latency_only:
+            print(json.dumps(_realtime(args)))
+        else:
+            sets = _common.chapter_and_hard(args.n, args.seed)
+            print(json.dumps({name: _head_to_head(s, args) for name, s in sets.items()}))
         return ""
     import numpy as np
 
@@ -311,8 +315,11 @@ def main(argv=None) -> str:
             rows.append([name, _timing.fmt_time(t), f"{t / base[0]:.3g}x", *errs])
         rows_by_set[set_name] = (rows, int(np.isnan(ref_fx).sum()), _head_to_head(s, args))
 
+    wide = None
+    if _timing.has_avx512() and all(duel for *_, duel in rows_by_set.values()):
+        wide = _in_subprocess(args, ["--head-to-head-only"], _timing.WIDE_VECTORS_XLA)
     latencies = {"JAX's default (asynchronous)": _realtime(args)}
-    synchronous = _realtime_synchronous(args)
+    synchronous = _in_subprocess(args, ["--latency-only", "--synchronous"])
     if synchronous is not None:
         latencies["synchronous (`jax_cpu_enable_async_dispatch=False`)"] = synchronous
     header = [
@@ -347,20 +354,37 @@ def main(argv=None) -> str:
         if missing:
             parts.append(f"\n{missing} cables had no mpmath reference and are left out.")
         if duel:
-            numba = duel.pop("Algorithm 1, numba @njit scalar loop")
-            ratios = "; ".join(
-                f"{name}: {_timing.fmt_time(t)}, **{t / numba:.2f}x** numba's"
-                for name, t in duel.items()
-            )
-            parts += [
-                "",
-                f"Head to head, the three timed in alternation ({args.rounds} rounds, medians; "
-                f"the target is <= 0.25x): numba's Algorithm 1 {_timing.fmt_time(numba)}; "
-                f"{ratios}.",
-            ]
+            duels = {"JAX's default flags": duel}
+            if wide and wide.get(set_name):
+                duels[f"`XLA_FLAGS={_timing.WIDE_VECTORS_XLA}`"] = wide[set_name]
+            parts += ["", _head_to_head_text(duels, args.rounds)]
     parts += ["", "## Real-time latency", "", _latency_text(latencies)]
     text = "\n".join(parts) + "\n"
     return _timing.emit(text, args.out)
+
+
+def _head_to_head_text(duels: dict[str, dict[str, float]], rounds: int) -> str:
+    """The target's ratio to numba, a row per XLA configuration."""
+    fmt = _timing.fmt_time
+    numba_name = "Algorithm 1, numba @njit scalar loop"
+    rows = []
+    for config, times in duels.items():
+        numba = times[numba_name]
+        ours = {name: t for name, t in times.items() if name != numba_name}
+        ratios = [f"{fmt(t)} (**{t / numba:.2f}x**)" for t in ours.values()]
+        rows.append([config, fmt(numba), *ratios])
+    header = ["XLA", "numba's Algorithm 1", *(n.replace(", batched, float64", "") for n in ours)]
+    text = (
+        f"Head to head, timed in alternation ({rounds} rounds; in each, every method is called "
+        "once untimed and then timed 3 times; medians), batched float64, and in bold the ratio "
+        "to numba (the target is <= 0.25x)."
+    )
+    if len(duels) > 1:
+        text += (
+            " XLA's CPU code uses 256-bit vectors by default; on this AVX-512 machine the "
+            "second row asks for 512 (measured in a process of its own; same bits)."
+        )
+    return "\n".join([text, "", _timing.markdown_table(header, rows)])
 
 
 def _latency_text(latencies: dict[str, dict[str, float]]) -> str:

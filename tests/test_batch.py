@@ -124,3 +124,42 @@ def test_batch_mesh():
     assert mesh.axis_names == ("batch",) and mesh.devices.size == len(jax.devices())
     with pytest.raises(ValueError):
         batch_mesh([])
+
+
+_WIDE_VECTORS = textwrap.dedent(
+    """
+    import sys
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+    import jaxcable as jc
+    sets = jc.testsets.all_sets(300, 5)
+    cat = {k: np.concatenate([getattr(s, k) for s in sets.values()]) for k in jc.testsets.STEEL}
+    geo = [np.concatenate([getattr(s, k) for s in sets.values()]) for k in ("x", "z", "L")]
+    sol = jc.solve(*geo, jc.Cable(**cat))
+    np.savez(sys.argv[1], **{f: np.asarray(getattr(sol, f)) for f in sys.argv[2:]})
+    """
+)
+
+
+def test_wide_vectors_give_the_same_bits(tmp_path):
+    """The README's tip for AVX-512 CPUs, XLA_FLAGS=--xla_cpu_prefer_vector_width=512, only
+    changes the speed: a chunked mixed batch solves to the same bits as with JAX's default
+    flags (on a CPU without AVX-512 the flag has nothing to change)."""
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_cpu_prefer_vector_width=512").strip()
+    out = tmp_path / "wide.npz"
+    run = subprocess.run(
+        [sys.executable, "-c", _WIDE_VECTORS, str(out), *FIELDS],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    wide = np.load(out)
+    geo, cable = _mixed_set(300, 5)  # the snippet's batch
+    assert len(geo["x"]) > jc._root.CHUNK
+    here = _solve_jit(geo["x"], geo["z"], geo["L"], cable)
+    for field in FIELDS:
+        np.testing.assert_array_equal(wide[field], np.asarray(getattr(here, field)), err_msg=field)
