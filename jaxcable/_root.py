@@ -346,10 +346,10 @@ def _second_in_groups(second, moving, state: _State, halley, params) -> _State:
     on the lanes ``moving`` of a 1-D array, gathered ``len // SECOND_GROUP`` at a time.
 
     Most lanes are final after the first update (98.5 % of the chapter's set), so one
-    group usually holds all the others; computed on the whole array, the second update
-    was a quarter of the chapter's set's solve, and the solve now costs about 9 % less
-    (the hard set, 27 % of its lanes moving, about the same). Each lane's arithmetic is
-    the same as in place, and so are its bits.
+    group usually holds all the others. Computed on the whole array, the second update
+    was a quarter of the chapter's set's solve; gathered, that solve measured about 9 %
+    faster (the hard set, a fifth of its lanes moving, about the same). Each lane's
+    arithmetic is the same as in place, and so are its bits.
     """
     n = state.y.shape[0]
     size = _group_size(n, SECOND_GROUP)

@@ -104,9 +104,9 @@ def _flatten_with_keys(solution: Solution):
 
 
 def _unflatten(_, leaves) -> Solution:
-    # Every jitted call returning a Solution builds one. A frozen dataclass's __init__ sets
-    # each field through object.__setattr__ (2.5 us for seven fields, a tenth of an 8-cable
-    # solve); filling the instance's dict directly takes 0.9 us.
+    # Every jitted call returning a Solution builds one. Through a frozen dataclass's
+    # __init__, which sets each field by object.__setattr__, unflattening took 2.5 us (a
+    # tenth of an 8-cable solve); filling the instance's dict directly, 1.1 us.
     solution = object.__new__(Solution)
     solution.__dict__.update(zip(_FIELDS, leaves, strict=False))
     return solution
