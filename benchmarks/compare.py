@@ -9,6 +9,7 @@ on (15.1), MoorPy's catenary. Also the cost of ``value_and_grad`` over the batch
 
     python benchmarks/compare.py --n 10000            # one core (default), a few minutes
     python benchmarks/compare.py --n 50 --quick       # smoke test
+    python benchmarks/compare.py --head-to-head-only  # only the ratio to numba, as JSON
 
 Writes ``benchmarks/results/compare.md`` (``--out``).
 """
@@ -40,11 +41,13 @@ def _parse(argv):
     p.add_argument("--all-cores", action="store_true", help="do not pin to one core")
     p.add_argument("--skip", default="", help="comma list of peers to skip: numba,moorpy,fsolve")
     p.add_argument("--out", default=os.path.join(_common.RESULTS, "compare.md"))
-    # Internal: parts measured in a process of their own (JAX's CPU dispatch mode and XLA's
-    # flags are fixed when its backend starts).
-    p.add_argument("--latency-only", action="store_true", help=argparse.SUPPRESS)
-    p.add_argument("--synchronous", action="store_true", help=argparse.SUPPRESS)
-    p.add_argument("--head-to-head-only", action="store_true", help=argparse.SUPPRESS)
+    # Parts measured in a process of their own (JAX's CPU dispatch mode and XLA's flags are
+    # fixed when its backend starts); they print JSON and write no file.
+    p.add_argument("--latency-only", action="store_true", help="only the 8-cable latencies")
+    p.add_argument("--synchronous", action="store_true", help="synchronous CPU dispatch")
+    p.add_argument(
+        "--head-to-head-only", action="store_true", help="only the alternated timing vs numba"
+    )
     a = p.parse_args(argv)
     if a.quick:
         a.repeats = a.rounds = 1
