@@ -118,8 +118,8 @@ def bracketed_root(
     ``g''`` nearly vanishes); without it the plain step ``d`` when ``|d| <= tol y``. With
     the curvature, the other lanes (``max_iter >= 2``) take Halley's step
     ``d / (1 - c d)`` as a second straight-line update, evaluated with its curvature and
-    accepted by the same test (with ``regroup``, on those lanes only: see
-    :func:`_second_in_groups`). Only lanes still pending enter the ``while_loop``, whose
+    accepted by the same test (with ``regroup``, on those lanes only, gathered by
+    :func:`_over_groups`). Only lanes still pending enter the ``while_loop``, whose
     first step is again Halley's (no pass runs when none is pending); with ``regroup``,
     in 1-D arrays they are gathered into groups first (see
     :func:`_in_groups`), so a few slow lanes do not keep the whole array iterating (it
@@ -146,7 +146,17 @@ def bracketed_root(
         moving = ~state.done & (halley > lo) & (halley < hi)
         second = partial(_second_update, evaluate, tol=tol, trust_residual=trust_residual)
         if regroup and _groupable(y0):
-            state = _second_in_groups(second, moving, state, halley, params)
+            # Most lanes are final after the first update (98.5 % of the chapter's set), so
+            # one group usually holds the others. Computed on the whole array this update
+            # was a quarter of the chapter's set's solve; gathered, that solve measured
+            # about 9 % faster (the hard set, a fifth of its lanes moving, about the same).
+            state = _over_groups(
+                lambda valid, group, lanes: second(valid, group, *lanes),
+                moving,
+                state,
+                (halley, params),
+                SECOND_GROUP,
+            )
         else:
             state = second(moving, state, halley, params)
     options = dict(
@@ -322,45 +332,38 @@ def _in_groups(iterate, state: _State, params, max_iter: int) -> _State:
 
     A ``while_loop`` over an array runs until its slowest lane stops, and every pass costs
     the whole array. Here the pending lanes of a 1-D array (a chunk of
-    :func:`_in_chunks`) are gathered ``len // GROUP`` at a time (a static size: unused
-    slots are marked done), iterated, and scattered back, until none is pending; with a
-    good guess one group holds them all. Other shapes (scalars under ``vmap``, short
-    arrays) iterate in place.
+    :func:`_in_chunks`) are gathered ``len // GROUP`` at a time (:func:`_over_groups`;
+    unused slots are marked done) and iterated until each has stopped; with a good guess
+    one group holds them all. Other shapes (scalars under ``vmap``, short arrays) iterate
+    in place.
     """
     if not _groupable(state.y):
         return iterate(state, params)
-    n = state.y.shape[0]
-    size = _group_size(n, GROUP)
 
-    def one_group(s):
-        index = _first_true(_pending(s, max_iter), size)
-        group = _gather(s, index)
-        group = iterate(group._replace(done=group.done | (index >= n)), _gather(params, index))
-        return _scatter(s, index, group)
+    def iterate_group(valid, group, group_params):
+        return iterate(group._replace(done=group.done | ~valid), group_params)
 
-    return jax.lax.while_loop(lambda s: jnp.any(_pending(s, max_iter)), one_group, state)
+    return _over_groups(iterate_group, _pending(state, max_iter), state, params, GROUP)
 
 
-def _second_in_groups(second, moving, state: _State, halley, params) -> _State:
-    """``second(moving, state, halley, params)`` (:func:`_second_update`) computed only
-    on the lanes ``moving`` of a 1-D array, gathered ``len // SECOND_GROUP`` at a time.
-
-    Most lanes are final after the first update (98.5 % of the chapter's set), so one
-    group usually holds all the others. Computed on the whole array, the second update
-    was a quarter of the chapter's set's solve; gathered, that solve measured about 9 %
-    faster (the hard set, a fifth of its lanes moving, about the same). Each lane's
-    arithmetic is the same as in place, and so are its bits.
+def _over_groups(update, todo, state: _State, lanes, fraction: int) -> _State:
+    """``update(valid, group, group_lanes)`` on the lanes ``todo`` of a 1-D ``state``,
+    gathered ``len // fraction`` at a time (a static size) with their ``lanes`` (a pytree
+    of arrays shaped like ``state.y``), and scattered back; ``valid`` marks the slots that
+    hold a lane (the others are padding, dropped). Passes run until every lane of ``todo``
+    has been in a group (none when ``todo`` is empty). Each lane's arithmetic is the same
+    as when ``update`` runs on the whole array, and so are its bits.
     """
     n = state.y.shape[0]
-    size = _group_size(n, SECOND_GROUP)
+    size = _group_size(n, fraction)
 
     def one_group(carry):
         s, todo = carry
         index = _first_true(todo, size)
-        group = second(index < n, _gather(s, index), _gather(halley, index), _gather(params, index))
+        group = update(index < n, _gather(s, index), _gather(lanes, index))
         return _scatter(s, index, group), todo.at[index].set(False, mode="drop")
 
-    return jax.lax.while_loop(lambda c: jnp.any(c[1]), one_group, (state, moving))[0]
+    return jax.lax.while_loop(lambda c: jnp.any(c[1]), one_group, (state, todo))[0]
 
 
 #: Row length of the blocked running count of :func:`_first_true`.
