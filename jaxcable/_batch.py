@@ -3,16 +3,19 @@
 :func:`~jaxcable.solve` on one array keeps every intermediate of the root loop alive for
 the whole batch (a few hundred bytes per cable), and ``vmap`` of a ``while_loop`` runs each
 lane until the slowest lane of the array is done. ``solve_batched`` bounds both: the batch
-is cut into chunks of one fixed size (the last one padded), so there is one compilation and
-the working memory is that of one chunk; each chunk is split over a 1-D device mesh with
-``jax.sharding`` and solved by ``jax.shard_map``, so every device runs its own loop on its
-own shard (no cross-device reduction in the loop condition). On CPU, start Python with
+is cut into chunks of one fixed size (the last one padded to a multiple of an eighth of a
+chunk), so the working memory is that of one chunk, and batches longer than a chunk share
+one compilation for the full chunks and at most eight for the last ones. Each chunk is
+split over a 1-D device mesh with ``jax.sharding`` and solved by ``jax.shard_map``, so
+every device runs its own loop on its own shard (no cross-device reduction in the loop
+condition). On CPU, start Python with
 ``XLA_FLAGS=--xla_force_host_platform_device_count=<cores>`` to get one device per core;
 on several GPUs or hosts the same code uses JAX's own (multi-host) runtime.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from functools import lru_cache
 from typing import Any
@@ -24,7 +27,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._cable import FIELDS, ArrayLike, Cable
 from ._root import RootOptions
-from ._solution import Solution, Status
+from ._solution import Solution, Status, solution_of_fields
 from ._solve import check_options, prepare_inputs, solve
 
 #: Name of the batch axis of the meshes built here.
@@ -32,15 +35,40 @@ BATCH_AXIS = "batch"
 
 _NAMES = ("x", "z", "L", *FIELDS)
 _FLOAT_FIELDS = ("Fx", "Fz", "Fz_O", "psi", "chi")
+# A plain int: comparing the status array with the IntEnum member cost about 3 us more.
+_INVALID = int(Status.INVALID_INPUT)
 
 
 def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
     """A 1-D :class:`jax.sharding.Mesh` named ``"batch"`` over ``devices``
     (default: every device of the default backend, ``jax.devices()``)."""
-    devices = list(jax.devices() if devices is None else devices)
+    devices = tuple(jax.devices() if devices is None else devices)
     if not devices:
         raise ValueError("batch_mesh: need at least one device")
+    return _mesh_over(devices)
+
+
+@lru_cache(maxsize=32)
+def _mesh_over(devices: tuple[jax.Device, ...]) -> Mesh:
+    # Cached: building a Mesh took about 20 us of a 1,000-cable solve_batched.
     return Mesh(np.array(devices), (BATCH_AXIS,))
+
+
+@lru_cache(maxsize=256)
+def _common_dtype(kinds: tuple, x64: bool) -> np.dtype:
+    # solve()'s dtype rule, jnp.result_type (about 20 us per call), cached on the input
+    # kinds: a dtype, or the Python type of a weakly typed scalar. x64 is in the key
+    # because the rule depends on jax_enable_x64.
+    return np.dtype(jnp.result_type(*kinds, float))
+
+
+def _dtype_kind(value: Any, host: np.ndarray) -> Any:
+    # Python scalars are weakly typed (np.asarray would make a Python float a float64 and
+    # promote float32 inputs); lists and tuples count as their arrays. The exact type is
+    # tested because np.float64 subclasses float but is strongly typed.
+    if type(value) in (bool, int, float, complex):
+        return type(value)
+    return host.dtype
 
 
 def shard_batch(array: ArrayLike, mesh: Mesh) -> jax.Array:
@@ -72,6 +100,31 @@ def _chunk_solver(mesh: Mesh, opts: tuple, scalar: tuple[bool, ...] = (False,) *
     return jax.jit(sharded, in_shardings=tuple(NamedSharding(mesh, p) for p in specs))
 
 
+def _broadcast_shape(arrays: Sequence[np.ndarray]) -> tuple[int, ...]:
+    # Usually every array has one shape or none (a scalar field); np.broadcast_shapes took
+    # 7 us to 11 us of a 1,000-cable call.
+    shapes = {a.shape for a in arrays} - {()}
+    return shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
+
+
+def _chunk_widths(n: int, chunk_size: int, n_dev: int) -> tuple[int, int]:
+    """Width of a full chunk, and the multiple that the last, partial chunk is padded to.
+
+    Both are multiples of ``n_dev``. A batch no wider than one chunk is one chunk of its
+    own width. The last chunk of a longer batch is padded to a multiple of an eighth of a
+    chunk, not to a whole chunk (which cost 31 % more lanes for 1e5 cables in 65,536-cable
+    chunks), at the price of at most eight more compilations per chunk width.
+    """
+    full = -(-max(1, min(chunk_size, n)) // n_dev) * n_dev
+    return full, -(-max(1, full // 8) // n_dev) * n_dev
+
+
+def _padded(values: np.ndarray, dtype: np.dtype, width: int) -> np.ndarray:
+    # Padding repeats the last cable, a valid one whenever the batch is valid.
+    values = np.asarray(values, dtype)
+    return values if values.size == width else np.pad(values, (0, width - values.size), "edge")
+
+
 def solve_batched(
     x: ArrayLike,
     z: ArrayLike,
@@ -88,9 +141,10 @@ def solve_batched(
     Computes exactly what ``solve(x, z, L, cable, **solve_opts)`` computes (same formulas,
     same per-cable results; eq. 15.8 solved per cable, forces by 15.4), but
 
-    * in chunks of ``chunk_size`` cables (the last chunk padded by repeating its last
-      cable), with one compilation for all chunks, so the working memory is that of one
-      chunk whatever the batch size;
+    * in chunks of ``chunk_size`` cables, the last chunk padded (by repeating its last
+      cable) to a multiple of ``chunk_size / 8``, so the working memory is that of one
+      chunk whatever the batch size, and the compilations are one for the full chunks and
+      at most eight for the last ones;
     * with each chunk split over a 1-D device mesh (``mesh``, or one built from
       ``devices``, default ``jax.devices()``) and solved with ``jax.shard_map``: each device
       iterates only until its own shard has converged.
@@ -127,73 +181,63 @@ def solve_batched(
         mesh = batch_mesh(devices)
     elif mesh.axis_names != (BATCH_AXIS,):
         raise ValueError(f"solve_batched: mesh must be 1-D with axis {BATCH_AXIS!r}")
-    n_dev = mesh.devices.size
 
     values = (x, z, L, cable.mu, cable.E, cable.A, cable.g)
     host = [np.asarray(v) for v in values]
-    shape = np.broadcast_shapes(*(h.shape for h in host))
-    # The dtype rule of solve(): Python scalars are weakly typed (np.asarray would make a
-    # Python float a float64 and promote float32 inputs); lists count as their arrays.
-    dtype = np.dtype(
-        jnp.result_type(
-            *(h if isinstance(v, (list, tuple)) else v for v, h in zip(values, host, strict=True)),
-            float,
-        )
-    )
-    n = int(np.prod(shape))
-    # Views, no copies: scalar fields stay one number in memory until sliced into a chunk.
-    flat = [np.broadcast_to(h, shape).reshape(-1) for h in host]
-
-    size = max(1, min(chunk_size, n))
-    size = -(-size // n_dev) * n_dev
+    shape = _broadcast_shape(host)
+    kinds = tuple(_dtype_kind(v, h) for v, h in zip(values, host, strict=True))
+    dtype = _common_dtype(kinds, bool(jax.config.jax_enable_x64))
+    n = math.prod(shape)
     # A one-cable batch is sharded like any other: the outputs need a batch axis.
     scalar = tuple(h.size == 1 and n > 1 for h in host)
-    fn = _chunk_solver(mesh, tuple(options._asdict().items()), scalar)
-    replicated = NamedSharding(mesh, PartitionSpec())
-    # One device copy per scalar field, shared by every chunk; None for sharded fields.
-    constants = [
-        jax.device_put(np.asarray(h.reshape(()), dtype), replicated) if s else None
+    # Views, no copies. Scalar fields stay one number: they go to the jitted call as NumPy
+    # scalars, which its in_shardings replicate (jax.device_put from Python cost about
+    # 60 us each).
+    flat = [
+        h.reshape(-1) if s or h.shape == shape else np.broadcast_to(h, shape).reshape(-1)
         for h, s in zip(host, scalar, strict=True)
     ]
+    constants = [np.asarray(f[0], dtype) if s else None for f, s in zip(flat, scalar, strict=True)]
+    full, tail_quantum = _chunk_widths(n, chunk_size, mesh.devices.size)
+    fn = _chunk_solver(mesh, tuple(options._asdict().items()), scalar)
     out = {k: np.empty(n, dtype) for k in _FLOAT_FIELDS}
     out["iterations"] = np.empty(n, np.int32)
     out["status"] = np.empty(n, np.int8)
 
-    def chunk(f, start, stop):
-        c = np.asarray(f[start:stop], dtype)
-        return np.pad(c, (0, size - (stop - start)), mode="edge") if stop - start < size else c
-
     def launch(start):
-        stop = min(start + size, n)
+        stop = min(start + full, n)
+        width = min(full, -(-(stop - start) // tail_quantum) * tail_quantum)
         args = [
-            chunk(f, start, stop) if c is None else c for f, c in zip(flat, constants, strict=True)
+            _padded(f[start:stop], dtype, width) if c is None else c
+            for f, c in zip(flat, constants, strict=True)
         ]
         return start, stop, fn(*args)
 
     def store(start, stop, sol):
-        for k in out:
-            out[k][start:stop] = np.asarray(getattr(sol, k))[: stop - start]
+        for k, o in out.items():
+            o[start:stop] = np.asarray(getattr(sol, k))[: stop - start]
 
     # Dispatch is asynchronous: launch the next chunk before copying the previous one back.
     pending = None
-    for start in range(0, n, size):
+    for start in range(0, n, full):
         current = launch(start)
         if pending is not None:
             store(*pending)
         pending = current
     if pending is not None:
         store(*pending)
-    bad = np.flatnonzero(out["status"] == Status.INVALID_INPUT)
+    bad = np.flatnonzero(out["status"] == _INVALID)
     if bad.size:
         # The jitted solve flagged invalid lanes; let solve()'s own eager checks name the
         # argument and value of the first one (no separate validation pass is needed).
         i = int(bad[0])
         try:
-            prepare_inputs("solve_batched", **{k: f[i] for k, f in zip(_NAMES, flat, strict=True)})
+            lane = {k: f[i if f.size == n else 0] for k, f in zip(_NAMES, flat, strict=True)}
+            prepare_inputs("solve_batched", **lane)
         except ValueError as err:
             where = np.unravel_index(i, shape) if shape else ()
             raise ValueError(f"{err} (at index {tuple(int(j) for j in where)})") from None
-    return Solution(**{k: v.reshape(shape) for k, v in out.items()})
+    return solution_of_fields({k: v.reshape(shape) for k, v in out.items()})
 
 
 __all__ = ["BATCH_AXIS", "batch_mesh", "shard_batch", "solve_batched"]

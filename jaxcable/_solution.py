@@ -103,13 +103,20 @@ def _flatten_with_keys(solution: Solution):
     return tuple(zip(_KEYS, _leaves(solution), strict=True)), None
 
 
-def _unflatten(_, leaves) -> Solution:
-    # Every jitted call returning a Solution builds one. Through a frozen dataclass's
-    # __init__, which sets each field by object.__setattr__, unflattening took 2.5 us (a
-    # tenth of an 8-cable solve); filling the instance's dict directly, 1.1 us.
+def solution_of_fields(fields: Any) -> Solution:
+    """A :class:`Solution` of ``fields``: a dict, or pairs, of exactly its seven fields.
+
+    Every jitted call returning a Solution builds one. Through a frozen dataclass's
+    __init__, which sets each field by object.__setattr__, that took 2.5 us (a tenth of an
+    8-cable solve); filling the instance's dict directly, 1.1 us.
+    """
     solution = object.__new__(Solution)
-    solution.__dict__.update(zip(_FIELDS, leaves, strict=False))
+    solution.__dict__.update(fields)
     return solution
+
+
+def _unflatten(_, leaves) -> Solution:
+    return solution_of_fields(zip(_FIELDS, leaves, strict=False))
 
 
 jax.tree_util.register_pytree_with_keys(Solution, _flatten_with_keys, _unflatten, _flatten)

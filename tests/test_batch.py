@@ -52,6 +52,64 @@ def test_round_trip_and_shape():
     np.testing.assert_allclose(np.asarray(zb), z, rtol=1e-9, atol=1e-12)
 
 
+def test_last_chunk_padded_to_an_eighth_of_a_chunk(monkeypatch):
+    # 2 full chunks of 64 and 10 cables left: the last chunk is 16 wide (a multiple of
+    # 64 / 8), not 64, and the results are still those of the unchunked solve.
+    import jaxcable._batch as batch
+
+    widths = []
+    real = batch._chunk_solver
+
+    def spy(*key):
+        fn = real(*key)
+        return lambda *args: widths.append(args[0].shape) or fn(*args)
+
+    monkeypatch.setattr(batch, "_chunk_solver", spy)
+    geo, cable = _mixed_set()
+    n = 2 * 64 + 10
+    args = (geo["x"][:n], geo["z"][:n], geo["L"][:n])
+    sol = solve_batched(*args, jax.tree.map(lambda a: a[:n], cable), chunk_size=64)
+    assert widths == [(64,), (64,), (16,)]
+    whole = _solve_jit(*args, jax.tree.map(lambda a: a[:n], cable))
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(sol, name), np.asarray(getattr(whole, name)))
+
+
+@pytest.mark.parametrize(
+    ("n", "chunk_size", "n_dev"),
+    [(1, 65_536, 1), (7, 65_536, 2), (1000, 65_536, 1), (10**6, 65_536, 3), (130, 64, 2)],
+)
+def test_chunk_widths(n, chunk_size, n_dev):
+    from jaxcable._batch import _chunk_widths
+
+    full, quantum = _chunk_widths(n, chunk_size, n_dev)
+    assert full % n_dev == 0 and quantum % n_dev == 0
+    assert min(n, chunk_size) <= full < min(n, chunk_size) + n_dev
+    assert 1 <= quantum <= max(n_dev, full // 8 + n_dev)
+    tail = n % full or full
+    width = min(full, -(-tail // quantum) * quantum)
+    assert tail <= width < tail + quantum
+
+
+def test_broadcast_shapes_and_python_scalars_follow_solve():
+    # Shapes broadcast as in solve(); Python floats are weakly typed (float32 stays
+    # float32); lists count as their arrays.
+    s = jc.testsets.paper_set(12, seed=4)
+    x = s.x[:12].reshape(4, 3)[:, :1].astype(np.float32)  # (4, 1)
+    z = list(s.z[:3].astype(np.float32))  # (3,) as a list of NumPy float32
+    L = s.L[:12].reshape(4, 3).astype(np.float32) * 1.5
+    cable = jc.Cable(0.079, 100e9, 4e-6 * float(np.pi))
+    sol = solve_batched(x, z, L, cable)
+    ref = jc.solve(x, np.asarray(z), L, cable)
+    assert sol.Fx.shape == (4, 3) and sol.Fx.dtype == np.float32 == ref.Fx.dtype
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(sol, name), np.asarray(getattr(ref, name)))
+    # A NumPy float64 is strongly typed, though a subclass of float: it promotes.
+    cable64 = jc.Cable(0.079, 100e9, 4e-6 * float(np.pi), np.float64(9.81))
+    sol = solve_batched(x, z, L, cable64)
+    assert sol.Fx.dtype == np.float64 == jc.solve(x, np.asarray(z), L, cable64).Fx.dtype
+
+
 def test_float32_follows_inputs():
     s = jc.testsets.paper_set(50, seed=1)
     f32 = [a.astype(np.float32) for a in (s.x, s.z, s.L, s.mu, s.E, s.A)]
@@ -70,6 +128,8 @@ def test_options_and_errors():
     bad[13] = -1.0
     with pytest.raises(ValueError, match=r"x must be finite and > 0.*\(at index \(13,\)\)"):
         solve_batched(bad, s.z, s.L, s.cable, chunk_size=8)
+    with pytest.raises(ValueError, match=r"E must be finite and > 0.*\(at index \(0,\)\)"):
+        solve_batched(s.x, s.z, s.L, jc.Cable(0.079, -1.0, 1e-5), chunk_size=8)
     with pytest.raises(ValueError, match="chunk_size"):
         solve_batched(s.x, s.z, s.L, s.cable, chunk_size=0)
     with pytest.raises(ValueError, match="method"):
