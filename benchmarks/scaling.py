@@ -1,7 +1,8 @@
 """Cost per cable from 1e3 to 1e7 cables, peak memory, and sharding over devices.
 
 * ``jaxcable.solve_batched`` (float64, one core, default chunk size) on the chapter's set
-  tiled to n cables, for n = 1e3 ... ``--max-n``: time per cable.
+  tiled to n cables, for n = 1e3 ... ``--max-n``: time per cable (median of at least
+  0.1 s of calls), beside unchunked ``jax.jit(solve)`` on the same NumPy input up to 1e6.
 * Peak resident memory (``ru_maxrss``, in a fresh subprocess) of ``solve_batched`` on
   ``--max-n`` cables, against unchunked ``jax.jit(solve)`` on ``--max-n / 10`` cables and
   the inputs/outputs themselves.
@@ -49,11 +50,13 @@ def _child(kind: str, n: int, repeats: int) -> dict:
 
     x, z, L, steel = _inputs(n)
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    # At least about 0.1 s of timed calls per size: 3 calls of 0.2 ms measure only noise.
+    repeats = max(repeats, min(1000, 10**5 // n))
     if kind == "unchunked":
         f = jax.jit(jc.solve)
         t = _timing.median_time(lambda: f(x, z, L, steel), repeats, warmup=1)
     else:
-        t = _timing.median_time(lambda: jc.solve_batched(x, z, L, steel), repeats, warmup=1)
+        t = _timing.median_time(lambda: jc.solve_batched(x, z, L, steel), repeats, warmup=3)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {
         "kind": kind,
@@ -109,7 +112,17 @@ def main(argv=None) -> str:
     rows = []
     for n in sizes:
         r = _spawn("chunked", n, reps if n < 10**6 else 1)
-        rows.append([f"{n:.0e}", _timing.fmt_time(r["per_cable"]), f"{1 / r['per_cable']:.3g}"])
+        # The unchunked jitted solve on the same NumPy input, for reference: what the
+        # call's fixed cost is at small n, and what chunking saves at large n.
+        ref = _spawn("unchunked", n, reps) if n <= min(max_n, 10**6) and not a.quick else None
+        rows.append(
+            [
+                f"{n:.0e}",
+                _timing.fmt_time(r["per_cable"]),
+                f"{1 / r['per_cable']:.3g}",
+                _timing.fmt_time(ref["per_cable"]) if ref else "",
+            ]
+        )
     mem_rows = []
     io_bytes = 3 * 8 + 5 * 8 + 4 + 1 + 1  # x, z, L in; 5 float64, int32, bool, int8 out
     for kind, n in (("chunked", max_n), ("unchunked", max(1, max_n // 10))):
@@ -142,7 +155,9 @@ def main(argv=None) -> str:
                 "steel, float64, `jaxcable.solve_batched` with the default chunk size (65,536), "
                 "subprocess per measurement, one core unless stated.",
                 "",
-                _timing.markdown_table(["cables", "time per cable", "cables/s"], rows),
+                _timing.markdown_table(
+                    ["cables", "time per cable", "cables/s", "jax.jit(solve), unchunked"], rows
+                ),
                 "",
                 "Peak resident memory (`ru_maxrss`, MiB) of one solve, in a fresh process:",
                 "",
