@@ -149,6 +149,10 @@ def solve_batched(
       ``devices``, default ``jax.devices()``) and solved with ``jax.shard_map``: each device
       iterates only until its own shard has converged.
 
+    Each call costs about 0.1 ms beyond the solve (checks, chunking, copying the results
+    into host arrays): a loop over batches of a few thousand cables that stay on the device
+    is better served by ``jax.jit(solve)``.
+
     Arguments:
         x, z, L: end position (m, z up) and unstrained length (m); any shapes that
             broadcast with each other and with the ``cable`` fields.
