@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 
 from ._elementary import log_rough as log
+from ._elementary import stored
 
 #: Basis constants of eq. (15.14): power basis a (k - 1)^b, and acosh basis a acosh(k).
 BASES = {"power": (2.120, 0.413), "acosh": (1.666, None)}
@@ -228,7 +229,9 @@ def narrowed_guess(x_m, z_m, eps, rm1, basis: str = "power"):
     k, k_minus_1, excess_times = _cancelling(*theta)
     k_minus_1 = jnp.where(k_minus_1 > NARROW_K_MINUS_1, k_minus_1, 0.0)
     cancelling = narrowed((k, k_minus_1, excess_times))
-    narrow = robust_guess(*narrowed(theta), basis, cancelling).astype(x_m.dtype)
+    # Stored: the box test and the lax.cond below both read it, and XLA would otherwise
+    # compute the guess inside each (the guess measured 30 ns per cable instead of 20 ns).
+    narrow = stored(robust_guess(*narrowed(theta), basis, cancelling)).astype(x_m.dtype)
     fits = (x_m >= NARROW_X_M) & (eps >= NARROW_EPS[0]) & (eps <= NARROW_EPS[1])
     fits &= jnp.isfinite(narrow) & (narrow > 0)
 
