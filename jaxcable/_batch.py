@@ -65,9 +65,12 @@ def _common_dtype(kinds: tuple, x64: bool) -> np.dtype:
 def _dtype_kind(value: Any, host: np.ndarray) -> Any:
     # Python scalars are weakly typed (np.asarray would make a Python float a float64 and
     # promote float32 inputs); lists and tuples count as their arrays. The exact type is
-    # tested because np.float64 subclasses float but is strongly typed.
+    # tested because np.float64 subclasses float but is strongly typed. A weakly typed
+    # jax.Array (jnp.asarray(9.81)) promotes like the Python scalar of its kind.
     if type(value) in (bool, int, float, complex):
         return type(value)
+    if getattr(value, "weak_type", False):
+        return {"b": bool, "i": int, "u": int, "f": float, "c": complex}[host.dtype.kind]
     return host.dtype
 
 

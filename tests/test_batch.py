@@ -104,6 +104,10 @@ def test_broadcast_shapes_and_python_scalars_follow_solve():
     assert sol.Fx.shape == (4, 3) and sol.Fx.dtype == np.float32 == ref.Fx.dtype
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(sol, name), np.asarray(getattr(ref, name)))
+    # So is a weakly typed jax.Array.
+    weak = jc.Cable(0.079, 100e9, 4e-6 * float(np.pi), jnp.asarray(9.81))
+    assert solve_batched(x, z, L, weak).Fx.dtype == np.float32
+    assert jc.solve(x, np.asarray(z), L, weak).Fx.dtype == np.float32
     # A NumPy float64 is strongly typed, though a subclass of float: it promotes.
     cable64 = jc.Cable(0.079, 100e9, 4e-6 * float(np.pi), np.float64(9.81))
     sol = solve_batched(x, z, L, cable64)
