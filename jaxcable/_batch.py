@@ -103,13 +103,6 @@ def _chunk_solver(mesh: Mesh, opts: tuple, scalar: tuple[bool, ...] = (False,) *
     return jax.jit(sharded, in_shardings=tuple(NamedSharding(mesh, p) for p in specs))
 
 
-def _broadcast_shape(arrays: Sequence[np.ndarray]) -> tuple[int, ...]:
-    # Usually every array has one shape or none (a scalar field); np.broadcast_shapes took
-    # 7 us to 11 us of a 1,000-cable call.
-    shapes = {a.shape for a in arrays} - {()}
-    return shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
-
-
 def _chunk_widths(n: int, chunk_size: int, n_dev: int) -> tuple[int, int]:
     """Width of a full chunk, and the multiple that the last, partial chunk is padded to.
 
@@ -191,7 +184,8 @@ def solve_batched(
 
     values = (x, z, L, cable.mu, cable.E, cable.A, cable.g)
     host = [np.asarray(v) for v in values]
-    shape = _broadcast_shape(host)
+    # np.broadcast, not np.broadcast_shapes: the same rule in C (0.9 us, against 3.5 us).
+    shape = np.broadcast(*host).shape
     kinds = tuple(_dtype_kind(v, h) for v, h in zip(values, host, strict=True))
     dtype = _common_dtype(kinds, bool(jax.config.jax_enable_x64))
     n = math.prod(shape)
