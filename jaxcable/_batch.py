@@ -103,16 +103,19 @@ def _chunk_solver(mesh: Mesh, opts: tuple, scalar: tuple[bool, ...] = (False,) *
     return jax.jit(sharded, in_shardings=tuple(NamedSharding(mesh, p) for p in specs))
 
 
-def _chunk_widths(n: int, chunk_size: int, n_dev: int) -> tuple[int, int]:
-    """Width of a full chunk, and the multiple that the last, partial chunk is padded to.
+def _chunks(n: int, chunk_size: int, n_dev: int) -> list[tuple[int, int, int]]:
+    """``(start, stop, width)`` of each chunk of a batch of ``n`` cables: the cables
+    ``start:stop``, padded to ``width``, a multiple of ``n_dev``.
 
-    Both are multiples of ``n_dev``. A batch no wider than one chunk is one chunk of its
-    own width. The last chunk of a longer batch is padded to a multiple of an eighth of a
-    chunk, not to a whole chunk (which cost 31 % more lanes for 1e5 cables in 65,536-cable
-    chunks), at the price of at most eight more compilations per chunk width.
+    A batch no wider than one chunk is one chunk of its own width. The last, partial chunk
+    of a longer batch is padded to a multiple of an eighth of a chunk, not to a whole chunk
+    (which cost 31 % more lanes for 1e5 cables in 65,536-cable chunks), at the price of at
+    most eight more compilations per chunk width.
     """
     full = -(-max(1, min(chunk_size, n)) // n_dev) * n_dev
-    return full, -(-max(1, full // 8) // n_dev) * n_dev
+    quantum = -(-max(1, full // 8) // n_dev) * n_dev
+    bounds = [(start, min(start + full, n)) for start in range(0, n, full)]
+    return [(lo, hi, min(full, -(-(hi - lo) // quantum) * quantum)) for lo, hi in bounds]
 
 
 def _padded(values: np.ndarray, dtype: np.dtype, width: int) -> np.ndarray:
@@ -199,15 +202,12 @@ def solve_batched(
         for h, s in zip(host, scalar, strict=True)
     ]
     constants = [np.asarray(f[0], dtype) if s else None for f, s in zip(flat, scalar, strict=True)]
-    full, tail_quantum = _chunk_widths(n, chunk_size, mesh.devices.size)
     fn = _chunk_solver(mesh, tuple(options._asdict().items()), scalar)
     out = {k: np.empty(n, dtype) for k in _FLOAT_FIELDS}
     out["iterations"] = np.empty(n, np.int32)
     out["status"] = np.empty(n, np.int8)
 
-    def launch(start):
-        stop = min(start + full, n)
-        width = min(full, -(-(stop - start) // tail_quantum) * tail_quantum)
+    def launch(start, stop, width):
         args = [
             _padded(f[start:stop], dtype, width) if c is None else c
             for f, c in zip(flat, constants, strict=True)
@@ -220,8 +220,8 @@ def solve_batched(
 
     # Dispatch is asynchronous: launch the next chunk before copying the previous one back.
     pending = None
-    for start in range(0, n, full):
-        current = launch(start)
+    for chunk in _chunks(n, chunk_size, mesh.devices.size):
+        current = launch(*chunk)
         if pending is not None:
             store(*pending)
         pending = current

@@ -79,16 +79,20 @@ def test_last_chunk_padded_to_an_eighth_of_a_chunk(monkeypatch):
     ("n", "chunk_size", "n_dev"),
     [(1, 65_536, 1), (7, 65_536, 2), (1000, 65_536, 1), (10**6, 65_536, 3), (130, 64, 2)],
 )
-def test_chunk_widths(n, chunk_size, n_dev):
-    from jaxcable._batch import _chunk_widths
+def test_chunks_cover_the_batch_in_bounded_widths(n, chunk_size, n_dev):
+    from jaxcable._batch import _chunks
 
-    full, quantum = _chunk_widths(n, chunk_size, n_dev)
-    assert full % n_dev == 0 and quantum % n_dev == 0
+    chunks = _chunks(n, chunk_size, n_dev)
+    starts, stops, widths = (np.array(c) for c in zip(*chunks, strict=True))
+    # Contiguous, in order, the whole batch.
+    assert starts[0] == 0 and stops[-1] == n and (starts[1:] == stops[:-1]).all()
+    assert (widths % n_dev == 0).all() and (widths >= stops - starts).all()
+    # Full chunks of chunk_size (rounded up to n_dev); only the last may be narrower,
+    # padded by less than an eighth of a chunk (plus the rounding to n_dev).
+    full = widths[0]
     assert min(n, chunk_size) <= full < min(n, chunk_size) + n_dev
-    assert 1 <= quantum <= max(n_dev, full // 8 + n_dev)
-    tail = n % full or full
-    width = min(full, -(-tail // quantum) * quantum)
-    assert tail <= width < tail + quantum
+    assert (widths[:-1] == full).all() and (stops[:-1] - starts[:-1] == full).all()
+    assert widths[-1] - (stops[-1] - starts[-1]) < max(n_dev, full // 8 + n_dev)
 
 
 def test_broadcast_shapes_and_python_scalars_follow_solve():
