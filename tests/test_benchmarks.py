@@ -32,6 +32,7 @@ def _run(script, *args, tmp_path):
     return run.stdout
 
 
+@pytest.mark.slow
 def test_compare_smoke(tmp_path):
     out = tmp_path / "compare.md"
     text = _run(
@@ -53,6 +54,7 @@ def test_compare_smoke(tmp_path):
     assert "Algorithm 1, pure Python" in md
 
 
+@pytest.mark.slow
 def test_paper_smoke(tmp_path):
     _run("paper.py", "--n", "16", "--quick", "--out", str(tmp_path), tmp_path=tmp_path)
     assert "cables/s" in (tmp_path / "paper.md").read_text()
@@ -86,6 +88,7 @@ def test_default_output_is_git_ignored(tmp_path):
         assert check.returncode == 0, "out/benchmarks/ is not git-ignored"
 
 
+@pytest.mark.slow
 def test_iterations_smoke(tmp_path):
     out = tmp_path / "it.md"
     _run(
@@ -96,6 +99,7 @@ def test_iterations_smoke(tmp_path):
         assert name in md
 
 
+@pytest.mark.slow
 def test_scaling_smoke(tmp_path):
     out = tmp_path / "sc.md"
     _run("scaling.py", "--max-n", "300", "--quick", "--out", str(out), tmp_path=tmp_path)
@@ -156,6 +160,7 @@ def test_moorpy_sign_convention():
     np.testing.assert_allclose(fz, ref[1], rtol=1e-8)
 
 
+@pytest.mark.slow
 def test_domain_smoke(tmp_path):
     import jaxcable
 

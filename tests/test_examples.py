@@ -47,6 +47,7 @@ def _run(args, tmp_path):
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script", EXAMPLES, ids=[p.name for p in EXAMPLES])
 def test_example_runs(script, tmp_path):
     """Each example, with ``--small`` where it takes one, and without ``--out``: its default

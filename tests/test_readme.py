@@ -5,9 +5,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
+@pytest.mark.slow
 def test_quickstart_prints_what_the_readme_shows(tmp_path):
     text = README.read_text()
     section = text[text.index("## Quickstart") :]

@@ -1,0 +1,134 @@
+"""Compile time per program: what a user pays before the first answer of each new shape.
+
+For each program (``jaxcable.solve`` on a scalar, on 8 cables, on arrays of several sizes,
+in float32, its Jacobian, ``cable_state`` and ``length_for_tension``), the CPU seconds of
+tracing + lowering and of XLA's compilation, and the size of the optimised program
+(instructions and fusions, a proxy for what LLVM compiles). The persistent compilation
+cache is off, so every program is compiled here. CPU seconds (``time.process_time``) rather
+than wall time, so that other load on the machine matters less; the anchor timed in the
+same run is ``jnp.sin`` on one array (the smallest program XLA compiles).
+
+    python benchmarks/compile.py
+    python benchmarks/compile.py --quick
+
+Writes ``out/benchmarks/compile.md`` (git-ignored; ``--out FILE`` elsewhere,
+``--update-results`` the committed ``benchmarks/results/compile.md``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import _common  # noqa: E402
+
+
+def _programs(quick: bool):
+    import jax
+    import jax.numpy as jnp
+
+    import jaxcable as jc
+
+    steel = jc.Cable(mu=0.079, E=100e9, A=1.2566e-5)
+
+    def sized(n, dtype=jnp.float64):
+        return (jnp.linspace(4.0, 6.0, n, dtype=dtype),)
+
+    def forces(x):
+        sol = jc.solve(x, -2.0, 8.0, steel)
+        return sol.Fx, sol.Fz, sol.status
+
+    def _fxfz(sol):
+        return sol.Fx, sol.Fz
+
+    programs = {
+        "solve, scalar": (forces, (jnp.float64(5.0),)),
+        "solve, 8 cables (a robot)": (forces, sized(8)),
+        "solve, 37 cables": (forces, sized(37)),
+        "solve, 1,000 cables": (forces, sized(1000)),
+    }
+    if not quick:
+        programs |= {
+            "solve, 100,000 cables (chunked)": (forces, sized(100_000)),
+            "solve, 1,000 cables, float32": (forces, sized(1000, jnp.float32)),
+            "jacobian of (Fx, Fz) in (x, z, L), scalar": (
+                jax.jacfwd(lambda v: jnp.stack(_fxfz(jc.solve(v[0], v[1], v[2], steel)))),
+                (jnp.array([5.0, -2.0, 8.0]),),
+            ),
+            "cable_state, scalar": (
+                lambda x: jc.cable_state(x, -2.0, 8.0, steel).T_max,
+                (jnp.float64(5.0),),
+            ),
+            "length_for_tension, scalar": (
+                lambda T: jc.length_for_tension(5.0, -2.0, T, steel),
+                (jnp.float64(30.0),),
+            ),
+        }
+    return programs
+
+
+def _measure(fn, args):
+    import jax
+
+    c0 = time.process_time()
+    lowered = jax.jit(fn).lower(*args)
+    c1 = time.process_time()
+    compiled = lowered.compile()
+    c2 = time.process_time()
+    text = compiled.as_text() or ""
+    instructions = sum(1 for line in text.splitlines() if " = " in line)
+    fusions = text.count("\nfused_computation") + text.count("\n%fused_computation")
+    return c1 - c0, c2 - c1, instructions, fusions
+
+
+def main(argv=None) -> str:
+    p = argparse.ArgumentParser(description="Compile time per program (CPU seconds)")
+    p.add_argument("--quick", action="store_true", help="four programs only")
+    _common.add_output_options(p, "compile.md")
+    a = p.parse_args(argv)
+    os.environ.pop("JAX_COMPILATION_CACHE_DIR", None)
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    jax.config.update("jax_enable_compilation_cache", False)
+    import jax.numpy as jnp
+
+    anchor = _measure(jnp.sin, (jnp.ones(1000),))
+    rows = []
+    for name, (fn, args) in _programs(a.quick).items():
+        lower, comp, instructions, fusions = _measure(fn, args)
+        rows.append((name, lower, comp, instructions, fusions))
+        print(f"{name}: lower {lower:.2f} CPU-s, compile {comp:.2f} CPU-s", flush=True)
+    lines = [
+        "# Compile time per program",
+        "",
+        f"`python benchmarks/compile.py{' --quick' if a.quick else ''}` on "
+        f"{platform.processor() or platform.machine()}, JAX {jax.__version__}, "
+        f"{jax.default_backend()} backend. CPU seconds; the anchor, `jnp.sin` on 1,000 "
+        f"numbers, compiled in {anchor[0] + anchor[1]:.2f} CPU-s in the same run.",
+        "",
+        "| program | trace + lower (CPU-s) | XLA compile (CPU-s) | total / anchor "
+        "| instructions | fusions |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for name, lower, comp, instructions, fusions in rows:
+        ratio = (lower + comp) / (anchor[0] + anchor[1])
+        lines.append(
+            f"| {name} | {lower:.2f} | {comp:.2f} | {ratio:.0f}x | {instructions} | {fusions} |"
+        )
+    text = "\n".join(lines) + "\n"
+    path = _common.output_path(a, "compile.md")
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w") as f:
+        f.write(text)
+    print(text)
+    return text
+
+
+if __name__ == "__main__":
+    main()
