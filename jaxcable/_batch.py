@@ -1,16 +1,13 @@
-"""``solve_batched``: huge batches in fixed-size chunks, sharded over every device.
+"""``solve_batched``: huge batches from host memory, chunked and sharded over devices.
 
-``jaxcable.solve`` on one array keeps every intermediate of the root loop alive for
-the whole batch (a few hundred bytes per cable), and ``vmap`` of a ``while_loop`` runs each
-lane until the slowest lane of the array is done. ``solve_batched`` bounds both: the batch
-is cut into chunks of one fixed size (the last one padded to a multiple of an eighth of a
-chunk), so the working memory is that of one chunk, and batches longer than a chunk share
-one compilation for the full chunks and at most eight for the last ones. Each chunk is
-split over a 1-D device mesh with ``jax.sharding`` and solved by ``jax.shard_map``, so
-every device runs its own loop on its own shard (no cross-device reduction in the loop
-condition). On CPU, start Python with
-``XLA_FLAGS=--xla_force_host_platform_device_count=<cores>`` to get one device per core;
-on several GPUs or hosts the same code uses JAX's own (multi-host) runtime.
+``jaxcable.solve`` on one array keeps every intermediate of the root loop alive for the
+whole batch, and ``vmap`` of a ``while_loop`` runs each lane until the slowest lane of
+the array is done. ``solve_batched`` bounds both by handing the batch to the package's
+host pipeline (``jaxcable._pipeline``): chunks of at most ``chunk_size`` cables, each
+padded to one of a few widths by repeating its last cable, sharded over a 1-D mesh of
+this process's devices, the next chunk launched before the previous one is copied back.
+On CPU, start Python with ``XLA_FLAGS=--xla_force_host_platform_device_count=<cores>``
+to get one device per core.
 """
 
 from __future__ import annotations
@@ -23,44 +20,18 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from jax.sharding import Mesh
 from jax.typing import ArrayLike
 
 from ._cable import FIELDS, Cable
+from ._pipeline import BATCH_AXIS, SOLUTION_FIELDS, Pipeline, batch_mesh, check_mesh
 from ._root import RootOptions
 from ._solution import Solution, Status, solution_of_fields
-from ._solve import _as_input, check_cable, check_options, friendly_arguments, prepare_inputs, solve
-
-#: Name of the batch axis of the meshes built here.
-BATCH_AXIS = "batch"
+from ._solve import _as_input, check_cable, check_options, friendly_arguments, prepare_inputs
 
 _NAMES = ("x", "z", "L", *FIELDS)
-_FLOAT_FIELDS = ("Fx", "Fz", "Fz_O", "psi", "chi")
 # A plain int: comparing the status array with the IntEnum member cost about 3 us more.
 _INVALID = int(Status.INVALID_INPUT)
-
-
-def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
-    """A 1-D ``jax.sharding.Mesh`` named ``"batch"`` over ``devices``
-    (default: every device of the default backend, ``jax.devices()``).
-
-    Examples:
-        >>> import jax
-        >>> from jaxcable._batch import batch_mesh
-        >>> mesh = batch_mesh(jax.devices()[:1])
-        >>> mesh.axis_names, mesh.devices.size
-        (('batch',), 1)
-    """
-    devices = tuple(jax.devices() if devices is None else devices)
-    if not devices:
-        raise ValueError("batch_mesh: need at least one device")
-    return _mesh_over(devices)
-
-
-@lru_cache(maxsize=32)
-def _mesh_over(devices: tuple[jax.Device, ...]) -> Mesh:
-    # Cached: building a Mesh took about 20 us of a 1,000-cable solve_batched.
-    return Mesh(np.array(devices), (BATCH_AXIS,))
 
 
 @lru_cache(maxsize=256)
@@ -83,56 +54,6 @@ def _dtype_kind(value: Any, host: np.ndarray) -> Any:
     return host.dtype
 
 
-def shard_batch(array: ArrayLike, mesh: Mesh) -> jax.Array:
-    """Place a 1-D array on ``mesh``, split along its first axis over the ``"batch"`` axis.
-
-    The length must be a multiple of the number of devices of the mesh.
-    """
-    return jax.device_put(array, NamedSharding(mesh, PartitionSpec(BATCH_AXIS)))
-
-
-@lru_cache(maxsize=32)
-def _chunk_solver(mesh: Mesh, opts: tuple, scalar: tuple[bool, ...] = (False,) * 7):
-    """One jitted, sharded solve of a fixed-size chunk; cached so repeated calls with the
-    same mesh and options reuse the compilation. ``scalar[i]`` marks inputs passed as one
-    replicated number (a material constant over the batch) instead of a sharded array."""
-    kwargs = dict(opts)
-    specs = tuple(PartitionSpec() if s else PartitionSpec(BATCH_AXIS) for s in scalar)
-
-    def local(x, z, L, mu, E, A, g):
-        # Runs on one device's shard: its own while_loop, elementwise, no communication.
-        return solve(x, z, L, Cable(mu=mu, E=E, A=A, g=g), **kwargs)
-
-    # check_vma=False: the loop's fresh carries (e.g. zero iteration counts) are not
-    # marked device-varying; every value here is per-lane, so nothing is replicated.
-    sharded = jax.shard_map(
-        local, mesh=mesh, in_specs=specs, out_specs=PartitionSpec(BATCH_AXIS), check_vma=False
-    )
-    # in_shardings let jit place host (NumPy) chunks straight onto their devices.
-    return jax.jit(sharded, in_shardings=tuple(NamedSharding(mesh, p) for p in specs))
-
-
-def _chunks(n: int, chunk_size: int, n_dev: int) -> list[tuple[int, int, int]]:
-    """``(start, stop, width)`` of each chunk of a batch of ``n`` cables: the cables
-    ``start:stop``, padded to ``width``, a multiple of ``n_dev``.
-
-    A batch no wider than one chunk is one chunk of its own width. The last, partial chunk
-    of a longer batch is padded to a multiple of an eighth of a chunk, not to a whole chunk
-    (which cost 31 % more lanes for 1e5 cables in 65,536-cable chunks), at the price of at
-    most eight more compilations per chunk width.
-    """
-    full = -(-max(1, min(chunk_size, n)) // n_dev) * n_dev
-    quantum = -(-max(1, full // 8) // n_dev) * n_dev
-    bounds = [(start, min(start + full, n)) for start in range(0, n, full)]
-    return [(lo, hi, min(full, -(-(hi - lo) // quantum) * quantum)) for lo, hi in bounds]
-
-
-def _padded(values: np.ndarray, dtype: np.dtype, width: int) -> np.ndarray:
-    # Padding repeats the last cable, a valid one whenever the batch is valid.
-    values = np.asarray(values, dtype)
-    return values if values.size == width else np.pad(values, (0, width - values.size), "edge")
-
-
 @friendly_arguments
 def solve_batched(
     x: ArrayLike,
@@ -150,26 +71,33 @@ def solve_batched(
     Computes exactly what ``solve(x, z, L, cable, **solve_opts)`` computes (same formulas,
     same per-cable results; eq. 15.8 solved per cable, forces by 15.4), but
 
-    * in chunks of ``chunk_size`` cables, the last chunk padded (by repeating its last
-      cable) to a multiple of ``chunk_size / 8``, so the working memory is that of one
-      chunk whatever the batch size, and the compilations are one for the full chunks and
-      at most eight for the last ones;
-    * with each chunk split over a 1-D device mesh (``mesh``, or one built from
-      ``devices``, default ``jax.devices()``) and solved with ``jax.shard_map``: each device
-      iterates only until its own shard has converged.
+    * in chunks of at most ``chunk_size`` cables (the host pipeline's chunks: one
+      compiled call each), the last one padded by repeating its last cable to the next of a
+      few widths (powers of two up to ``chunk_size / 8``, then multiples of it), so the
+      working memory is that of one chunk whatever the batch size and a handful of
+      programs serve every batch size;
+    * with each chunk split over a 1-D mesh of this process's devices (``mesh``, or one
+      built from ``devices``, default ``jax.local_devices()``) and solved with
+      ``jax.shard_map``: each device iterates only until its own shard has converged.
 
-    Each call costs about 0.1 ms beyond the solve (checks, chunking, copying the results
-    into host arrays): a loop over batches of a few thousand cables that stay on the device
+    Under multi-controller JAX (``jax.distributed.initialize``, one process per host or
+    GPU), call it in every process with that process's own rows: the inputs are
+    process-local host data, each process solves them on its own devices and gets its own
+    results back (no gather, no communication). Gather the results yourself if one
+    process needs them all (e.g. ``jax.experimental.multihost_utils.process_allgather``).
+
+    Each call adds a little host work beyond the solve (checks, chunking, copying the
+    results into host arrays): a loop over batches of a few thousand cables that stay on the device
     is better served by ``jax.jit(solve)``.
 
     Arguments:
         x, z, L: end position (m, z up) and unstrained length (m); any shapes that
             broadcast with each other and with the ``cable`` fields.
         cable: ``Cable``; fields may be scalars or arrays.
-        chunk_size: cables per chunk (rounded up to a multiple of the number of devices;
-            a batch smaller than one chunk is solved as one chunk of its own size).
-        devices: devices for the mesh when ``mesh`` is not given.
-        mesh: a 1-D mesh whose axis is named ``"batch"`` (see ``batch_mesh``).
+        chunk_size: most cables per compiled call (widths are rounded up to a multiple of
+            the number of devices).
+        devices: devices of this process for the mesh when ``mesh`` is not given.
+        mesh: a 1-D mesh of this process's devices whose axis is named ``"batch"``.
         **solve_opts: ``method``, ``basis``, ``tol``, ``max_iter``, ``algorithm`` of
             ``jaxcable.solve``.
 
@@ -180,7 +108,8 @@ def solve_batched(
 
     Raises:
         TypeError: for an option name that ``jaxcable.solve`` does not take.
-        ValueError: for an unknown option value, a bad ``chunk_size`` or mesh, or an input
+        ValueError: for an unknown option value, a bad ``chunk_size``, a mesh that is not
+            1-D over ``"batch"`` or holds devices of another process, or an input
             value that ``jaxcable.solve`` would reject eagerly.
 
     Examples:
@@ -206,8 +135,7 @@ def solve_batched(
         raise ValueError(f"solve_batched: chunk_size must be a positive int, got {chunk_size!r}")
     if mesh is None:
         mesh = batch_mesh(devices)
-    elif mesh.axis_names != (BATCH_AXIS,):
-        raise ValueError(f"solve_batched: mesh must be 1-D with axis {BATCH_AXIS!r}")
+    check_mesh("solve_batched", mesh)
 
     values = tuple(
         _as_input("solve_batched", k, v)
@@ -221,46 +149,31 @@ def solve_batched(
     n = math.prod(shape)
     # A one-cable batch is sharded like any other: the outputs need a batch axis.
     scalar = tuple(h.size == 1 and n > 1 for h in host)
-    # Views, no copies. Scalar fields stay one number: they go to the jitted call as NumPy
-    # scalars, which its in_shardings replicate (jax.device_put from Python cost about
-    # 60 us each).
+    # Views, no copies. Scalar fields stay one number, replicated by the kernel's
+    # in_shardings (not padded, not copied per chunk).
     flat = [
-        h.reshape(-1) if s or h.shape == shape else np.broadcast_to(h, shape).reshape(-1)
+        h.reshape(-1)[0] if s else (h if h.shape == shape else np.broadcast_to(h, shape)).ravel()
         for h, s in zip(host, scalar, strict=True)
     ]
-    constants = [np.asarray(f[0], dtype) if s else None for f, s in zip(flat, scalar, strict=True)]
-    fn = _chunk_solver(mesh, tuple(options._asdict().items()), scalar)
-    out = {k: np.empty(n, dtype) for k in _FLOAT_FIELDS}
+    fields = SOLUTION_FIELDS
+    pipeline = Pipeline(mesh, tuple(options._asdict().items()), dtype, scalar, fields, chunk_size)
+    out = {k: np.empty(n, dtype) for k in fields}
     out["iterations"] = np.empty(n, np.int32)
     out["status"] = np.empty(n, np.int8)
-
-    def launch(start, stop, width):
-        args = [
-            _padded(f[start:stop], dtype, width) if c is None else c
-            for f, c in zip(flat, constants, strict=True)
-        ]
-        return start, stop, fn(*args)
-
-    def store(start, stop, sol):
-        for k, o in out.items():
-            o[start:stop] = np.asarray(getattr(sol, k))[: stop - start]
-
-    # Dispatch is asynchronous: launch the next chunk before copying the previous one back.
-    pending = None
-    for chunk in _chunks(n, chunk_size, mesh.devices.size):
-        current = launch(*chunk)
-        if pending is not None:
-            store(*pending)
-        pending = current
-    if pending is not None:
-        store(*pending)
+    blocks = (
+        (start, chunk)
+        for start, chunk in zip(range(0, n, chunk_size), pipeline.chunks(flat, n), strict=False)
+    )
+    for start, *results in pipeline.run(blocks):
+        for k, r in zip(fields, results, strict=True):
+            out[k][start : start + r.shape[0]] = r
     bad = np.flatnonzero(out["status"] == _INVALID)
     if bad.size:
         # The jitted solve flagged invalid lanes; let solve()'s own eager checks name the
         # argument and value of the first one (no separate validation pass is needed).
         i = int(bad[0])
         try:
-            lane = {k: f[i if f.size == n else 0] for k, f in zip(_NAMES, flat, strict=True)}
+            lane = {k: f if s else f[i] for k, f, s in zip(_NAMES, flat, scalar, strict=True)}
             prepare_inputs("solve_batched", **lane)
         except ValueError as err:
             where = np.unravel_index(i, shape) if shape else ()
@@ -268,4 +181,4 @@ def solve_batched(
     return solution_of_fields({k: v.reshape(shape) for k, v in out.items()})
 
 
-__all__ = ["BATCH_AXIS", "batch_mesh", "shard_batch", "solve_batched"]
+__all__ = ["BATCH_AXIS", "batch_mesh", "solve_batched"]

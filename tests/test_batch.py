@@ -53,46 +53,27 @@ def test_round_trip_and_shape():
 
 
 def test_last_chunk_padded_to_an_eighth_of_a_chunk(monkeypatch):
-    # 2 full chunks of 64 and 10 cables left: the last chunk is 16 wide (a multiple of
-    # 64 / 8), not 64, and the results are still those of the unchunked solve.
-    import jaxcable._batch as batch
+    # 2 full chunks of 64 and 10 cables left: the last chunk is 16 wide (the next power of
+    # two, below an eighth of 64), not 64, and the results are still those of the
+    # unchunked solve.
+    from jaxcable._pipeline import Pipeline
 
     widths = []
-    real = batch._chunk_solver
+    real = Pipeline._executable
 
-    def spy(*key):
-        fn = real(*key)
-        return lambda *args: widths.append(args[0].shape) or fn(*args)
+    def spy(self, width):
+        widths.append(width)
+        return real(self, width)
 
-    monkeypatch.setattr(batch, "_chunk_solver", spy)
+    monkeypatch.setattr(Pipeline, "_executable", spy)
     geo, cable = _mixed_set()
     n = 2 * 64 + 10
     args = (geo["x"][:n], geo["z"][:n], geo["L"][:n])
     sol = solve_batched(*args, jax.tree.map(lambda a: a[:n], cable), chunk_size=64)
-    assert widths == [(64,), (64,), (16,)]
+    assert widths == [64, 64, 16]
     whole = _solve_jit(*args, jax.tree.map(lambda a: a[:n], cable))
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(sol, name), np.asarray(getattr(whole, name)))
-
-
-@pytest.mark.parametrize(
-    ("n", "chunk_size", "n_dev"),
-    [(1, 65_536, 1), (7, 65_536, 2), (1000, 65_536, 1), (10**6, 65_536, 3), (130, 64, 2)],
-)
-def test_chunks_cover_the_batch_in_bounded_widths(n, chunk_size, n_dev):
-    from jaxcable._batch import _chunks
-
-    chunks = _chunks(n, chunk_size, n_dev)
-    starts, stops, widths = (np.array(c) for c in zip(*chunks, strict=True))
-    # Contiguous, in order, the whole batch.
-    assert starts[0] == 0 and stops[-1] == n and (starts[1:] == stops[:-1]).all()
-    assert (widths % n_dev == 0).all() and (widths >= stops - starts).all()
-    # Full chunks of chunk_size (rounded up to n_dev); only the last may be narrower,
-    # padded by less than an eighth of a chunk (plus the rounding to n_dev).
-    full = widths[0]
-    assert min(n, chunk_size) <= full < min(n, chunk_size) + n_dev
-    assert (widths[:-1] == full).all() and (stops[:-1] - starts[:-1] == full).all()
-    assert widths[-1] - (stops[-1] - starts[-1]) < max(n_dev, full // 8 + n_dev)
 
 
 def test_broadcast_shapes_and_python_scalars_follow_solve():
@@ -151,7 +132,8 @@ _TWO_DEVICES = textwrap.dedent(
     import jax, numpy as np
     jax.config.update("jax_enable_x64", True)
     import jaxcable as jc
-    from jaxcable._batch import _chunk_solver, batch_mesh, solve_batched
+    from jaxcable._batch import batch_mesh, solve_batched
+    from jaxcable._pipeline import SOLUTION_FIELDS, kernel
     assert len(jax.devices()) == 2, jax.devices()
     sets = jc.testsets.all_sets(30, 7)
     cat = {k: np.concatenate([getattr(s, k) for s in sets.values()])
@@ -164,11 +146,11 @@ _TWO_DEVICES = textwrap.dedent(
         assert np.array_equal(getattr(two, k), getattr(one, k), equal_nan=True), k
     # The chunk really is split over both devices.
     mesh = batch_mesh()
-    out = _chunk_solver(mesh, ())(*(np.ascontiguousarray(a[:100]) for a in
-                                    (cat["x"], cat["z"], cat["L"], cat["mu"], cat["E"],
-                                     cat["A"], cat["g"])))
-    assert len(out.Fx.sharding.device_set) == 2
-    assert len(out.Fx.addressable_shards) == 2
+    out = kernel(mesh, (), (False,) * 7, SOLUTION_FIELDS)(*(
+        np.ascontiguousarray(a[:100])
+        for a in (cat["x"], cat["z"], cat["L"], cat["mu"], cat["E"], cat["A"], cat["g"])))
+    assert len(out[0].sharding.device_set) == 2
+    assert len(out[0].addressable_shards) == 2
     print("OK", len(two.Fx), int((~two.converged).sum()))
     """
 )
