@@ -9,7 +9,8 @@ naming its line and the rule is collected for stderr.
 An output file is written atomically (``AtomicFile``): a temporary file beside it,
 renamed onto it only when the run succeeds. Standard output is streamed.
 
-CSV needs only the standard library; Parquet needs the optional ``pyarrow``.
+CSV needs only the standard library (with the optional ``pyarrow``, well-formed parts of a
+CSV file are parsed by pyarrow, ``FastCsvReader``); Parquet needs ``pyarrow``.
 """
 
 from __future__ import annotations
@@ -27,14 +28,13 @@ from typing import IO, Any
 
 import numpy as np
 
-from ._solve import POSITIVE as _SOLVE_POSITIVE
-from ._solve import broken_lanes
-
 GEOMETRY = ("x", "z", "L")
 MATERIAL = ("mu", "E", "A", "g")
 INPUTS = GEOMETRY + MATERIAL
-#: Inputs that must be > 0 (as in jaxcable.solve); every input must be finite.
-POSITIVE = frozenset(_SOLVE_POSITIVE)
+#: Inputs that must be > 0 (as in jaxcable.solve); every input must be finite. Named here
+#: so that --help needs no JAX (a test checks it against jaxcable._solve.POSITIVE); the
+#: checks themselves call the solver's rule, jaxcable._solve.broken_lanes.
+POSITIVE = frozenset(("x", "L", "mu", "E", "A", "g"))
 _SMALLEST_NORMAL = float(np.finfo(np.float64).smallest_normal)
 RESULTS = ("Fx", "Fz", "Fx_O", "Fz_O", "T_end", "T_O", "iterations", "converged", "status")
 FLOAT_RESULTS = RESULTS[:6]
@@ -75,6 +75,8 @@ def broken_rule(name: str, value: float) -> str | None:
     """The rule of ``jaxcable.solve`` (``jaxcable._solve.broken_lanes``, in float64) that
     ``value`` of input ``name`` breaks, or None: every input finite, and those in
     ``POSITIVE`` normal numbers > 0."""
+    from ._solve import broken_lanes
+
     if not broken_lanes(name, np.float64(value), np.float64):  # the rule decides; text below
         return None
     if not math.isfinite(value):
@@ -93,6 +95,8 @@ def check_column(
     mu, E, A, g. Cells that were not numbers (``unparsed``) are already reported and
     skipped here.
     """
+    from ._solve import broken_lanes
+
     report = broken_lanes(name, values, np.float64) & ~unparsed
     for i, value in zip(np.flatnonzero(report).tolist(), values[report].tolist(), strict=True):
         problems.setdefault(i, []).append(f"{name} = {value!r} {broken_rule(name, value)}")
@@ -144,6 +148,9 @@ class Chunk:
         rows: the raw text fields of each row (CSV input), or None.
         batch: the pyarrow RecordBatch (Parquet input), or None.
         source: the name of the input (for messages).
+        text: the text of each row as read, fields joined by ``delimiter`` with no quoting
+            needed (CSV input read by ``FastCsvReader``), or None.
+        delimiter: the field separator of ``text``.
     """
 
     size: int
@@ -154,6 +161,15 @@ class Chunk:
     rows: list[list[str]] | None = None
     batch: Any = None
     source: str = ""  #: the input's name, for messages
+    text: list[str] | None = None
+    delimiter: str = ","
+
+    def field_rows(self) -> list[list[str]] | None:
+        """``rows``, made from ``text`` where the fields were not split yet."""
+        if self.rows is None and self.text is not None:
+            self.rows = [t.split(self.delimiter) for t in self.text]
+            self.text = None
+        return self.rows
 
     @property
     def valid(self) -> np.ndarray:
@@ -197,22 +213,35 @@ class CsvReader:
 
     kind = "csv"
 
-    def __init__(self, path: str, *, delimiter: str = ",", chunk_size: int = 65536):
+    def __init__(
+        self,
+        path: str,
+        *,
+        delimiter: str = ",",
+        chunk_size: int = 65536,
+        _resume: tuple[Any, list[str], int] | None = None,
+    ):
         self.name = display_name(path)
         self.chunk_size = chunk_size
         self._close = path != "-"
         self._counter: _CountingReader | None = None
         self.total_bytes: int | None = None
-        if path == "-":
+        #: Lines of the file before the first one this reader's csv.reader sees.
+        self._offset = 0
+        if _resume is not None:  # the rest of a file whose start FastCsvReader read
+            self._counter, columns, self._offset = _resume
+            binary = self._counter
+        elif path == "-":
             binary = getattr(sys.stdin, "buffer", None)
         else:
             binary = _open_input(path)
             self.total_bytes = _size(path)
         if binary is not None:
-            self._counter = _CountingReader(binary)
+            if self._counter is None:
+                self._counter = _CountingReader(binary)
             text: IO[str] = io.TextIOWrapper(
                 io.BufferedReader(self._counter, 1 << 16),
-                encoding="utf-8-sig",
+                encoding="utf-8-sig" if _resume is None else "utf-8",
                 errors="surrogateescape",
                 newline="",
             )
@@ -224,6 +253,10 @@ class CsvReader:
         #: The lines of the record being parsed (to find where an unclosed quote opened).
         self._record: list[str] = []
         self._reader = csv.reader(_recorded(text, self._record), delimiter=delimiter, strict=True)
+        if _resume is not None:
+            self.columns = columns
+            self.ncol = len(columns)
+            return
         header: list[str] | None = []
         while header == []:  # blank lines before the header are skipped
             start = self._reader.line_num + 1
@@ -256,7 +289,8 @@ class CsvReader:
         lines: list[int] = []
         bad_width: dict[int, list[str]] = {}
         record = self._record
-        previous = reader.line_num
+        offset = self._offset
+        previous = reader.line_num + offset
         while True:
             record.clear()
             try:
@@ -266,7 +300,7 @@ class CsvReader:
                 raise UsageError(f"{self.name}:{line}: malformed CSV: {message}") from None
             if row is None:
                 break
-            line, previous = previous + 1, reader.line_num
+            line, previous = previous + 1, reader.line_num + offset
             if not row:
                 continue  # blank line
             if len(row) != ncol:
@@ -290,7 +324,7 @@ class CsvReader:
         opened = _open_quote(self._record, self._delimiter)
         if opened is not None:
             return start + opened, f"this quoted field is never closed ({error})"
-        return self._reader.line_num, str(error)
+        return self._reader.line_num + self._offset, str(error)
 
     def _chunk(self, rows, lines, problems, index) -> Chunk:
         values, unparsed = {}, {}
@@ -299,6 +333,348 @@ class CsvReader:
         return _finish(
             Chunk(len(rows), lines, values, unparsed, problems, rows=rows, source=self.name)
         )
+
+
+#: Bytes read and parsed at a time by FastCsvReader (the memory it holds, a few times over).
+FAST_BLOCK = 1 << 22
+#: A number as Python's ``float`` reads it, in the plain notation pyarrow's cast also reads.
+_PLAIN_NUMBER = r"^[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$"
+
+
+class _Prepended(io.RawIOBase):
+    """A binary stream: ``head`` (bytes), then what ``rest`` reads."""
+
+    def __init__(self, head: bytes, rest: IO[bytes]):
+        self._head = memoryview(head)
+        self._rest = rest
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer) -> int:
+        if self._head.nbytes:
+            n = min(len(buffer), self._head.nbytes)
+            buffer[:n] = self._head[:n]
+            self._head = self._head[n:]
+            return n
+        return self._rest.readinto(buffer)
+
+
+class FastCsvReader:
+    """``CsvReader``'s contract, faster: blocks of whole lines parsed by pyarrow's CSV
+    reader (needs pyarrow), the same chunks, values, messages and copied text.
+
+    A block is parsed fast only when it is plainly well formed: UTF-8, every line one
+    record of exactly the header's number of fields, no blank line, line breaks ``\n``
+    or ``\r\n``. A block with quotes is parsed by Python's ``csv`` module under the same
+    conditions. Solver cells in plain decimal notation are converted by pyarrow; any
+    other cell of a column goes through ``parse_text_column`` (so its message is the
+    exact reader's). At the first block that is not plainly well formed (or a header that
+    is not), the rest of the input is read by ``CsvReader`` from the start of that block,
+    which gives every message, line number and usage error of the exact reader. Memory
+    is bounded by a few blocks (``FAST_BLOCK`` bytes) and one chunk.
+    """
+
+    kind = "csv"
+
+    def __init__(self, path: str, *, delimiter: str = ",", chunk_size: int = 65536):
+        import pyarrow.csv  # noqa: F401 (ImportError: the caller uses CsvReader)
+
+        self.name = display_name(path)
+        self.chunk_size = chunk_size
+        self._path = path
+        self._delimiter = delimiter
+        self.total_bytes: int | None = None
+        if path == "-":
+            binary = getattr(sys.stdin, "buffer", None)
+            if binary is None:
+                raise ValueError("text-only standard input")  # the caller uses CsvReader
+            self._close = False
+        else:
+            binary = _open_input(path)
+            self.total_bytes = _size(path)
+            self._close = True
+        self._binary = binary
+        self._counter = _CountingReader(binary)
+        self._exact: CsvReader | None = None
+        self._eof = False
+        first = self._read_block(b"")
+        body = first[3:] if first.startswith(b"\xef\xbb\xbf") else first
+        end = body.find(b"\n")
+        header = body if end < 0 else body[:end]
+        header = header[:-1] if header.endswith(b"\r") else header
+        try:
+            names = header.decode("utf-8")
+        except UnicodeDecodeError:
+            names = None
+        if not names or not names.strip() or '"' in names or "\r" in names:
+            self._hand_over(first, 0, header=True)  # the exact reader reads the header
+            self.columns, self.ncol = self._exact.columns, self._exact.ncol
+            return
+        self.columns = [c.strip() for c in names.split(delimiter)]
+        self.ncol = len(self.columns)
+        self._rest = b"" if end < 0 else body[end + 1 :]
+
+    @property
+    def position(self) -> int:
+        """Bytes read so far."""
+        return self._counter.count
+
+    def close(self) -> None:
+        if self._close:
+            self._binary.close()
+
+    def _read_block(self, carry: bytes) -> bytes:
+        """``carry`` and up to ``FAST_BLOCK`` more bytes of the input."""
+        parts = [carry]
+        size, want = len(carry), len(carry) + FAST_BLOCK
+        while size < want and not self._eof:
+            data = self._counter.read(want - size)
+            if not data:
+                self._eof = True
+                break
+            parts.append(data)
+            size += len(data)
+        return b"".join(parts)
+
+    def _hand_over(self, unread: bytes, lines_before: int, header: bool = False) -> None:
+        """Read ``unread`` and the rest of the input with the exact ``CsvReader``."""
+        stream = _CountingReader(_Prepended(unread, self._counter))
+        if header:
+            self._exact = _exact_from_start(
+                self.name, stream, self._delimiter, self.chunk_size, self._close, self._binary
+            )
+            return
+        self._exact = CsvReader(
+            self._path,
+            delimiter=self._delimiter,
+            chunk_size=self.chunk_size,
+            _resume=(stream, self.columns, lines_before),
+        )
+        self._exact.name = self.name
+        self._exact._close = False
+
+    def __iter__(self) -> Iterator[Chunk]:
+        if self._exact is not None:
+            yield from self._exact
+            return
+        pending: list[Chunk] = []
+        held = 0
+        line = 2  # the first record after the header
+        carry = self._rest
+        while True:
+            block = self._read_block(carry)
+            if not block:
+                break
+            cut = len(block) if self._eof else block.rfind(b"\n") + 1
+            if cut == 0:  # a line longer than a block: read on
+                carry = block
+                if not self._eof:
+                    continue
+                cut = len(block)
+            block, carry = block[:cut], block[cut:]
+            parsed = self._parse(block, line)
+            if parsed is None:
+                yield from _rechunk(pending, self.chunk_size, final=True)
+                self._hand_over(block + carry, line - 1)
+                yield from self._exact
+                return
+            line += parsed.size
+            pending.append(parsed)
+            held += parsed.size
+            if held >= self.chunk_size:
+                yield from _rechunk(pending, self.chunk_size, final=False)
+                held = sum(c.size for c in pending)
+            if self._eof and not carry:
+                break
+        yield from _rechunk(pending, self.chunk_size, final=True)
+
+    def _parse(self, block: bytes, first_line: int) -> Chunk | None:
+        """``block`` (whole lines) as one chunk, or None if it is not plainly well formed."""
+        try:
+            text = block.decode("utf-8")
+        except UnicodeDecodeError:
+            return None
+        lines = text.split("\n")
+        if lines[-1] == "":
+            lines.pop()
+        if "\r" in text:
+            if text.count("\r") != text.count("\r\n"):
+                return None
+            lines = [t[:-1] for t in lines]
+        n = len(lines)
+        d = self._delimiter
+        index = {name: self.columns.index(name) for name in INPUTS if name in self.columns}
+        if '"' in text:
+            return self._parse_quoted(text, lines, first_line, index)
+        if any(t.count(d) != self.ncol - 1 for t in lines):
+            return None  # a blank line or a record with the wrong number of fields
+        import pyarrow as pa
+        import pyarrow.compute as pc
+        import pyarrow.csv as pacsv
+
+        try:
+            table = pacsv.read_csv(
+                pa.py_buffer(block),
+                read_options=pacsv.ReadOptions(
+                    column_names=[f"c{j}" for j in range(self.ncol)], block_size=len(block) + 1
+                ),
+                parse_options=pacsv.ParseOptions(
+                    delimiter=d,
+                    quote_char=False,
+                    double_quote=False,
+                    escape_char=False,
+                    newlines_in_values=False,
+                    ignore_empty_lines=False,
+                ),
+                convert_options=pacsv.ConvertOptions(
+                    include_columns=[f"c{j}" for j in index.values()],
+                    column_types={f"c{j}": pa.string() for j in index.values()},
+                    strings_can_be_null=False,
+                ),
+            )
+        except (pa.ArrowInvalid, OSError):
+            return None
+        if table.num_rows != n:
+            return None
+        problems: dict[int, list[str]] = {}
+        values, unparsed = {}, {}
+        for name, j in index.items():
+            column = table.column(f"c{j}")
+            numbers = None
+            if pc.all(pc.match_substring_regex(column, _PLAIN_NUMBER)).as_py() is not False:
+                try:
+                    numbers = pc.cast(column, pa.float64()).to_numpy()
+                except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+                    numbers = None
+            if numbers is None:
+                values[name], unparsed[name] = parse_text_column(name, column.to_pylist(), problems)
+            else:
+                values[name] = np.asarray(numbers, np.float64)
+                unparsed[name] = np.zeros(n, bool)
+        chunk = Chunk(n, list(range(first_line, first_line + n)), values, unparsed, problems)
+        chunk.source = self.name
+        chunk.text = lines
+        chunk.delimiter = d
+        return chunk
+
+    def _parse_quoted(self, text, lines, first_line, index) -> Chunk | None:
+        """A block with quotes, through Python's csv module (one record per line)."""
+        try:
+            rows = list(csv.reader(lines, delimiter=self._delimiter, strict=True))
+        except csv.Error:
+            return None
+        if len(rows) != len(lines) or any(len(r) != self.ncol for r in rows):
+            return None
+        problems: dict[int, list[str]] = {}
+        values, unparsed = {}, {}
+        for name, j in index.items():
+            values[name], unparsed[name] = parse_text_column(name, [r[j] for r in rows], problems)
+        n = len(rows)
+        lines_ = list(range(first_line, first_line + n))
+        return Chunk(n, lines_, values, unparsed, problems, rows=rows, source=self.name)
+
+
+def _exact_from_start(name, stream, delimiter, chunk_size, close, binary) -> CsvReader:
+    """A ``CsvReader`` reading ``stream`` from its start (header included)."""
+    reader = CsvReader.__new__(CsvReader)
+    reader.name = name
+    reader.chunk_size = chunk_size
+    reader._close = False
+    reader._offset = 0
+    reader.total_bytes = None
+    reader._counter = stream
+    reader._binary = None
+    text = io.TextIOWrapper(
+        io.BufferedReader(stream, 1 << 16),
+        encoding="utf-8-sig",
+        errors="surrogateescape",
+        newline="",
+    )
+    reader._text = text
+    reader._delimiter = delimiter
+    reader._record = []
+    reader._reader = csv.reader(_recorded(text, reader._record), delimiter=delimiter, strict=True)
+    header: list[str] | None = []
+    while header == []:
+        start = reader._reader.line_num + 1
+        reader._record.clear()
+        try:
+            header = next(reader._reader, None)
+        except csv.Error as e:
+            if close:
+                binary.close()
+            line, message = reader._malformed(start, e)
+            raise UsageError(f"{name}:{line}: malformed header: {message}") from None
+    if header is None:
+        if close:
+            binary.close()
+        raise UsageError(f"{name}: empty input (no header line)")
+    reader.columns = [c.strip() for c in header]
+    reader.ncol = len(reader.columns)
+    return reader
+
+
+def _rechunk(pending: list[Chunk], size: int, *, final: bool) -> Iterator[Chunk]:
+    """Chunks of exactly ``size`` rows cut from the chunks in ``pending`` (in place: what
+    is left stays there), the last shorter one too when ``final``."""
+    while pending and (final or sum(c.size for c in pending) >= size):
+        parts, taken = [], 0
+        while pending and taken < size:
+            c = pending[0]
+            if taken + c.size <= size:
+                parts.append(pending.pop(0))
+                taken += c.size
+            else:
+                head, tail = _split(c, size - taken)
+                parts.append(head)
+                pending[0] = tail
+                taken = size
+        yield parts[0] if len(parts) == 1 else _join(parts)
+
+
+def _split(c: Chunk, k: int) -> tuple[Chunk, Chunk]:
+    """The first ``k`` rows of ``c`` and the rest."""
+
+    def part(lo, hi):
+        out = Chunk(
+            hi - lo,
+            c.lines[lo:hi],
+            {n: v[lo:hi] for n, v in c.values.items()},
+            {n: v[lo:hi] for n, v in c.unparsed.items()},
+            {i - lo: m for i, m in c.problems.items() if lo <= i < hi},
+            rows=None if c.rows is None else c.rows[lo:hi],
+            source=c.source,
+        )
+        out.text = None if c.text is None else c.text[lo:hi]
+        out.delimiter = c.delimiter
+        return out
+
+    return part(0, k), part(k, c.size)
+
+
+def _join(parts: list[Chunk]) -> Chunk:
+    """One chunk of the rows of ``parts``, in order."""
+    problems: dict[int, list[str]] = {}
+    base = 0
+    for c in parts:
+        problems.update({base + i: m for i, m in c.problems.items()})
+        base += c.size
+    lines = [line for c in parts for line in c.lines]
+    out = Chunk(
+        base,
+        lines,
+        {n: np.concatenate([c.values[n] for c in parts]) for n in parts[0].values},
+        {n: np.concatenate([c.unparsed[n] for c in parts]) for n in parts[0].unparsed},
+        problems,
+        source=parts[0].source,
+    )
+    out.delimiter = parts[0].delimiter
+    if all(c.text is not None for c in parts):
+        out.text = [t for c in parts for t in c.text]
+    else:
+        out.rows = [r for c in parts for r in c.field_rows()]
+    return out
 
 
 def _recorded(lines: Iterator[str], record: list[str]) -> Iterator[str]:
@@ -442,11 +818,18 @@ def _inexact_integers(name: str, column: Any, problems: dict[int, list[str]]) ->
 
 
 def open_reader(
-    path: str, fmt: str, *, delimiter: str = ",", chunk_size: int = 65536
-) -> CsvReader | ParquetReader:
-    """A streaming reader for ``path`` (``-`` is standard input) in format ``fmt``."""
+    path: str, fmt: str, *, delimiter: str = ",", chunk_size: int = 65536, fast: bool = True
+) -> CsvReader | FastCsvReader | ParquetReader:
+    """A streaming reader for ``path`` (``-`` is standard input) in format ``fmt``; CSV
+    through ``FastCsvReader`` when pyarrow is installed and ``fast`` (the same output as
+    ``CsvReader``, the exact reader)."""
     if fmt == "parquet":
         return ParquetReader(path, chunk_size=chunk_size)
+    if fast:
+        try:
+            return FastCsvReader(path, delimiter=delimiter, chunk_size=chunk_size)
+        except (ImportError, ValueError):  # no pyarrow, or a text-only standard input
+            pass
     return CsvReader(path, delimiter=delimiter, chunk_size=chunk_size)
 
 
@@ -608,7 +991,15 @@ class CsvWriter:
         stream.write(_csv_line(self._quoting, self._buffer, [*columns, *RESULTS]) + "\n")
 
     def write(self, chunk: Chunk, results: dict[str, np.ndarray]) -> None:
-        if chunk.rows is not None:
+        d = self._delimiter
+        if chunk.text is not None and chunk.delimiter == d:
+            # Rows read as plain text lines: the line is the row's CSV record as is.
+            text = [d.join(res) for res in zip(*_result_text(results), strict=True)]
+            self._stream.write(
+                "".join(f"{t}{d}{r}\n" for t, r in zip(chunk.text, text, strict=True))
+            )
+            return
+        if chunk.field_rows() is not None:
             rows: Any = chunk.rows
         else:
             table = chunk.batch.to_pydict()
@@ -701,7 +1092,8 @@ class ParquetWriter:
                 if name in chunk.values:
                     arrays.append(pa.array(chunk.values[name], mask=chunk.unparsed[name]))
                 else:
-                    arrays.append(_utf8_column(pa, name, [r[j] for r in chunk.rows], chunk))
+                    cells = [r[j] for r in chunk.field_rows()]
+                    arrays.append(_utf8_column(pa, name, cells, chunk))
         arrays += [pa.array(results[name], type_) for name, type_ in self._results]
         table = pa.Table.from_arrays(arrays, names=[*names, *RESULTS])
         if self._writer is None:
@@ -823,7 +1215,7 @@ def defuse(cell: str) -> str:
 def defuse_chunk(chunk: Chunk) -> None:
     """Apply ``defuse`` to every text cell of ``chunk`` (in place); numbers and
     numeric Parquet columns are left alone, so solver inputs never change."""
-    if chunk.rows is not None:
+    if chunk.field_rows() is not None:
         for row in chunk.rows:
             for j, cell in enumerate(row):
                 if cell.startswith(FORMULA_START):

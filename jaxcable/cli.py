@@ -62,11 +62,8 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-import jax
 import numpy as np
 
-from ._cable import Cable
-from ._guess import BASES
 from ._io import (
     FORMATS,
     GEOMETRY,
@@ -82,16 +79,21 @@ from ._io import (
     open_writer,
     where,
 )
-from ._profile import cable_state
-from ._root import ALGORITHMS, CHUNK, METHODS
-from ._solution import Status, status_word
-from ._solve import check_tol, solve
+
+# Nothing of JAX (or of the modules built on it) is imported at module level: --help,
+# --version and usage errors answer at once; the solver is imported when it is needed.
 
 #: The chapter's steel cable (section 6): the default material for one cable / profile.
 STEEL = {"mu": 0.079, "E": 100e9, "A": 4e-6 * math.pi, "g": 9.81}
 _UNITS = {"x": "m", "z": "m", "L": "m", "mu": "kg/m", "E": "Pa", "A": "m^2", "g": "m/s^2"}
-_STATUS_WORDS = np.array([s.word for s in Status], dtype=object)  # indexed by status code
+#: The solver's option choices, for --help without importing the solver (a test checks
+#: them against jaxcable._root.METHODS, ALGORITHMS and jaxcable._guess.BASES).
+METHODS = ("secant", "newton")
+ALGORITHMS = ("robust", "chapter")
+BASES = ("power", "acosh")
 _DEFAULT_CHUNK = 65536
+#: Solution fields the table kernel returns (T and T_O are properties, computed there).
+_TABLE_FIELDS = ("Fx", "Fz", "Fz_O", "T", "T_O", "iterations", "status")
 _MAX_CHUNK = 1 << 24  # a chunk is held in memory several times over
 
 
@@ -111,7 +113,7 @@ _Formatter = argparse.RawDescriptionHelpFormatter
 
 
 def _paper(args: argparse.Namespace) -> int:
-    _use_dtype(args.float32)
+    _use_dtype(args.float32, not args.no_cache)
     from ._paper import format_rows, paper_rows
 
     rows = paper_rows(n=args.n, seed=args.seed, repeats=args.repeats)
@@ -137,8 +139,31 @@ def _solve_options(args: argparse.Namespace) -> tuple[tuple[str, Any], ...]:
     return tuple(sorted(opts.items()))
 
 
-def _use_dtype(float32: bool):
-    """Enable float64 unless ``float32``; return the NumPy dtype of the computation."""
+def _use_cache(enabled: bool) -> None:
+    """JAX's persistent compilation cache (``--no-cache``: off). A cache directory already
+    configured (``JAX_COMPILATION_CACHE_DIR``) is kept; else ``$JAXCABLE_CACHE_DIR``,
+    ``$XDG_CACHE_HOME/jaxcable/jax`` or ``~/.cache/jaxcable/jax``."""
+    import jax
+
+    if not enabled:
+        jax.config.update("jax_enable_compilation_cache", False)
+        return
+    from ._cache import CACHE_ENV, enable_compilation_cache
+
+    if jax.config.jax_compilation_cache_dir and not os.environ.get(CACHE_ENV):
+        return
+    try:
+        enable_compilation_cache()
+    except OSError as e:  # an unwritable home: solve without the cache
+        print(f"jaxcable: warning: no compilation cache ({e.strerror or e})", file=sys.stderr)
+
+
+def _use_dtype(float32: bool, cache: bool = True):
+    """Enable float64 unless ``float32`` (and the compilation cache unless ``cache`` is
+    False); return the NumPy dtype of the computation."""
+    import jax
+
+    _use_cache(cache)
     if float32:
         return np.float32
     jax.config.update("jax_enable_x64", True)
@@ -147,13 +172,15 @@ def _use_dtype(float32: bool):
 
 def _setup(args: argparse.Namespace):
     """Check the solver flags; enable float64 unless ``--float32`` and return the dtype."""
+    from ._solve import check_tol
+
     if args.max_iter < 1:
         raise UsageError(f"--max-iter must be >= 1, got {args.max_iter}")
     try:
         check_tol(args.tol, "--tol")
     except ValueError as e:
         raise UsageError(str(e)) from None
-    return _use_dtype(args.float32)
+    return _use_dtype(args.float32, not args.no_cache)
 
 
 def _check_flag(name: str, value: float) -> None:
@@ -178,31 +205,12 @@ def _steel_default(flags: dict[str, float | None]) -> dict[str, float]:
 
 
 @functools.cache
-def _table_kernel(options: tuple[tuple[str, Any], ...]):
-    """``jit(solve)`` returning the columns of the output table (one compilation per chunk
-    shape and dtype). jit(solve) is elementwise and gives bit-identical lanes for every
-    batch shape, so padding a chunk changes nothing in the real rows."""
-
-    def run(x, z, L, mu, E, A, g):
-        s = solve(x, z, L, Cable(mu, E, A, g), **dict(options))
-        return s.Fx, s.Fz, s.Fz_O, s.T, s.T_O, s.iterations, s.status
-
-    return jax.jit(run)
-
-
-@functools.cache
-def _compiled_table_kernel(options: tuple[tuple[str, Any], ...], size: int, dtype_name: str):
-    """``_table_kernel`` compiled ahead of time for chunks of ``size`` rows; returns
-    ``(compiled, seconds spent compiling)``."""
-    start = time.perf_counter()
-    spec = jax.ShapeDtypeStruct((size,), dtype_name)
-    compiled = _table_kernel(options).lower(*[spec] * len(INPUTS)).compile()
-    return compiled, time.perf_counter() - start
-
-
-@functools.cache
 def _state_kernel(options: tuple[tuple[str, Any], ...]):
     """``jit(cable_state)`` for one cable (scalar inputs)."""
+    import jax
+
+    from ._cable import Cable
+    from ._profile import cable_state
 
     def run(x, z, L, mu, E, A, g):
         return cable_state(x, z, L, Cable(mu, E, A, g), **dict(options))
@@ -212,6 +220,10 @@ def _state_kernel(options: tuple[tuple[str, Any], ...]):
 
 def _one_state(values: dict[str, float], options, dtype) -> dict[str, Any]:
     """cable_state of one cable as a dict of Python scalars."""
+    import jax
+
+    from ._solution import status_word
+
     with np.errstate(over="ignore", under="ignore"):  # float32: inf is invalid_input
         inputs = [dtype(values[k]) for k in INPUTS]
     state = jax.device_get(_state_kernel(options)(*inputs))
@@ -436,12 +448,17 @@ def _solve_table(args: argparse.Namespace) -> int:
     try:
         constants = _check_columns(reader.columns, reader.name, flags)
         dtype = _setup(args)
-        # Solve at least CHUNK + 1 rows at a time: solve() takes its chunked path for
-        # those sizes, which gives the same bits for a cable in any such batch.
-        kernel_rows = max(chunk_size, CHUNK + 1)
-        kernel, compile_seconds = _compiled_table_kernel(
-            _solve_options(args), kernel_rows, np.dtype(dtype).name
+        from ._pipeline import Pipeline, batch_mesh
+        from ._solution import Status
+
+        words_of = np.array([s.word for s in Status], dtype=object)  # indexed by code
+        # Material given by flags goes in as one replicated number; columns as arrays.
+        scalar = tuple(name in constants for name in INPUTS)
+        pipeline = Pipeline(
+            batch_mesh(), _solve_options(args), dtype, scalar, _TABLE_FIELDS, chunk_size
         )
+        with np.errstate(over="ignore", under="ignore"):  # float32: inf is invalid_input
+            fixed = {name: np.asarray(value, dtype) for name, value in constants.items()}
         writer = open_writer(
             out_path,
             out_fmt,
@@ -454,24 +471,22 @@ def _solve_table(args: argparse.Namespace) -> int:
         counts = np.zeros(len(Status), np.int64)  # rows per status code
         start = time.perf_counter()
 
-        def launch(chunk):
-            # Invalid rows and the padding are NaN: solve flags them invalid_input.
+        def columns(chunk):
+            # Rows that broke a rule on the host are NaN: solve flags them invalid_input.
             valid = chunk.valid
-            inputs = []
+            out = []
             for name in INPUTS:
-                column = np.full(kernel_rows, np.nan, dtype)
-                value = chunk.values[name] if name in chunk.values else constants[name]
+                if name in fixed:
+                    out.append(fixed[name])
+                    continue
+                values = chunk.values[name]
                 with np.errstate(over="ignore", under="ignore"):  # float32: inf, reported
-                    column[: chunk.size] = np.where(valid, value, np.nan)
-                inputs.append(column)
-            return kernel(*inputs)  # dispatched asynchronously: the next chunk is read meanwhile
+                    out.append(np.where(valid, values, np.nan).astype(dtype))
+            return out
 
-        def finish(chunk, outputs):
-            n = chunk.size
-            Fx, Fz, Fz_O, T, T_O, iterations, status = (np.asarray(v)[:n] for v in outputs)
+        def finish(chunk, Fx, Fz, Fz_O, T, T_O, iterations, status):
             invalid = status == Status.INVALID_INPUT
             iterations = np.where(invalid, 0, iterations).astype(np.int32)
-            words = _STATUS_WORDS[status.astype(np.intp)]
             results = {
                 "Fx": Fx,
                 "Fz": Fz,
@@ -481,7 +496,7 @@ def _solve_table(args: argparse.Namespace) -> int:
                 "T_O": T_O,
                 "iterations": iterations,
                 "converged": status == Status.OK,
-                "status": words,
+                "status": words_of[status.astype(np.intp)],
             }
             for i in np.flatnonzero(status != 0).tolist():
                 here = where(reader, chunk.lines[i])
@@ -501,16 +516,13 @@ def _solve_table(args: argparse.Namespace) -> int:
             if args.sanitize_formulas:
                 defuse_chunk(chunk)
             writer.write(chunk, results)
-            progress.update(reader, n)
+            progress.update(reader, chunk.size)
 
-        pending = None
-        for chunk in reader:
-            launched = (chunk, launch(chunk))
-            if pending is not None:
-                finish(*pending)
-            pending = launched
-        if pending is not None:
-            finish(*pending)
+        # The reader yields chunks of --chunk-size rows; the pipeline launches each one
+        # before the previous one's results are written.
+        for chunk, *outputs in pipeline.run((chunk, columns(chunk)) for chunk in reader):
+            finish(chunk, *outputs)
+        compile_seconds = pipeline.compile_seconds
         progress.close()
         progress = None
         writer.close()  # a file is renamed onto --output only now, complete
@@ -525,7 +537,7 @@ def _solve_table(args: argparse.Namespace) -> int:
         reader.close()
     total = int(counts.sum())
     if not args.quiet:
-        seconds = time.perf_counter() - start
+        seconds = time.perf_counter() - start - compile_seconds  # solving and I/O only
         summary = ", ".join(
             f"{v} {s.word}"
             for s, v in zip(Status, counts.tolist(), strict=True)
@@ -578,6 +590,8 @@ def _profile(args: argparse.Namespace) -> int:
     material = _steel_default(_material_flags(args))
     _setup(args)
     from . import plot
+    from ._cable import Cable
+    from ._solution import status_word
 
     fig = Figure(figsize=(args.width, args.height), layout="constrained")
     ax = fig.subplots()
@@ -658,8 +672,10 @@ as FILE:LINE and the rule, is kept in the output with status invalid_input, and 
 other rows are solved (a Parquet integer beyond 2**53, which has no exact float64, is
 invalid too).
 Rows stream in chunks of --chunk-size (bounded memory); a progress bar (tqdm) is shown
-on stderr when it is a terminal. The solver is compiled once per run (a few seconds);
-set JAX_COMPILATION_CACHE_DIR to cache the compilation between runs.
+on stderr when it is a terminal. A chunk is the set of rows solved by one compiled
+call: --chunk-size rows (the last one padded to one of a few widths by repeating its
+last row); results do not depend on the chunk size. The solver is compiled once per
+machine: compiled programs are kept in a per-user cache (--no-cache to turn it off).
 """.replace(
     "{RULE}",
     f"{', '.join(n for n in INPUTS if n in POSITIVE)} finite and > 0 (normal numbers); "
@@ -734,6 +750,17 @@ def _add_solver_options(p: argparse.ArgumentParser) -> None:
         "--max-iter", type=int, default=25, help="most root updates per cable (default %(default)s)"
     )
     g.add_argument("--float32", action="store_true", help="compute in float32 (default float64)")
+    _add_cache_option(g)
+
+
+def _add_cache_option(group) -> None:
+    group.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="do not use the persistent compilation cache (default: on, in "
+        "$JAXCABLE_CACHE_DIR, else $XDG_CACHE_HOME/jaxcable/jax or ~/.cache/jaxcable/jax; "
+        "a JAX_COMPILATION_CACHE_DIR already set is used as it is)",
+    )
 
 
 def _add_material_options(p: argparse.ArgumentParser, default_note: str) -> None:
@@ -754,6 +781,16 @@ def _add_geometry_options(group, **kwargs: Any) -> None:
         group.add_argument(f"--{name}", type=float, metavar="M", help=help_, **kwargs)
 
 
+def _version() -> str:
+    """The installed distribution's version (without importing the package's solver)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("jaxcable")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="jaxcable",
@@ -761,6 +798,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=_MAIN_EPILOG,
         formatter_class=_Formatter,
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     paper = sub.add_parser(
         "paper",
@@ -776,6 +814,7 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     paper.add_argument("--repeats", type=int, default=5, help="timing repeats (default 5)")
     paper.add_argument("--float32", action="store_true", help="run in float32 (default float64)")
+    _add_cache_option(paper)
     paper.set_defaults(func=_paper)
 
     solve = sub.add_parser(

@@ -16,7 +16,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import jaxcable as jc
-from jaxcable._root import CHUNK
 from jaxcable.cli import main
 
 try:
@@ -38,13 +37,9 @@ def _ref_kernel(x, z, L, mu, E, A, g):
 
 
 def reference(x, z, L, mu, E, A, g=9.81):
-    """jit(jaxcable.solve) on one cable: the independent reference, float64.
-
-    The cable goes in as a batch of CHUNK + 1 copies: solve() gives the same bits for a
-    cable in every batch of more than CHUNK cables (its chunked path), which is how the
-    CLI solves tables; smaller arrays may differ in the last bit."""
-    copies = CHUNK + 1
-    out = _ref_kernel(*(np.full((copies,), v, np.float64) for v in (x, z, L, mu, E, A, g)))
+    """jit(jaxcable.solve) on one cable: the independent reference, float64 (solve's
+    per-cable results do not depend on the batch around the cable)."""
+    out = _ref_kernel(*(np.full((1,), v, np.float64) for v in (x, z, L, mu, E, A, g)))
     Fx, Fz, Fz_O, T, T_O, it, status = (np.asarray(v)[0].item() for v in out)
     return {
         "Fx": Fx,
@@ -179,6 +174,36 @@ def test_round_trip_good_and_bad_rows(tmp_path, capsys):
     assert sum(r["note"] == 'a, "quoted" note' for r in table) == 1
 
 
+def test_chunk_size_changes_no_bit_of_the_output(tmp_path, capsys):
+    """--chunk-size 64 and 1000 (full chunks, a padded last chunk, one padded chunk) give
+    the bits of jit(jaxcable.solve) on all the rows at once, hard regimes included."""
+    sets = jc.testsets.all_sets(25, 11)
+    names = ("x", "z", "L", "mu", "E", "A", "g")
+    cols = {k: np.concatenate([getattr(s, k) for s in sets.values()]) for k in names}
+    n = cols["x"].size
+    assert n % 64 and n < 1000
+    path = tmp_path / "hard.csv"
+    lines = (",".join(repr(float(cols[k][i])) for k in names) for i in range(n))
+    path.write_text(",".join(names) + "\n" + "\n".join(lines) + "\n")
+    ref = _ref_kernel(*(cols[k] for k in names))
+    Fx, Fz, Fz_O, T, T_O, iterations, status = (np.asarray(v) for v in ref)
+    expected = {"Fx": Fx, "Fz": Fz, "Fx_O": Fx, "Fz_O": Fz_O, "T_end": T, "T_O": T_O}
+    outputs = []
+    for chunk in ("64", "1000"):
+        rc, out, _ = run(["solve", "-i", str(path), "-q", "--chunk-size", chunk], capsys)
+        assert rc in (0, 1)
+        got = read_table(out)
+        for name, want in expected.items():
+            have = np.array([float(r[name]) for r in got])
+            np.testing.assert_array_equal(have, want, err_msg=f"{name}, chunk {chunk}")
+        assert [int(r["iterations"]) for r in got] == np.where(
+            status == jc.Status.INVALID_INPUT, 0, iterations
+        ).tolist()
+        assert [r["status"] for r in got] == [jc.status_word(c) for c in status.tolist()]
+        outputs.append(out)
+    assert outputs[0] == outputs[1]
+
+
 def test_batch_agrees_with_eager_solve(tmp_path, capsys):
     """Eager jaxcable.solve (op by op) differs from jit(solve) by XLA's rewrites, by at
     most a few ulp; the command equals jit(solve) exactly (tested above)."""
@@ -293,24 +318,93 @@ def test_stdin_stdout_and_material_options(monkeypatch, capsys):
         assert_row_matches_reference(row, ("x", "z", "L", "g"), fixed)
 
 
+@pytest.mark.slow
 def test_console_module_pipes_stdin_to_stdout(tmp_path, capsys):
     """``python -m jaxcable.cli`` in a subprocess writes the same bytes as in-process."""
     text = _geometry_csv(n=9, seed=4) + "-1,2,3\n"
     path = tmp_path / "c.csv"
     path.write_text(text)
     rc_in, out_in, _ = run(["solve", "-i", str(path), *STEEL_FLAGS, "-q"], capsys)
+    cache = tmp_path / "cache"
     proc = subprocess.run(
         [sys.executable, "-m", "jaxcable.cli", "solve", "-i", "-", *STEEL_FLAGS],
         input=text.encode(),
         capture_output=True,
         timeout=300,
-        env={**os.environ, "JAX_PLATFORMS": "cpu"},
+        env={**os.environ, "JAX_PLATFORMS": "cpu", "JAXCABLE_CACHE_DIR": str(cache)},
     )
     assert proc.returncode == rc_in == 1
     assert proc.stdout.decode() == out_in
     err = proc.stderr.decode()
     assert "<stdin>:11: invalid row: x = -1.0 must be > 0" in err
     assert "Traceback" not in err
+    # The persistent compilation cache is on by default: the kernel was stored.
+    assert any(cache.iterdir())
+
+
+_NO_JAX = """
+import contextlib, io, pathlib, sys, types
+# The package's own __init__ imports the solver; this checks the command line module.
+pkg = types.ModuleType("jaxcable")
+pkg.__path__ = [str(pathlib.Path(sys.argv[1]))]
+sys.modules["jaxcable"] = pkg
+from jaxcable.cli import main
+for argv in (["--help"], ["--version"], ["solve", "--help"], ["solve", "--bogus"],
+             ["solve", "--x", "1"], ["solve", "-i", "f.csv", "--chunk-size", "0"]):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(argv)
+        except SystemExit as e:
+            rc = e.code
+    print(" ".join(argv), rc, "jax" in sys.modules, len(out.getvalue()) > 0)
+"""
+
+
+def test_help_version_and_usage_errors_import_no_jax():
+    package = os.path.dirname(jc.cli.__file__)
+    proc = subprocess.run(
+        [sys.executable, "-c", _NO_JAX, package], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines == [
+        "--help 0 False True",
+        "--version 0 False True",
+        "solve --help 0 False True",
+        "solve --bogus 2 False False",
+        "solve --x 1 2 False False",
+        "solve -i f.csv --chunk-size 0 2 False False",
+    ]
+
+
+def test_option_choices_are_the_solvers():
+    from jaxcable import _guess, _root, _solve, cli
+    from jaxcable._io import POSITIVE
+
+    assert cli.METHODS == _root.METHODS and cli.ALGORITHMS == _root.ALGORITHMS
+    assert cli.BASES == tuple(_guess.BASES)
+    assert frozenset(_solve.POSITIVE) == POSITIVE
+
+
+def test_cache_flags(monkeypatch, tmp_path):
+    from jaxcable.cli import _use_cache
+
+    before = (jax.config.jax_compilation_cache_dir, jax.config.jax_enable_compilation_cache)
+    try:
+        # A cache directory configured already (here the test suite's) is kept ...
+        _use_cache(True)
+        assert jax.config.jax_compilation_cache_dir == before[0]
+        # ... unless JAXCABLE_CACHE_DIR names one; --no-cache turns the cache off.
+        monkeypatch.setenv("JAXCABLE_CACHE_DIR", str(tmp_path / "c"))
+        _use_cache(True)
+        assert jax.config.jax_compilation_cache_dir == str(tmp_path / "c")
+        assert (tmp_path / "c").is_dir()
+        _use_cache(False)
+        assert jax.config.jax_enable_compilation_cache is False
+    finally:
+        jax.config.update("jax_compilation_cache_dir", before[0])
+        jax.config.update("jax_enable_compilation_cache", before[1])
 
 
 # ---------------------------------------------------------------------------------------

@@ -1,0 +1,129 @@
+"""The CSV readers: the fast path (pyarrow) gives the exact reader's chunks, messages and
+output bytes, on well-formed files and on files with bad rows (no solving here)."""
+
+import numpy as np
+import pytest
+
+from jaxcable import _io
+from jaxcable._io import CsvReader, CsvWriter, UsageError, open_reader
+
+pytest.importorskip("pyarrow")
+
+
+def _results(chunk):
+    """Stand-in results that depend on the parsed values (NaN where a row is invalid)."""
+    x = np.where(chunk.valid, chunk.values["x"], np.nan)
+    n = chunk.size
+    return {
+        "Fx": x,
+        "Fz": chunk.values["z"] * 2,
+        "Fx_O": x,
+        "Fz_O": chunk.values["L"],
+        "T_end": x,
+        "T_O": x,
+        "iterations": np.arange(n, dtype=np.int32),
+        "converged": chunk.valid,
+        "status": np.array(["ok"] * n, dtype=object),
+    }
+
+
+def _through(path, out, fast, chunk_size, sanitize=False):
+    """Read ``path`` with one reader, write every chunk; (messages, chunk sizes, error)."""
+    messages, sizes = [], []
+    try:
+        reader = open_reader(str(path), "csv", chunk_size=chunk_size, fast=fast)
+    except UsageError as e:
+        return str(e), None, None
+    assert isinstance(reader, _io.FastCsvReader if fast else CsvReader)
+    writer = CsvWriter(str(out), reader.columns)
+    try:
+        for chunk in reader:
+            sizes.append(chunk.size)
+            for i, problems in sorted(chunk.problems.items()):
+                messages.append(f"{chunk.lines[i]}: {'; '.join(problems)}")
+            if sanitize:
+                _io.defuse_chunk(chunk)
+            writer.write(chunk, _results(chunk))
+    except UsageError as e:
+        writer.abort()
+        return str(e), sizes, None
+    finally:
+        reader.close()
+    writer.close()
+    return messages, sizes, out.read_bytes()
+
+
+GOOD = (
+    b"x,z,L,name,note\n"
+    + b"".join(b"%d.5,-%d,%de1,cable %d,n%d\n" % (i + 1, i, i + 2, i, i) for i in range(40))
+    + b'5,-2,8,"quoted, with comma","say ""hi"""\n'
+    + b"".join(b"%d,-1,9,=A%d,+x\n" % (i + 1, i) for i in range(30))
+)
+BAD_ROWS = (
+    b"x,z,L,name\n5,-2,8,a\n0,1,2,b\n5,abc,8,c\n7,,9\n\n1e400,1,2,d,extra\n"
+    + b"".join(b"%d,-1,9,r%d\n" % (i + 1, i) for i in range(30))
+    + b'1,2,3,caf\xe9\n4,-1,7," x "\n'
+)
+
+
+@pytest.mark.parametrize(
+    "content",
+    [
+        GOOD,
+        GOOD.replace(b"\n", b"\r\n"),
+        b"\xef\xbb\xbf" + GOOD,
+        GOOD.rstrip(b"\n"),
+        BAD_ROWS,
+        b"\n\nx,z,L\n1,2,3\n",
+        b'x,z,L\n1,2,3\n4,"5\n6,7\n',  # an unclosed quote: a usage error naming its line
+        b"x,z,L\n" + b"1,2,3\n" * 50 + b'4,"5"x,6\n',
+        b"",
+    ],
+    ids=[
+        "good",
+        "crlf",
+        "bom",
+        "no-final-newline",
+        "bad-rows",
+        "blank-header",
+        "unclosed",
+        "text-after-quote",
+        "empty",
+    ],
+)
+@pytest.mark.parametrize("block", [32, 1 << 22])
+def test_fast_reader_gives_the_exact_readers_bytes_and_messages(
+    tmp_path, monkeypatch, content, block
+):
+    monkeypatch.setattr(_io, "FAST_BLOCK", block)  # small blocks: a hand-over mid-file
+    path = tmp_path / "in.csv"
+    path.write_bytes(content)
+    for chunk_size in (7, 1000):
+        exact = _through(path, tmp_path / "exact.csv", False, chunk_size)
+        fast = _through(path, tmp_path / "fast.csv", True, chunk_size)
+        assert fast[0] == exact[0]  # messages (or the usage error), with their lines
+        assert fast[2] == exact[2]  # output bytes
+        if exact[2] is not None:  # (after a usage error the output is discarded)
+            assert sum(fast[1]) == sum(exact[1])
+            assert all(s <= chunk_size for s in fast[1])
+
+
+def test_fast_reader_sanitizes_like_the_exact_reader(tmp_path):
+    path = tmp_path / "in.csv"
+    path.write_bytes(GOOD)
+    exact = _through(path, tmp_path / "exact.csv", False, 16, sanitize=True)
+    fast = _through(path, tmp_path / "fast.csv", True, 16, sanitize=True)
+    assert fast[2] == exact[2] and b"'=A3" in fast[2]
+
+
+def test_well_formed_blocks_take_the_pyarrow_path(tmp_path, monkeypatch):
+    # The fast path really parses plain blocks with pyarrow (no hand-over to CsvReader).
+    path = tmp_path / "in.csv"
+    path.write_bytes(b"x,z,L\n" + b"1.5,-2,3e0\n" * 100)
+    reader = open_reader(str(path), "csv", chunk_size=64)
+    chunks = list(reader)
+    reader.close()
+    assert [c.size for c in chunks] == [64, 36]
+    assert reader._exact is None and chunks[0].text is not None
+    assert chunks[0].lines[:2] == [2, 3] and chunks[1].lines[-1] == 101
+    np.testing.assert_array_equal(chunks[1].values["L"], np.full(36, 3.0))
