@@ -213,3 +213,70 @@ def test_wide_vectors_give_the_same_bits(tmp_path):
     here = _solve_jit(geo["x"], geo["z"], geo["L"], cable)
     for field in FIELDS:
         np.testing.assert_array_equal(wide[field], np.asarray(getattr(here, field)), err_msg=field)
+
+
+_PROCESS = textwrap.dedent(
+    """
+    import sys
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    port, pid = sys.argv[1], int(sys.argv[2])
+    jax.distributed.initialize(f"127.0.0.1:{port}", num_processes=2, process_id=pid)
+    import numpy as np
+    import jaxcable as jc
+    from jaxcable._batch import solve_batched
+    assert jax.process_count() == 2 and len(jax.devices()) == 2
+    # Each process has its own rows (a different number of them).
+    s = jc.testsets.paper_set(50 + 7 * pid, seed=pid)
+    sol = solve_batched(s.x, s.z, s.L, s.cable, chunk_size=16)
+    ref = jax.jit(jc.solve)(s.x, s.z, s.L, s.cable)
+    for k in ("Fx", "Fz", "Fz_O", "psi", "chi", "iterations", "status"):
+        assert np.array_equal(getattr(sol, k), np.asarray(getattr(ref, k))), k
+    # A mesh over both processes' devices is refused with the reason.
+    try:
+        solve_batched(s.x, s.z, s.L, s.cable, devices=jax.devices())
+    except ValueError as e:
+        assert "other processes" in str(e), e
+    else:
+        raise AssertionError("a global mesh was accepted")
+    print("OK", pid, sol.Fx.shape[0], flush=True)
+    jax.distributed.shutdown()
+    """
+)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_two_processes_each_solve_their_own_rows():
+    """Multi-controller JAX (jax.distributed, 2 CPU processes on 127.0.0.1): each process
+    passes its own host rows and gets its own results, bit-identical to jit(solve)."""
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    port = str(_free_port())
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", _PROCESS, port, str(i)],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for i in range(2)
+    ]
+    outs = []
+    for p in procs:
+        try:
+            outs.append(p.communicate(timeout=600))
+        except subprocess.TimeoutExpired:
+            for q in procs:
+                q.kill()
+            raise
+    for i, (p, (out, err)) in enumerate(zip(procs, outs, strict=True)):
+        assert p.returncode == 0, err[-3000:]
+        assert out.split() == ["OK", str(i), str(50 + 7 * i)]
