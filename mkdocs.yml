@@ -38,6 +38,7 @@ nav:
   - Theory: theory.md
   - How-to guides:
       - Batches and devices: howto/batches-and-devices.md
+      - Scale out: howto/scale-out.md
       - Gradients and calibration: howto/gradients-and-calibration.md
       - The command line: cli.md
       - float32: howto/float32.md

@@ -337,8 +337,10 @@ class CsvReader:
 
 #: Bytes read and parsed at a time by FastCsvReader (the memory it holds, a few times over).
 FAST_BLOCK = 1 << 22
-#: A number as Python's ``float`` reads it, in the plain notation pyarrow's cast also reads.
-_PLAIN_NUMBER = r"^[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$"
+#: A number in plain decimal notation, far from the float64 range's ends (at most 20 digits
+#: each side of the point, a two-digit exponent): pyarrow's cast reads it as Python's
+#: ``float`` does (both round correctly). Other cells go through ``parse_text_column``.
+_PLAIN_NUMBER = r"^[+-]?(?:[0-9]{1,20}\.?[0-9]{0,20}|\.[0-9]{1,20})(?:[eE][+-]?[0-9]{1,2})?$"
 
 
 class _Prepended(io.RawIOBase):
@@ -556,7 +558,7 @@ class FastCsvReader:
         chunk.source = self.name
         chunk.text = lines
         chunk.delimiter = d
-        return chunk
+        return _finish(chunk)
 
     def _parse_quoted(self, text, lines, first_line, index) -> Chunk | None:
         """A block with quotes, through Python's csv module (one record per line)."""
@@ -572,7 +574,7 @@ class FastCsvReader:
             values[name], unparsed[name] = parse_text_column(name, [r[j] for r in rows], problems)
         n = len(rows)
         lines_ = list(range(first_line, first_line + n))
-        return Chunk(n, lines_, values, unparsed, problems, rows=rows, source=self.name)
+        return _finish(Chunk(n, lines_, values, unparsed, problems, rows=rows, source=self.name))
 
 
 def _exact_from_start(name, stream, delimiter, chunk_size, close, binary) -> CsvReader:

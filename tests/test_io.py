@@ -59,6 +59,11 @@ GOOD = (
     + b'5,-2,8,"quoted, with comma","say ""hi"""\n'
     + b"".join(b"%d,-1,9,=A%d,+x\n" % (i + 1, i) for i in range(30))
 )
+# Well formed, but with values that break the rules: these stay on the fast path.
+BAD_VALUES = (
+    b"x,z,L,name\n5,-2,8,a\n0,1,2,b\n5e-324,-2,8,c\nnan,1,2,d\n5,abc,8,e\n1e400,1,2,f\n"
+    + b"-3,-2,8,g\n1e-300,-2,8,h\n5, -2 ,8,i\n5,-2,-8e0,j\n+5,-.5,8.,k\n"
+)
 BAD_ROWS = (
     b"x,z,L,name\n5,-2,8,a\n0,1,2,b\n5,abc,8,c\n7,,9\n\n1e400,1,2,d,extra\n"
     + b"".join(b"%d,-1,9,r%d\n" % (i + 1, i) for i in range(30))
@@ -73,6 +78,7 @@ BAD_ROWS = (
         GOOD.replace(b"\n", b"\r\n"),
         b"\xef\xbb\xbf" + GOOD,
         GOOD.rstrip(b"\n"),
+        BAD_VALUES,
         BAD_ROWS,
         b"\n\nx,z,L\n1,2,3\n",
         b'x,z,L\n1,2,3\n4,"5\n6,7\n',  # an unclosed quote: a usage error naming its line
@@ -84,6 +90,7 @@ BAD_ROWS = (
         "crlf",
         "bom",
         "no-final-newline",
+        "bad-values",
         "bad-rows",
         "blank-header",
         "unclosed",
@@ -125,5 +132,13 @@ def test_well_formed_blocks_take_the_pyarrow_path(tmp_path, monkeypatch):
     reader.close()
     assert [c.size for c in chunks] == [64, 36]
     assert reader._exact is None and chunks[0].text is not None
+    # Bad values in a well-formed file: still the fast path, with the exact messages.
+    path.write_bytes(BAD_VALUES)
+    reader = open_reader(str(path), "csv", chunk_size=64)
+    (chunk,) = list(reader)
+    reader.close()
+    assert reader._exact is None and chunk.text is not None
+    assert chunk.problems[1] == ["x = 0.0 must be > 0"]
+    assert chunk.problems[4] == ["z = 'abc' is not a number"]
     assert chunks[0].lines[:2] == [2, 3] and chunks[1].lines[-1] == 101
     np.testing.assert_array_equal(chunks[1].values["L"], np.full(36, 3.0))
