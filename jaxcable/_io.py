@@ -22,11 +22,12 @@ import math
 import os
 import stat
 import sys
-import tempfile
 from collections.abc import Iterator, Sequence
 from typing import IO, Any
 
-import numpy as np
+from ._lazy import LazyModule
+
+np = LazyModule("numpy", __name__, "np")  # imported at first use: --help needs no NumPy
 
 GEOMETRY = ("x", "z", "L")
 MATERIAL = ("mu", "E", "A", "g")
@@ -35,7 +36,7 @@ INPUTS = GEOMETRY + MATERIAL
 #: so that --help needs no JAX (a test checks it against jaxcable._solve.POSITIVE); the
 #: checks themselves call the solver's rule, jaxcable._solve.broken_lanes.
 POSITIVE = frozenset(("x", "L", "mu", "E", "A", "g"))
-_SMALLEST_NORMAL = float(np.finfo(np.float64).smallest_normal)
+_SMALLEST_NORMAL = 2.2250738585072014e-308  # np.finfo(np.float64).smallest_normal
 RESULTS = ("Fx", "Fz", "Fx_O", "Fz_O", "T_end", "T_O", "iterations", "converged", "status")
 FLOAT_RESULTS = RESULTS[:6]
 FORMATS = ("csv", "parquet")
@@ -911,6 +912,8 @@ class AtomicFile:
             if st is not None and not stat.S_ISREG(st.st_mode):
                 self.file = open(path, mode, **text)  # noqa: SIM115 (a device or FIFO)
                 return
+            import tempfile
+
             directory, base = os.path.split(self.path)
             fd, self.temp = tempfile.mkstemp(prefix=f".{base}.", suffix=".tmp", dir=directory)
         except OSError as e:

@@ -62,8 +62,6 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
-
 from ._io import (
     FORMATS,
     GEOMETRY,
@@ -79,6 +77,9 @@ from ._io import (
     open_writer,
     where,
 )
+from ._lazy import LazyModule
+
+np = LazyModule("numpy", __name__, "np")  # imported at first use: --help needs no NumPy
 
 # Nothing of JAX (or of the modules built on it) is imported at module level: --help,
 # --version and usage errors answer at once; the solver is imported when it is needed.

@@ -357,7 +357,8 @@ for argv in (["--help"], ["--version"], ["solve", "--help"], ["solve", "--bogus"
             rc = main(argv)
         except SystemExit as e:
             rc = e.code
-    print(" ".join(argv), rc, "jax" in sys.modules, len(out.getvalue()) > 0)
+    print(" ".join(argv), rc, "jax" in sys.modules, len(out.getvalue()) > 0,
+          "numpy" in sys.modules)
 """
 
 
@@ -369,12 +370,12 @@ def test_help_version_and_usage_errors_import_no_jax():
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
     assert lines == [
-        "--help 0 False True",
-        "--version 0 False True",
-        "solve --help 0 False True",
-        "solve --bogus 2 False False",
-        "solve --x 1 2 False False",
-        "solve -i f.csv --chunk-size 0 2 False False",
+        "--help 0 False True False",
+        "--version 0 False True False",
+        "solve --help 0 False True False",
+        "solve --bogus 2 False False False",
+        "solve --x 1 2 False False False",
+        "solve -i f.csv --chunk-size 0 2 False False False",
     ]
 
 
