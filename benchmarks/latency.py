@@ -78,12 +78,12 @@ _MOORPY = (
 )
 
 
-def run(argv, env=None) -> tuple[float, str]:
-    """Run ``argv`` to its end: (wall seconds, stdout)."""
+def run(argv, env=None, ok=(0,)) -> tuple[float, str]:
+    """Run ``argv`` to its end: (wall seconds, stdout); an exit code not in ``ok`` raises."""
     start = time.perf_counter()
     proc = subprocess.run(argv, env=env, capture_output=True, cwd=ROOT, stdin=subprocess.DEVNULL)
     wall = time.perf_counter() - start
-    if proc.returncode not in (0, 1):
+    if proc.returncode not in ok:
         raise RuntimeError(f"{argv[:4]} failed ({proc.returncode}): {proc.stderr.decode()[-2000:]}")
     return wall, proc.stdout.decode()
 
@@ -141,7 +141,10 @@ def main(argv=None) -> str:
     base["JAX_PLATFORMS"] = base.get("JAX_PLATFORMS", "cpu")
     cold_env = dict(base, JAX_ENABLE_COMPILATION_CACHE="false")
     cli_env = dict(base, JAXCABLE_CACHE_DIR=cache)
-    enable = f"jaxcable.enable_compilation_cache({cache!r})\n"
+    enable = (
+        "from jaxcable._cache import enable_compilation_cache\n"
+        f"enable_compilation_cache({cache!r})\n"
+    )
     rows = []  # (what, seconds, anchor, anchor seconds)
 
     numba = None
@@ -168,8 +171,8 @@ def main(argv=None) -> str:
     write_csv(small, rows_small, seed=1)
     steel = ["--mu", "0.079", "--E", "100e9", "--A", "1.2566e-5", "-q"]
     cli = [PY, "-m", "jaxcable.cli", "solve", "-i", small, *steel]
-    run(cli, cli_env)  # fills the CLI's cache
-    csv_time = median(lambda: run(cli, cli_env)[0], repeats)
+    run(cli, cli_env, ok=(0, 1))  # fills the CLI's cache
+    csv_time = median(lambda: run(cli, cli_env, ok=(0, 1))[0], repeats)
     moorpy = None
     if "moorpy" not in skip and available("moorpy"):
         moorpy_env = dict(base, PYTHONBREAKPOINT="0")

@@ -30,13 +30,13 @@ from ._solution import Solution, Status, solution_of_fields
 from ._solve import _as_input, check_cable, check_options, friendly_arguments, prepare_inputs
 
 _NAMES = ("x", "z", "L", *FIELDS)
-# A plain int: comparing the status array with the IntEnum member cost about 3 us more.
+# A plain int: comparing the status array with an int is cheaper than with the IntEnum.
 _INVALID = int(Status.INVALID_INPUT)
 
 
 @lru_cache(maxsize=256)
 def _common_dtype(kinds: tuple, x64: bool) -> np.dtype:
-    # solve()'s dtype rule, jnp.result_type (about 20 us per call), cached on the input
+    # solve()'s dtype rule, jnp.result_type (slow per call), cached on the input
     # kinds: a dtype, or the Python type of a weakly typed scalar. x64 is in the key
     # because the rule depends on jax_enable_x64.
     return np.dtype(jnp.result_type(*kinds, float))
@@ -142,7 +142,7 @@ def solve_batched(
         for k, v in zip(_NAMES, (x, z, L, cable.mu, cable.E, cable.A, cable.g), strict=True)
     )
     host = [np.asarray(v) for v in values]
-    # np.broadcast, not np.broadcast_shapes: the same rule in C (0.9 us, against 3.5 us).
+    # np.broadcast, not np.broadcast_shapes: the same rule, in C.
     shape = np.broadcast(*host).shape
     kinds = tuple(_dtype_kind(v, h) for v, h in zip(values, host, strict=True))
     dtype = _common_dtype(kinds, bool(jax.config.jax_enable_x64))

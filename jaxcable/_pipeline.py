@@ -99,7 +99,7 @@ def chunk_width(rows: int, chunk_size: int, n_dev: int = 1) -> int:
         raise ValueError(f"chunk_width: need 1 <= rows <= chunk_size, got {rows}, {chunk_size}")
     eighth = -(-chunk_size // 8)
     if rows < eighth:
-        width = 1 << (rows - 1).bit_length()
+        width = min(1 << (rows - 1).bit_length(), eighth)
     else:
         width = -(-rows // eighth) * eighth
     width = min(width, chunk_size)
