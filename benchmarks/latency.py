@@ -199,7 +199,7 @@ def main(argv=None) -> str:
         "",
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}; medians of {repeats} runs. Command: "
-        f"`python benchmarks/latency.py{' --quick' if args.quick else ''}`.",
+        f"`python benchmarks/latency.py {' '.join(argv if argv is not None else sys.argv[1:])}`.",
         "",
         "| what | jaxcable (s) | anchor | anchor (s) | ratio |",
         "| --- | ---: | --- | ---: | ---: |",
