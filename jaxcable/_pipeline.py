@@ -191,6 +191,10 @@ class Pipeline:
             _EXECUTABLES[key] = fn
         return fn
 
+    def prepare(self, rows: int) -> None:
+        """Compile (or load) the program for a chunk of ``rows`` rows now."""
+        self._executable(chunk_width(rows, self.chunk_size, self.n_dev))
+
     def _launch(self, columns: Sequence[np.ndarray]):
         rows = next(c.shape[0] for c, s in zip(columns, self.scalar, strict=True) if not s)
         width = chunk_width(rows, self.chunk_size, self.n_dev)

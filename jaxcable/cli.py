@@ -52,6 +52,7 @@ import contextlib
 import dataclasses
 import errno
 import functools
+import itertools
 import json
 import math
 import os
@@ -460,6 +461,11 @@ def _solve_table(args: argparse.Namespace) -> int:
         )
         with np.errstate(over="ignore", under="ignore"):  # float32: inf is invalid_input
             fixed = {name: np.asarray(value, dtype) for name, value in constants.items()}
+        # Read the first chunk and compile for it before the output file is made.
+        chunks = iter(reader)
+        first = next(chunks, None)
+        if first is not None:
+            pipeline.prepare(first.size)
         writer = open_writer(
             out_path,
             out_fmt,
@@ -470,7 +476,7 @@ def _solve_table(args: argparse.Namespace) -> int:
         )
         progress = _Progress(False if args.quiet else args.progress, reader)
         counts = np.zeros(len(Status), np.int64)  # rows per status code
-        start = time.perf_counter()
+        start, compiled_before = time.perf_counter(), pipeline.compile_seconds
 
         def columns(chunk):
             # Rows that broke a rule on the host are NaN: solve flags them invalid_input.
@@ -518,11 +524,14 @@ def _solve_table(args: argparse.Namespace) -> int:
                 defuse_chunk(chunk)
             writer.write(chunk, results)
             progress.update(reader, chunk.size)
+            _check_signals()
 
         # The reader yields chunks of --chunk-size rows; the pipeline launches each one
         # before the previous one's results are written.
-        for chunk, *outputs in pipeline.run((chunk, columns(chunk)) for chunk in reader):
+        stream = itertools.chain([] if first is None else [first], chunks)
+        for chunk, *outputs in pipeline.run((chunk, columns(chunk)) for chunk in stream):
             finish(chunk, *outputs)
+        _check_signals()
         compile_seconds = pipeline.compile_seconds
         progress.close()
         progress = None
@@ -538,7 +547,8 @@ def _solve_table(args: argparse.Namespace) -> int:
         reader.close()
     total = int(counts.sum())
     if not args.quiet:
-        seconds = time.perf_counter() - start - compile_seconds  # solving and I/O only
+        # Solving and I/O only: compilation during the run is left out.
+        seconds = time.perf_counter() - start - (compile_seconds - compiled_before)
         summary = ", ".join(
             f"{v} {s.word}"
             for s, v in zip(Status, counts.tolist(), strict=True)
@@ -939,14 +949,33 @@ def _signals_held():
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
+#: Signals received during this run, newest last (see ``_check_signals``).
+_RECEIVED: list[int] = []
+
+
 def _raise_signal(signum, frame):
+    _RECEIVED.append(signum)
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
     raise _Signal(signum)
 
 
+def _check_signals() -> None:
+    """Raise again for a signal whose exception was swallowed: Python ignores exceptions
+    raised inside a garbage-collector callback (JAX has one), where a handler can run."""
+    if _RECEIVED:
+        signum = _RECEIVED[-1]
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise _Signal(signum)
+
+
 def _catch_signals() -> dict[int, Any]:
-    """Turn SIGTERM and SIGHUP into ``_Signal``; returns the handlers to restore."""
+    """Turn SIGINT into KeyboardInterrupt and SIGTERM and SIGHUP into ``_Signal``, each
+    also recorded for ``_check_signals``; returns the handlers to restore."""
+    _RECEIVED.clear()
     previous = {}
-    for signum in _TERMINATING:
+    for signum in (signal.SIGINT, *_TERMINATING):
         try:
             previous[signum] = signal.signal(signum, _raise_signal)
         except (ValueError, OSError):  # not the main thread: leave the signals alone
