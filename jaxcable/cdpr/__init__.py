@@ -4,7 +4,8 @@ A ``CableRobot`` is a pytree (exit points, platform attachment points, cables,
 platform mass and centre of mass, winch length offsets). A pose is a 6-vector: position
 (m) and rotation vector (rad). ``wrench`` is the net force and moment (about the
 platform origin) from all cables and gravity; ``equilibrium`` finds the pose where it
-vanishes, differentiably; ``calibrate`` fits robot parameters to measured poses.
+vanishes, differentiably; ``inverse_kinetostatics`` gives the lengths and tensions that
+hold a pose with sagging cables; ``calibrate`` fits robot parameters to measured poses.
 Every function takes ``cable_model="irvine"`` (sagging elastic cables, the default) or
 ``"straight"`` (straight massless springs) as a static option.
 """
@@ -20,6 +21,8 @@ from ._equilibrium import default_equilibrium_tol as default_equilibrium_tol
 from ._equilibrium import equilibrium as equilibrium
 from ._equilibrium import platform_stiffness as platform_stiffness
 from ._equilibrium import scaled_wrench as scaled_wrench
+from ._inverse import InverseSolution as InverseSolution
+from ._inverse import inverse_kinetostatics as inverse_kinetostatics
 from ._robot import CABLE_MODELS as CABLE_MODELS
 from ._robot import CableRobot as CableRobot
 from ._robot import cable_forces as cable_forces

@@ -1,0 +1,411 @@
+"""Inverse kinetostatics with sagging cables: the lengths that hold a pose, and their tensions.
+
+For a pose, the cables' end forces ``f_i`` at the platform depend on their unstrained lengths
+only (``cable_forces``). ``inverse_kinetostatics`` finds the commanded lengths ``l`` (m unknowns)
+for which the platform is in exact static equilibrium under the cable model, with the
+redundancy of ``m > 6`` cables resolved by the straight-cable rule of ``tension_distribution``
+applied to the sagging cables' own end directions:
+
+    A(l) t(l) + W_ext = 0,        t(l) - t_ref = A(l)^T lambda,
+
+with ``t_i = |f_i|`` the tension at the platform, ``A`` the 6 x m structure matrix of the unit
+end forces ``u_i = f_i / t_i`` (and their moments about the platform origin) and ``lambda``
+six multipliers: among the distributions that balance the wrench with the directions at the
+solution, ``t`` is the one closest to ``t_ref`` in the Euclidean norm (``t - t_ref`` has no
+component in the null space of ``A``). For weightless cables ``A`` is the chord matrix and
+``t`` is the closed form of ``tension_distribution``, which is also the first guess.
+The ``m + 6`` equations in ``(l, lambda)`` are solved by damped Newton; the derivative comes
+from the implicit function theorem through a ``custom_jvp`` (as ``equilibrium`` does).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.typing import ArrayLike
+
+from .._solution import Status
+from .._solve import _is_concrete, check_tol
+from ._equilibrium import _wrench_scale, default_equilibrium_tol
+from ._robot import (
+    UP,
+    CableRobot,
+    _magnitudes,
+    _world_attachments,
+    _wrench_and_forces,
+    check_cable_model,
+    check_per_cable,
+    check_pose,
+    rotation_matrix,
+)
+
+_HALVINGS = 12  # line-search trials: step lengths 1, 1/2, ..., 1/2048
+_MAX_LENGTH_STEP = 0.1  # cap on one Newton step's change of a length, fraction of the chord
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class InverseSolution:
+    """Result of ``inverse_kinetostatics`` (a pytree; fields gain a leading axis under vmap).
+
+    Attributes:
+        lengths: (m,) commanded cable lengths, m (``robot.length_offsets`` excluded, as
+            ``wrench`` and ``equilibrium`` take them).
+        tensions: (m,) tension magnitudes at the platform attachment points, N.
+        margin: ``min_i min(t_i - t_min_i, t_max_i - t_i)``, N: how far the distribution
+            lies inside the tension limits (negative outside; from the last iterate where
+            the status is ``NOT_CONVERGED``).
+        status: ``jaxcable.Status`` code (int8): ``OK``; ``OUT_OF_RANGE`` (the equations are
+            solved but a tension leaves ``[t_min, t_max]``: no distribution closest to the
+            reference within the limits); ``NOT_CONVERGED`` (``max_steps`` reached, a line
+            search that cannot decrease the residual, or a singular structure matrix; in
+            practice a pose whose closest distribution would need a cable slacker than any
+            length gives, far below ``t_min``).
+        residual: final norm of the scaled residual (wrench over ``m g`` and the criterion
+            over the tension scale).
+        iterations: accepted Newton steps (int32).
+    """
+
+    lengths: jax.Array
+    tensions: jax.Array
+    margin: jax.Array
+    status: jax.Array
+    residual: jax.Array
+    iterations: jax.Array
+
+
+def _gravity_wrench(robot: CableRobot, R):
+    up = jnp.asarray(UP, R.dtype)
+    weight = -robot.mass * robot.g * up
+    return jnp.concatenate([weight, jnp.cross(R @ jnp.asarray(robot.com), weight)])
+
+
+def _structure(u, arm):
+    """6 x m structure matrix of unit forces ``u`` (m, 3) applied at ``arm`` (m, 3)."""
+    return jnp.concatenate([u, jnp.cross(arm, u)], axis=-1).T
+
+
+def _closed_form(A, w_ext, t_ref):
+    """``(t, lambda)``: the ``t`` closest to ``t_ref`` with ``A t + w_ext = 0``,
+    ``t = t_ref + A^T lambda``, ``lambda = -(A A^T)^{-1} (w_ext + A t_ref)``."""
+    lam = -jnp.linalg.solve(A @ A.T, w_ext + A @ t_ref)
+    return t_ref + A.T @ lam, lam
+
+
+def straight_distribution(
+    robot: CableRobot, pose: ArrayLike, external: ArrayLike, reference: ArrayLike
+) -> jax.Array:
+    """Straight-cable closed form: the tensions closest to ``reference`` that balance gravity
+    and the ``external`` wrench (force, moment about the platform origin) with the cables'
+    chord directions, (m,), N (see ``tension_distribution``)."""
+    pose = jnp.asarray(pose)
+    p, R = pose[:3], rotation_matrix(pose[3:])
+    return _straight(robot, p, R, external, reference)[0]
+
+
+def _straight(robot, p, R, external, t_ref):
+    B = _world_attachments(robot, p, R)
+    d = jnp.broadcast_to(jnp.asarray(robot.anchors), B.shape) - B
+    chord = jnp.sqrt(jnp.sum(d * d, axis=-1))
+    A = _structure(d / chord[:, None], B - jnp.broadcast_to(p, B.shape))
+    t, lam = _closed_form(A, _gravity_wrench(robot, R) + external, t_ref)
+    return t, lam, B, d, chord
+
+
+def _sag_length_guess(robot, d, chord, t):
+    """Unstrained length of a shallow elastic catenary with end tension ``t`` at B (the guess
+    of ``length_for_tension``): the chord shortened by the mean strain and lengthened by the
+    parabolic sag excess ``(w x / t)^2 / 24``."""
+    up = jnp.asarray(UP, d.dtype)
+    z = -(d @ up)  # height of B above P (d = P - B)
+    x = jnp.sqrt(jnp.maximum(chord * chord - z * z, 0.0))
+    w = robot.cable.w
+    EA = robot.cable.EA
+    t_mean = jnp.maximum(t - 0.5 * w * z, 0.5 * t)
+    sag = (w * x / t) ** 2 / 24.0
+    return chord * (1.0 + sag) * EA / (EA + t_mean)
+
+
+def _parts(cable_model, robot, pose, lengths):
+    """Wrench (gravity included), end forces (m, 3), their tensions and unit directions, the
+    structure matrix and the moment arms at ``pose`` for commanded ``lengths``."""
+    p, R = pose[:3], rotation_matrix(pose[3:])
+    W, f = _wrench_and_forces(robot, p, R, lengths, cable_model)
+    t = _magnitudes(f)
+    u = f / jnp.where(t > 0, t, 1.0)[:, None]
+    B = _world_attachments(robot, p, R)
+    arm = B - jnp.broadcast_to(p, B.shape)
+    return W, f, t, u, _structure(u, arm), arm
+
+
+def _residual(cable_model, robot, pose, external, t_ref, t_scale, z):
+    """The m + 6 scaled equations in ``z = (lengths, lambda)``: the wrench over ``m g`` (and
+    the platform size for moments), then ``(t - t_ref - A^T lambda) / t_scale``."""
+    m = robot.num_cables
+    lengths, lam = z[:m], z[m:]
+    W, _, t, _, A, _ = _parts(cable_model, robot, pose, lengths)
+    r_wrench = (W + external) * _wrench_scale(robot)
+    r_rule = (t - t_ref - A.T @ lam) / t_scale
+    return jnp.concatenate([r_wrench, r_rule])
+
+
+def _residual_and_jacobian(cable_model, robot, pose, external, t_ref, t_scale, z):
+    """``_residual`` and its Jacobian in ``z``, from one forward-mode pass: cable ``i``'s
+    force depends on its own length only, so a tangent of ones gives every ``df_i/dl_i``."""
+    m = robot.num_cables
+    lengths, lam = z[:m], z[m:]
+
+    def parts(lens):
+        return _parts(cable_model, robot, pose, lens)
+
+    (W, f, t, u, A, arm), (_, df, dt, du, _, _) = jax.jvp(
+        parts, (lengths,), (jnp.ones_like(lengths),)
+    )
+    scale = _wrench_scale(robot)
+    r = jnp.concatenate([(W + external) * scale, (t - t_ref - A.T @ lam) / t_scale])
+    # Column i of d(wrench)/dl: (df_i, arm_i x df_i); row i of the rule: dt_i - dA_i . lambda.
+    J_wl = _structure(df, arm) * scale[:, None]
+    dA_lam = du @ lam[:3] + jnp.cross(arm, du) @ lam[3:]
+    J_rl = jnp.diag((dt - dA_lam) / t_scale)
+    J = jnp.block([[J_wl, jnp.zeros((6, 6), z.dtype)], [J_rl, -A.T / t_scale]])
+    return r, J
+
+
+class _State(NamedTuple):
+    z: jax.Array  # accepted iterate (lengths, multipliers)
+    norm: jax.Array  # residual norm there
+    step: jax.Array  # capped Newton step from z
+    alpha: jax.Array  # current step length on the line
+    steps: jax.Array  # accepted Newton steps (int32)
+    stalled: jax.Array  # line search exhausted, or a non-finite step
+
+
+def _newton(cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, z0):
+    """Damped Newton on the scaled residual (the loop of ``equilibrium``'s solver): each pass
+    evaluates the residual and its Jacobian (forward mode) at ``z + alpha step``, accepts
+    it if the norm dropped (Armijo, c = 1e-4) and halves ``alpha`` otherwise. A step changes
+    no length by more than a tenth of its chord."""
+    m = robot.num_cables
+    dtype = z0.dtype
+    min_alpha = 0.5 ** (_HALVINGS - 1)
+    d = jnp.asarray(robot.anchors) - _world_attachments(robot, pose[:3], rotation_matrix(pose[3:]))
+    chord = jnp.sqrt(jnp.sum(d * d, axis=-1))
+
+    def cond(s):
+        return (s.norm > tol) & (s.steps < max_steps) & ~s.stalled
+
+    def body(s):
+        trial = s.z + s.alpha * s.step
+        r, J = _residual_and_jacobian(cable_model, robot, pose, external, t_ref, t_scale, trial)
+        norm = jnp.sqrt(r @ r)
+        norm = jnp.where(jnp.isfinite(norm), norm, jnp.inf)
+        accept = norm <= (1.0 - 1e-4 * s.alpha) * s.norm
+        step = -jnp.linalg.solve(J, r)
+        finite = jnp.all(jnp.isfinite(step))
+        step = jnp.where(finite, step, 0.0)
+        biggest = jnp.max(jnp.abs(step[:m]) / chord)
+        cap = jnp.minimum(1.0, _MAX_LENGTH_STEP / jnp.maximum(biggest, 1e-300))
+        first = jnp.isinf(s.norm)
+        return _State(
+            z=jnp.where(accept, trial, s.z),
+            norm=jnp.where(accept, norm, s.norm),
+            step=jnp.where(accept, step * cap, s.step),
+            alpha=jnp.where(accept, 1.0, 0.5 * s.alpha).astype(dtype),
+            steps=s.steps + (accept & ~first).astype(jnp.int32),
+            stalled=(~accept & (s.alpha <= min_alpha)) | (accept & ~finite),
+        )
+
+    init = _State(
+        z=z0,
+        norm=jnp.asarray(jnp.inf, dtype),
+        step=jnp.zeros_like(z0),
+        alpha=jnp.asarray(1.0, dtype),
+        steps=jnp.zeros((), jnp.int32),
+        stalled=jnp.zeros((), bool),
+    )
+    s = jax.lax.while_loop(cond, body, init)
+    return s.z, s.norm, s.steps
+
+
+@partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _solve_lengths(cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, z0):
+    return _newton(cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, z0)
+
+
+@_solve_lengths.defjvp
+def _solve_lengths_jvp(cable_model, tol, max_steps, primals, tangents):
+    # Implicit function theorem on F(z; theta) = 0: dz = -(dF/dz)^{-1} (dF/dtheta . dtheta).
+    robot, pose, external, t_ref, t_scale, z0 = primals
+    d_theta = tangents[:5]  # z0 only picks the solution: zero tangent
+    z, norm, steps = _solve_lengths(
+        cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, z0
+    )
+
+    def F(theta, z):
+        return _residual(cable_model, *theta, z)
+
+    theta = (robot, pose, external, t_ref, t_scale)
+    _, dF = jax.jvp(lambda th: F(th, z), (theta,), (d_theta,))
+    _, J = _residual_and_jacobian(cable_model, *theta, z)
+    dz = -jnp.linalg.solve(J, dF)
+    zero_steps = np.zeros(np.shape(steps), dtype=jax.dtypes.float0)
+    return (z, norm, steps), (dz, jnp.zeros_like(norm), zero_steps)
+
+
+def _check_limits(robot, t_min, t_max):
+    check_per_cable("inverse_kinetostatics", robot, "t_min", t_min)
+    check_per_cable("inverse_kinetostatics", robot, "t_max", t_max)
+    if _is_concrete(t_min) and _is_concrete(t_max):
+        lo, hi = np.asarray(t_min, float), np.asarray(t_max, float)
+        if not (np.all(np.isfinite(lo)) and np.all(lo >= 0)):
+            raise ValueError(f"inverse_kinetostatics: t_min must be finite and >= 0, got {lo}")
+        if not (np.all(np.isfinite(hi)) and np.all(hi > lo)):
+            raise ValueError(
+                f"inverse_kinetostatics: t_max must be finite and > t_min, got t_max = {hi}, "
+                f"t_min = {lo}"
+            )
+
+
+def _check_external(external, dtype):
+    if external is None:
+        return jnp.zeros((6,), dtype)
+    external = jnp.asarray(external, dtype)
+    if external.shape != (6,):
+        raise ValueError(
+            "inverse_kinetostatics: external must have shape (6,), force (N) and moment "
+            f"about the platform origin (N m); got shape {external.shape}"
+        )
+    return external
+
+
+def inverse_kinetostatics(
+    robot: CableRobot,
+    pose: ArrayLike,
+    t_min: ArrayLike,
+    t_max: ArrayLike,
+    *,
+    external: ArrayLike | None = None,
+    reference: ArrayLike | None = None,
+    cable_model: str = "irvine",
+    tol: float | None = None,
+    max_steps: int = 30,
+) -> InverseSolution:
+    """Commanded lengths and tensions that hold the platform at ``pose`` in static equilibrium.
+
+    The unknowns are the ``m`` commanded lengths. The platform carries its weight (``robot``'s
+    mass and centre of mass) and the ``external`` wrench; the cables' end forces come from
+    the cable model, so with ``cable_model="irvine"`` the sag and the sagging cables' end
+    directions are exact. Of the ``m - 6`` dimensional family of balancing distributions, the
+    one returned is **closest to** ``reference`` (default: centred between the limits,
+    ``(t_min + t_max) / 2``): ``t - reference = A^T lambda`` with ``A`` the structure matrix
+    of the cables' unit end forces at the solution, i.e. the closed form of
+    ``tension_distribution`` (the straight-cable method of Pott's closed-form tension
+    distribution) made exact for the sagging cables. It solves
+
+        A(l) t(l) + W_ext = 0,   t(l) - reference - A(l)^T lambda = 0
+
+    for ``(l, lambda)`` by damped Newton, from the straight-cable closed form (chord
+    directions) and lengths of shallow elastic catenaries with those tensions. The
+    distribution is checked against the limits afterwards: a pose whose closest distribution
+    leaves ``[t_min, t_max]`` is reported ``OUT_OF_RANGE`` (it may still have another, less
+    centred feasible distribution: the test is conservative, as the closed form is).
+
+    With ``cable_model="straight"`` the closed form itself is returned (exact for straight
+    springs), with lengths ``EA d / (EA + t)``.
+
+    Differentiable in ``pose``, ``external``, ``reference`` and every field of ``robot``
+    (implicit function theorem through a ``jax.custom_jvp`` on the Newton root, whose rule
+    calls the solver again, so higher orders work; ``t_min`` and ``t_max`` enter only the
+    status and the margin). Works under ``jit`` and ``vmap`` over poses.
+
+    Arguments:
+        robot: the ``CableRobot``.
+        pose: (6,) position (m) and rotation vector (rad).
+        t_min, t_max: (m,) or scalar tension limits at the platform end, N
+            (``0 <= t_min < t_max``).
+        external: (6,) wrench applied to the platform besides gravity: force (N) and moment
+            about the platform origin (N m). Default zero.
+        reference: (m,) or scalar reference tensions, N (default ``(t_min + t_max) / 2``).
+        cable_model: ``"irvine"`` (default) or ``"straight"`` (static).
+        tol: stopping tolerance on the scaled residual norm (default
+            ``default_equilibrium_tol`` of the dtype, the forward solver's).
+        max_steps: most Newton steps.
+
+    Returns:
+        ``InverseSolution`` (lengths, tensions, margin, status, residual, iterations).
+
+    Examples:
+        The building robot, tensions between 200 N and 5 kN at the platform: started 1 cm off,
+        ``equilibrium`` with the returned lengths brings the platform back to the asked pose.
+
+        >>> import jax; jax.config.update("jax_enable_x64", True)
+        >>> import jax.numpy as jnp
+        >>> import jaxcable
+        >>> from jaxcable import cdpr
+        >>> robot = cdpr.examples.building_robot()
+        >>> pose = jnp.array([2.0, 1.0, 8.0, 0.0, 0.0, 0.0])
+        >>> sol = cdpr.inverse_kinetostatics(robot, pose, 200.0, 5000.0)
+        >>> print(jaxcable.status_word(sol.status), jnp.round(sol.tensions[:2], 1))
+        ok [1087.4  841. ]
+        >>> eq = cdpr.equilibrium(robot, sol.lengths, pose + 0.01)
+        >>> bool(eq.converged), bool(jnp.abs(eq.pose - pose).max() < 1e-9)
+        (True, True)
+    """
+    check_cable_model(cable_model)
+    if not (isinstance(max_steps, int) and max_steps >= 1):
+        raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
+    check_tol(tol)
+    pose = check_pose("inverse_kinetostatics", pose)
+    _check_limits(robot, t_min, t_max)
+    dtype = jnp.result_type(pose, robot.anchors, float)
+    pose = jnp.asarray(pose, dtype)
+    m = robot.num_cables
+    t_min = jnp.broadcast_to(jnp.asarray(t_min, dtype), (m,))
+    t_max = jnp.broadcast_to(jnp.asarray(t_max, dtype), (m,))
+    if reference is None:
+        t_ref = 0.5 * (t_min + t_max)
+    else:
+        check_per_cable("inverse_kinetostatics", robot, "reference", reference)
+        t_ref = jnp.broadcast_to(jnp.asarray(reference, dtype), (m,))
+    external = _check_external(external, dtype)
+    tol = default_equilibrium_tol(dtype) if tol is None else float(tol)
+
+    p, R = pose[:3], rotation_matrix(pose[3:])
+    t0, lam0, _, d, chord = _straight(robot, p, R, external, t_ref)
+    offsets = jnp.asarray(robot.length_offsets)
+    if cable_model == "straight":
+        EA = robot.cable.EA
+        lengths = EA * chord / (EA + t0) - offsets
+        W, _ = _wrench_and_forces(robot, p, R, lengths, cable_model)
+        norm = jnp.linalg.norm((W + external) * _wrench_scale(robot))
+        solved = jnp.all(jnp.isfinite(t0)) & (jnp.min(t0) > 0)
+        tensions, steps = t0, jnp.zeros((), jnp.int32)
+    else:
+        t_guess = jnp.maximum(t0, 0.1 * jnp.maximum(t_ref, jnp.mean(t_ref)))
+        l0 = _sag_length_guess(robot, d, chord, t_guess) - offsets
+        t_scale = jnp.mean(jnp.abs(t_ref)) + robot.mass * robot.g / m
+        z0 = jnp.concatenate([l0, lam0])
+        z, norm, steps = _solve_lengths(
+            cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, z0
+        )
+        lengths = z[:m]
+        _, f = _wrench_and_forces(robot, p, R, lengths, cable_model)
+        tensions = _magnitudes(f)
+        solved = norm <= tol
+    margin = jnp.min(jnp.minimum(tensions - t_min, t_max - tensions))
+    status = jnp.where(
+        solved, jnp.where(margin >= 0, Status.OK, Status.OUT_OF_RANGE), Status.NOT_CONVERGED
+    ).astype(jnp.int8)
+    return InverseSolution(
+        lengths=lengths,
+        tensions=tensions,
+        margin=margin,
+        status=status,
+        residual=norm,
+        iterations=steps,
+    )

@@ -1,0 +1,169 @@
+"""Tests of jaxcable.cdpr.inverse_kinetostatics: exactness (round trip through the forward
+equilibrium), the stated redundancy criterion, the weightless limit, statuses, derivatives."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxcable import Status, cdpr
+
+T_MIN, T_MAX = 200.0, 5000.0
+# Module-level compiled functions over a batch of three poses (one shape for every test).
+INVERSE = jax.jit(
+    jax.vmap(lambda r, p, lo, hi: cdpr.inverse_kinetostatics(r, p, lo, hi), (None, 0, None, None))
+)
+EQ = jax.jit(jax.vmap(cdpr.equilibrium, (None, 0, 0)))
+
+
+def _poses():
+    return jnp.array(
+        [
+            [2.0, 1.0, 8.0, 0.0, 0.0, 0.0],
+            [-6.0, 4.0, 6.0, 0.03, -0.02, 0.05],
+            [9.5, -6.5, 11.5, 0.0, 0.0, 0.1],
+        ]
+    )
+
+
+def _chord_distribution(robot, pose, reference):
+    """Straight-cable closed form written here with NumPy: chord directions, pinv."""
+    pose = np.asarray(pose, float)
+    R = np.asarray(cdpr.rotation_matrix(pose[3:]))
+    B = pose[:3] + np.asarray(robot.attachments) @ R.T
+    d = np.asarray(robot.anchors) - B
+    u = d / np.linalg.norm(d, axis=1, keepdims=True)
+    A = np.vstack([u.T, np.cross(B - pose[:3], u).T])
+    weight = np.array([0.0, 0.0, -float(robot.mass * robot.g)])
+    W_g = np.concatenate([weight, np.cross(R @ np.asarray(robot.com), weight)])
+    t = np.full(len(d), reference)
+    return t + np.linalg.pinv(A) @ (-W_g - A @ t)
+
+
+@pytest.mark.slow
+def test_round_trip_through_forward_equilibrium_and_criterion():
+    robot = cdpr.examples.building_robot()
+    poses = _poses()
+    sol = INVERSE(robot, poses, T_MIN, T_MAX)
+    assert np.all(np.asarray(sol.residual) <= cdpr.default_equilibrium_tol(np.float64))
+    # The forward solver, started 1 cm and 10 mrad away, comes back to the pose.
+    start = poses + jnp.array([[0.01, -0.01, 0.01, 0.01, -0.01, 0.01]])
+    eq = EQ(robot, sol.lengths, start)
+    assert np.all(np.asarray(eq.converged))
+    np.testing.assert_allclose(np.asarray(eq.pose), np.asarray(poses), rtol=0, atol=1e-9)
+    weight = float(robot.mass * robot.g)
+    for k in range(len(poses)):
+        # Eager model calls, outside the Newton loop: the wrench vanishes ...
+        W = np.asarray(cdpr.wrench(robot, poses[k], sol.lengths[k]))
+        assert np.linalg.norm(W) <= 1e-9 * weight
+        # ... and t - t_ref has no component in the null space of the sagging cables'
+        # structure matrix (the stated criterion), t_ref centred between the limits.
+        f, B = (np.asarray(a) for a in cdpr.cable_forces(robot, poses[k], sol.lengths[k]))
+        t = np.linalg.norm(f, axis=1)
+        np.testing.assert_allclose(np.asarray(sol.tensions[k]), t, rtol=1e-12)
+        u = f / t[:, None]
+        A = np.vstack([u.T, np.cross(B - np.asarray(poses[k, :3]), u).T])
+        null = np.linalg.svd(A)[2][6:]  # rows spanning the null space of A
+        assert np.abs(null @ (t - 0.5 * (T_MIN + T_MAX))).max() <= 1e-7 * T_MAX
+        margin = min((t - T_MIN).min(), (T_MAX - t).min())
+        np.testing.assert_allclose(float(sol.margin[k]), margin, rtol=1e-9)
+        # Sag matters here: the chord-direction tensions are off by newtons.
+        straight = _chord_distribution(robot, poses[k], 0.5 * (T_MIN + T_MAX))
+        assert np.abs(straight - t).max() > 1.0
+
+
+@pytest.mark.slow
+def test_statuses_per_pose():
+    robot = cdpr.examples.building_robot()
+    poses = _poses()
+    sol = INVERSE(robot, poses, T_MIN, 2000.0)
+    t = np.asarray(sol.tensions)
+    inside = np.all((t >= T_MIN) & (t <= 2000.0), axis=1)
+    solved = np.asarray(sol.residual) <= cdpr.default_equilibrium_tol(np.float64)
+    expected = np.where(
+        solved, np.where(inside, Status.OK, Status.OUT_OF_RANGE), Status.NOT_CONVERGED
+    )
+    np.testing.assert_array_equal(np.asarray(sol.status), expected)
+    assert set(expected[solved]) == {Status.OK, Status.OUT_OF_RANGE}  # both in the batch
+    assert np.all(np.isfinite(np.asarray(sol.lengths)))
+
+
+@pytest.mark.slow
+def test_weightless_cables_give_the_straight_closed_form():
+    robot = cdpr.examples.building_robot()
+    light = dataclasses.replace(
+        robot, cable=dataclasses.replace(robot.cable, mu=robot.cable.mu * 1e-6)
+    )
+    poses = _poses()
+    sol = INVERSE(light, poses, T_MIN, T_MAX)
+    # Solved everywhere (the closest distribution leaves the limits at two of the poses).
+    assert np.all(np.asarray(sol.residual) <= cdpr.default_equilibrium_tol(np.float64))
+    for k in range(len(poses)):
+        expected = _chord_distribution(light, poses[k], 0.5 * (T_MIN + T_MAX))
+        np.testing.assert_allclose(np.asarray(sol.tensions[k]), expected, rtol=1e-5)
+
+
+@pytest.mark.slow
+def test_lengths_derivative_matches_finite_differences():
+    robot = cdpr.examples.building_robot()
+    pose = _poses()[1]
+
+    def lengths(p, mass):
+        r = dataclasses.replace(robot, mass=mass)
+        return cdpr.inverse_kinetostatics(r, p, T_MIN, T_MAX).lengths
+
+    J_pose, J_mass = jax.jit(jax.jacfwd(lengths, argnums=(0, 1)))(pose, robot.mass)
+    f = jax.jit(lengths)
+    for i, h in ((0, 1e-4), (2, 1e-4), (5, 1e-5)):
+        e = jnp.zeros(6).at[i].set(h)
+        fd = (f(pose + e, robot.mass) - f(pose - e, robot.mass)) / (2 * h)
+        np.testing.assert_allclose(np.asarray(J_pose[:, i]), np.asarray(fd), rtol=1e-5, atol=1e-7)
+    h = 1e-3
+    fd = (f(pose, robot.mass + h) - f(pose, robot.mass - h)) / (2 * h)
+    np.testing.assert_allclose(np.asarray(J_mass), np.asarray(fd), rtol=1e-5, atol=1e-10)
+
+
+def test_straight_model_is_the_closed_form_and_balances_straight_springs():
+    robot = cdpr.examples.building_robot()
+    pose = _poses()[0]
+    sol = cdpr.inverse_kinetostatics(robot, pose, T_MIN, T_MAX, cable_model="straight")
+    expected = _chord_distribution(robot, pose, 0.5 * (T_MIN + T_MAX))
+    np.testing.assert_allclose(np.asarray(sol.tensions), expected, rtol=1e-10)
+    W = np.asarray(cdpr.wrench(robot, pose, sol.lengths, cable_model="straight"))
+    assert np.linalg.norm(W) <= 1e-8 * float(robot.mass * robot.g)
+    assert int(sol.status) == Status.OK
+
+
+def test_external_wrench_moves_the_closed_form():
+    robot = cdpr.examples.building_robot()
+    pose = _poses()[0]
+    push = jnp.array([100.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    sol = cdpr.inverse_kinetostatics(
+        robot, pose, T_MIN, T_MAX, external=push, cable_model="straight"
+    )
+    W = np.asarray(cdpr.wrench(robot, pose, sol.lengths, cable_model="straight"))
+    np.testing.assert_allclose(W, -np.asarray(push), atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(t_min=-1.0, t_max=10.0), "t_min"),
+        (dict(t_min=10.0, t_max=5.0), "t_max"),
+        (dict(t_min=jnp.ones(3), t_max=10.0), "t_min"),
+    ],
+)
+def test_invalid_limits_raise(kwargs, match):
+    robot = cdpr.examples.lab_robot()
+    with pytest.raises(ValueError, match=match):
+        cdpr.inverse_kinetostatics(robot, jnp.array([0.0, 0.0, 0.5, 0, 0, 0]), **kwargs)
+
+
+def test_invalid_pose_and_external_raise():
+    robot = cdpr.examples.lab_robot()
+    with pytest.raises(ValueError, match="pose"):
+        cdpr.inverse_kinetostatics(robot, jnp.zeros(3), 1.0, 10.0)
+    with pytest.raises(ValueError, match="external"):
+        cdpr.inverse_kinetostatics(robot, jnp.zeros(6), 1.0, 10.0, external=jnp.zeros(3))
