@@ -5,7 +5,8 @@ platform mass and centre of mass, winch length offsets). A pose is a 6-vector: p
 (m) and rotation vector (rad). ``wrench`` is the net force and moment (about the
 platform origin) from all cables and gravity; ``equilibrium`` finds the pose where it
 vanishes, differentiably; ``inverse_kinetostatics`` gives the lengths and tensions that
-hold a pose with sagging cables; ``calibrate`` fits robot parameters to measured poses.
+hold a pose with sagging cables, ``wrench_feasible_workspace`` where that is possible
+within tension limits; ``calibrate`` fits robot parameters to measured poses.
 Every function takes ``cable_model="irvine"`` (sagging elastic cables, the default) or
 ``"straight"`` (straight massless springs) as a static option.
 """
@@ -31,3 +32,5 @@ from ._robot import lengths_for_tensions as lengths_for_tensions
 from ._robot import rotation_matrix as rotation_matrix
 from ._robot import tension_distribution as tension_distribution
 from ._robot import wrench as wrench
+from ._workspace import Workspace as Workspace
+from ._workspace import wrench_feasible_workspace as wrench_feasible_workspace

@@ -113,8 +113,26 @@ def _straight(robot, p, R, external, t_ref):
     d = jnp.broadcast_to(jnp.asarray(robot.anchors), B.shape) - B
     chord = jnp.sqrt(jnp.sum(d * d, axis=-1))
     A = _structure(d / chord[:, None], B - jnp.broadcast_to(p, B.shape))
-    t, lam = _closed_form(A, _gravity_wrench(robot, R) + external, t_ref)
-    return t, lam, B, d, chord
+    w_ext = _gravity_wrench(robot, R) + external
+    t, lam = _closed_form(A, w_ext, t_ref)
+    return t, lam, B, d, chord, w_ext
+
+
+def _parabolic_distribution(robot, B, d, chord, arm, w_ext, t_ref, t):
+    """One fixed-point pass from straight-cable tensions ``t``: the end directions of
+    parabolic cables with those tensions (the vertical force at B lowered by half the
+    cable weight ``w chord / 2``), then the closed form with them. Returns ``(t, lambda)``."""
+    up = jnp.asarray(UP, d.dtype)
+    h = d @ up  # height of P above B
+    dh = d - h[:, None] * up[None, :]
+    x = jnp.sqrt(jnp.sum(dh * dh, axis=-1))
+    H = jnp.abs(t) * x / chord
+    f = (
+        H[:, None] * dh / x[:, None]
+        + (H * h / x - 0.5 * robot.cable.w * chord)[:, None] * up[None, :]
+    )
+    u = f / jnp.sqrt(jnp.sum(f * f, axis=-1, keepdims=True))
+    return _closed_form(_structure(u, arm), w_ext, t_ref)
 
 
 def _sag_length_guess(robot, d, chord, t):
@@ -182,6 +200,7 @@ class _State(NamedTuple):
     step: jax.Array  # capped Newton step from z
     alpha: jax.Array  # current step length on the line
     steps: jax.Array  # accepted Newton steps (int32)
+    passes: jax.Array  # model evaluations (int32)
     stalled: jax.Array  # line search exhausted, or a non-finite step
 
 
@@ -189,7 +208,8 @@ def _newton(cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, 
     """Damped Newton on the scaled residual (the loop of ``equilibrium``'s solver): each pass
     evaluates the residual and its Jacobian (forward mode) at ``z + alpha step``, accepts
     it if the norm dropped (Armijo, c = 1e-4) and halves ``alpha`` otherwise. A step changes
-    no length by more than a tenth of its chord."""
+    no length by more than a tenth of its chord. At most ``max_steps`` passes (evaluations),
+    so a batch under ``vmap`` costs a bounded number of them."""
     m = robot.num_cables
     dtype = z0.dtype
     min_alpha = 0.5 ** (_HALVINGS - 1)
@@ -197,7 +217,7 @@ def _newton(cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, 
     chord = jnp.sqrt(jnp.sum(d * d, axis=-1))
 
     def cond(s):
-        return (s.norm > tol) & (s.steps < max_steps) & ~s.stalled
+        return (s.norm > tol) & (s.passes < max_steps) & ~s.stalled
 
     def body(s):
         trial = s.z + s.alpha * s.step
@@ -217,6 +237,7 @@ def _newton(cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, 
             step=jnp.where(accept, step * cap, s.step),
             alpha=jnp.where(accept, 1.0, 0.5 * s.alpha).astype(dtype),
             steps=s.steps + (accept & ~first).astype(jnp.int32),
+            passes=s.passes + 1,
             stalled=(~accept & (s.alpha <= min_alpha)) | (accept & ~finite),
         )
 
@@ -226,6 +247,7 @@ def _newton(cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, 
         step=jnp.zeros_like(z0),
         alpha=jnp.asarray(1.0, dtype),
         steps=jnp.zeros((), jnp.int32),
+        passes=jnp.zeros((), jnp.int32),
         stalled=jnp.zeros((), bool),
     )
     s = jax.lax.while_loop(cond, body, init)
@@ -293,7 +315,7 @@ def inverse_kinetostatics(
     reference: ArrayLike | None = None,
     cable_model: str = "irvine",
     tol: float | None = None,
-    max_steps: int = 30,
+    max_steps: int = 40,
 ) -> InverseSolution:
     """Commanded lengths and tensions that hold the platform at ``pose`` in static equilibrium.
 
@@ -334,7 +356,7 @@ def inverse_kinetostatics(
         cable_model: ``"irvine"`` (default) or ``"straight"`` (static).
         tol: stopping tolerance on the scaled residual norm (default
             ``default_equilibrium_tol`` of the dtype, the forward solver's).
-        max_steps: most Newton steps.
+        max_steps: most evaluations of the model (Newton steps and line-search trials).
 
     Returns:
         ``InverseSolution`` (lengths, tensions, margin, status, residual, iterations).
@@ -376,7 +398,7 @@ def inverse_kinetostatics(
     tol = default_equilibrium_tol(dtype) if tol is None else float(tol)
 
     p, R = pose[:3], rotation_matrix(pose[3:])
-    t0, lam0, _, d, chord = _straight(robot, p, R, external, t_ref)
+    t0, lam0, B, d, chord, w_ext = _straight(robot, p, R, external, t_ref)
     offsets = jnp.asarray(robot.length_offsets)
     if cable_model == "straight":
         EA = robot.cable.EA
@@ -386,7 +408,9 @@ def inverse_kinetostatics(
         solved = jnp.all(jnp.isfinite(t0)) & (jnp.min(t0) > 0)
         tensions, steps = t0, jnp.zeros((), jnp.int32)
     else:
-        t_guess = jnp.maximum(t0, 0.1 * jnp.maximum(t_ref, jnp.mean(t_ref)))
+        arm = B - jnp.broadcast_to(p, B.shape)
+        t1, lam0 = _parabolic_distribution(robot, B, d, chord, arm, w_ext, t_ref, t0)
+        t_guess = jnp.maximum(t1, 0.1 * jnp.maximum(t_ref, jnp.mean(t_ref)))
         l0 = _sag_length_guess(robot, d, chord, t_guess) - offsets
         t_scale = jnp.mean(jnp.abs(t_ref)) + robot.mass * robot.g / m
         z0 = jnp.concatenate([l0, lam0])

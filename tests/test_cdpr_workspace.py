@@ -1,0 +1,74 @@
+"""Tests of jaxcable.cdpr.wrench_feasible_workspace: chunking, wrench sets, and the verdicts
+against per-pose inverse solves and a NumPy straight-cable closed form."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxcable import Status, cdpr
+
+T_MIN, T_MAX = 200.0, 5000.0
+
+
+def _poses():
+    return np.array(
+        [
+            [0.0, 0.0, 8.0, 0.0, 0.0, 0.0],
+            [5.0, 3.0, 6.0, 0.0, 0.0, 0.0],
+            [16.0, 12.0, 6.0, 0.0, 0.0, 0.0],
+            [-9.0, 6.0, 11.0, 0.0, 0.0, 0.05],
+            [-3.0, -2.0, 15.0, 0.02, 0.0, 0.0],
+        ]
+    )
+
+
+def _straight_margin(robot, pose, external):
+    """Closed form with chord directions (NumPy, pinv) and its margin."""
+    R = np.asarray(cdpr.rotation_matrix(jnp.asarray(pose[3:])))
+    B = pose[:3] + np.asarray(robot.attachments) @ R.T
+    d = np.asarray(robot.anchors) - B
+    u = d / np.linalg.norm(d, axis=1, keepdims=True)
+    A = np.vstack([u.T, np.cross(B - pose[:3], u).T])
+    weight = np.array([0.0, 0.0, -float(robot.mass * robot.g)])
+    W = np.concatenate([weight, np.cross(R @ np.asarray(robot.com), weight)]) + external
+    t = np.full(len(d), 0.5 * (T_MIN + T_MAX))
+    t = t + np.linalg.pinv(A) @ (-W - A @ t)
+    return min((t - T_MIN).min(), (T_MAX - t).min())
+
+
+@pytest.mark.slow
+def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
+    robot = cdpr.examples.building_robot()
+    poses = _poses()
+    wrenches = np.array([[0.0] * 6, [300.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0, 0, 0, 0, 0, 200.0]])
+    # Chunks of 2: three compiled calls, the last one padded.
+    ws = cdpr.wrench_feasible_workspace(robot, poses, T_MIN, T_MAX, wrenches=wrenches, chunk=2)
+    assert ws.feasible.shape == ws.margin.shape == ws.feasible_straight.shape == (5,)
+    for k, pose in enumerate(poses):
+        margins, codes = [], []
+        for w in wrenches:
+            sol = cdpr.inverse_kinetostatics(robot, pose, T_MIN, T_MAX, external=w, max_steps=10)
+            margins.append(float(sol.margin))
+            codes.append(int(sol.status))
+        np.testing.assert_allclose(ws.margin[k], min(margins), rtol=1e-9, atol=1e-9)
+        assert ws.feasible[k] == all(c == Status.OK for c in codes)
+        straight = min(_straight_margin(robot, pose, w) for w in wrenches)
+        np.testing.assert_allclose(ws.margin_straight[k], straight, rtol=1e-9, atol=1e-6)
+        assert ws.feasible_straight[k] == (straight >= 0)
+    assert ws.feasible.any() and not ws.feasible.all()
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(poses=np.zeros((3, 5))), "poses"),
+        (dict(wrenches=np.zeros(6)), "wrenches"),
+        (dict(chunk=0), "chunk"),
+        (dict(t_min=-1.0), "t_min"),
+    ],
+)
+def test_invalid_arguments_raise(kwargs, match):
+    robot = cdpr.examples.lab_robot()
+    args = dict(poses=np.zeros((3, 6)), t_min=1.0, t_max=10.0) | kwargs
+    with pytest.raises(ValueError, match=match):
+        cdpr.wrench_feasible_workspace(robot, **args)
