@@ -24,6 +24,9 @@ from ._equilibrium import platform_stiffness as platform_stiffness
 from ._equilibrium import scaled_wrench as scaled_wrench
 from ._inverse import InverseSolution as InverseSolution
 from ._inverse import inverse_kinetostatics as inverse_kinetostatics
+from ._pulley import PulleyGeometry as PulleyGeometry
+from ._pulley import Pulleys as Pulleys
+from ._pulley import pulley_geometry as pulley_geometry
 from ._robot import CABLE_MODELS as CABLE_MODELS
 from ._robot import CableRobot as CableRobot
 from ._robot import cable_forces as cable_forces

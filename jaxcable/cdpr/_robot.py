@@ -21,6 +21,7 @@ from jax.typing import ArrayLike
 from .._cable import Cable
 from .._length import length_for_tension
 from .._spatial import cable_forces_3d
+from ._pulley import Pulleys, check_pulleys, pulley_geometry
 
 CABLE_MODELS = ("irvine", "straight")
 UP = (0.0, 0.0, 1.0)
@@ -41,6 +42,10 @@ class CableRobot:
             is ``lengths[i] + length_offsets[i]`` for commanded (encoder) ``lengths``.
         g: gravitational acceleration acting on the platform, m/s^2 (use the same value
             as ``cable.g``).
+        pulleys: optional ``Pulleys`` (swivelling pulleys of radius r at the exit points;
+            ``anchors`` are then the points where the cables meet the wheels and the lengths
+            include the wrapped arcs); ``None`` (default) for fixed exit points. Irvine cable
+            model only.
 
     Examples:
         The small lab robot of ``jaxcable.cdpr.examples``, or one of your own:
@@ -70,6 +75,7 @@ class CableRobot:
     com: ArrayLike
     length_offsets: ArrayLike
     g: ArrayLike = 9.81
+    pulleys: Pulleys | None = None
 
     @property
     def num_cables(self) -> int:
@@ -195,7 +201,12 @@ def _forces_at(robot, p, R, lengths, cable_model):
     B = _world_attachments(robot, p, R)
     L = jnp.asarray(lengths) + jnp.asarray(robot.length_offsets)
     P = jnp.broadcast_to(jnp.asarray(robot.anchors), B.shape)
-    if cable_model == "irvine":
+    if robot.pulleys is not None:
+        if cable_model != "irvine":
+            raise ValueError("pulleys are modelled with cable_model='irvine' only")
+        check_pulleys("cable_forces", robot.pulleys, UP)
+        f_on_B = pulley_geometry(P, B, L, robot.cable, robot.pulleys, up=UP).f_on_B
+    elif cable_model == "irvine":
         f_on_B, _, _ = cable_forces_3d(P, B, L, robot.cable, up=UP)
     else:
         f_on_B = _straight_forces(P, B, L, robot.cable)

@@ -37,6 +37,8 @@ class Workspace:
         feasible_straight: the same verdict for straight massless cables (closed form with
             chord directions, tensions at the same limits).
         margin_straight: N, the straight-cable margin.
+        max_tension: N, the largest sagging-cable tension over cables and wrenches (a
+            tension map; from the last iterate where not converged).
     """
 
     feasible: np.ndarray
@@ -44,6 +46,7 @@ class Workspace:
     status: np.ndarray
     feasible_straight: np.ndarray
     margin_straight: np.ndarray
+    max_tension: np.ndarray
 
 
 def _one_pose(robot, pose, wrenches, t_min, t_max, t_ref, max_steps):
@@ -55,15 +58,15 @@ def _one_pose(robot, pose, wrenches, t_min, t_max, t_ref, max_steps):
         t_s = _straight(robot, p, R, w, t_ref)[0]
         m_s = jnp.min(jnp.minimum(t_s - t_min, t_max - t_s))
         m_s = jnp.where(jnp.isfinite(m_s), m_s, -jnp.inf)
-        return sol.margin, sol.status, m_s
+        return sol.margin, sol.status, m_s, jnp.max(sol.tensions)
 
-    margin, status, m_s = jax.vmap(per_wrench)(wrenches)
+    margin, status, m_s, t_max = jax.vmap(per_wrench)(wrenches)
     worst = jnp.where(
         jnp.any(status == Status.NOT_CONVERGED),
         Status.NOT_CONVERGED,
         jnp.where(jnp.any(status == Status.OUT_OF_RANGE), Status.OUT_OF_RANGE, Status.OK),
     ).astype(jnp.int8)
-    return jnp.min(margin), worst, jnp.min(m_s)
+    return jnp.min(margin), worst, jnp.min(m_s), jnp.max(t_max)
 
 
 def _chunk_fn(max_steps):
@@ -160,16 +163,17 @@ def wrench_feasible_workspace(
     padded = np.empty((rows * size, 6), dtype)
     padded[:n] = poses
     padded[n:] = poses[0] if n else 0.0
-    out = [[], [], []]
+    out = [[], [], [], []]
     for k in range(rows):
         res = fn(robot, jnp.asarray(padded[k * size : (k + 1) * size]), wrenches, lo, hi, ref)
         for acc, a in zip(out, res, strict=True):
             acc.append(a)
-    margin, status, m_s = (np.concatenate([np.asarray(a) for a in acc])[:n] for acc in out)
+    margin, status, m_s, t_top = (np.concatenate([np.asarray(a) for a in acc])[:n] for acc in out)
     return Workspace(
         feasible=status == Status.OK,
         margin=margin,
         status=status,
         feasible_straight=m_s >= 0,
         margin_straight=m_s,
+        max_tension=t_top,
     )

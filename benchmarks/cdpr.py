@@ -1,0 +1,162 @@
+"""Cable robots: the cost of one inverse kinetostatics step and of a workspace sweep.
+
+For the 8-cable building robot of ``jaxcable.cdpr.examples``, at one pose, warm (compiled,
+then timed; median of interleaved rounds, so the three share the machine's drift):
+
+* ``inverse_kinetostatics`` with sagging cables (exact equilibrium, the commanded lengths),
+* the straight-cable closed form (``inverse_kinetostatics(..., cable_model="straight")``:
+  tensions with chord directions and spring lengths), the baseline of the ratios,
+* the forward ``equilibrium`` from a start 1 cm off, for the lengths the inverse returned.
+
+Then ``wrench_feasible_workspace`` over ``--poses`` random poses in a box around the
+robot's workspace: time per pose, extrapolated to 1e6 poses, and the feasible fractions with
+sag and with straight cables.
+
+    python benchmarks/cdpr.py                      # one core, about 3 minutes (compilation)
+    python benchmarks/cdpr.py --poses 4096 --quick # smoke test
+
+Writes ``out/benchmarks/cdpr.md`` (git-ignored; ``--out FILE`` elsewhere,
+``--update-results`` the committed ``benchmarks/results/cdpr.md``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import _common  # noqa: E402
+import _timing  # noqa: E402
+
+
+def _parse(argv):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--rounds", type=int, default=31, help="rounds of the interleaved timing")
+    p.add_argument("--poses", type=int, default=32768, help="poses of the workspace sweep")
+    p.add_argument("--chunk", type=int, default=4096, help="poses per compiled call")
+    p.add_argument("--quick", action="store_true", help="few rounds (smoke test)")
+    p.add_argument("--all-cores", action="store_true", help="do not pin to one core")
+    _common.add_output_options(p, "cdpr.md")
+    a = p.parse_args(argv)
+    if a.quick:
+        a.rounds = 2
+    return a
+
+
+def main(argv=None) -> str:
+    a = _parse(argv)
+    _timing.setup(one_core=not a.all_cores)
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxcable import cdpr
+
+    robot = cdpr.examples.building_robot()
+    pose = jnp.array([2.0, 1.0, 8.0, 0.02, -0.01, 0.03])
+    t_min, t_max = 200.0, 5000.0
+    inverse = jax.jit(lambda p: cdpr.inverse_kinetostatics(robot, p, t_min, t_max))
+    straight = jax.jit(
+        lambda p: cdpr.inverse_kinetostatics(robot, p, t_min, t_max, cable_model="straight")
+    )
+    sol = inverse(pose)
+    assert int(sol.status) == 0, "the benchmark pose must be feasible"
+    start = pose + 0.01
+    forward = jax.jit(lambda L, p0: cdpr.equilibrium(robot, L, p0))
+    eq = forward(sol.lengths, start)
+    pose_error = float(jnp.abs(eq.pose - pose).max())
+    times = _timing.interleaved_medians(
+        {
+            "inverse": lambda: inverse(pose),
+            "straight": lambda: straight(pose),
+            "forward": lambda: forward(sol.lengths, start),
+        },
+        rounds=a.rounds,
+    )
+    base = times["straight"]
+    rows = [
+        [
+            "`inverse_kinetostatics` (Irvine, exact)",
+            _timing.fmt_time(times["inverse"]),
+            f"**{times['inverse'] / base:.2f}x**",
+            f"{int(sol.iterations)} Newton steps",
+        ],
+        [
+            "straight-cable closed form",
+            _timing.fmt_time(base),
+            "1.00x",
+            "",
+        ],
+        [
+            "forward `equilibrium`, start 1 cm off",
+            _timing.fmt_time(times["forward"]),
+            f"{times['forward'] / base:.2f}x",
+            f"{int(eq.iterations)} Newton steps, pose error {pose_error:.1e} m",
+        ],
+    ]
+
+    # Workspace sweep: random poses in a box a little larger than the nominal workspace.
+    rng = np.random.default_rng(0)
+    n = a.poses
+    poses = np.zeros((n, 6))
+    poses[:, 0] = rng.uniform(-14.0, 14.0, n)
+    poses[:, 1] = rng.uniform(-10.0, 10.0, n)
+    poses[:, 2] = rng.uniform(2.0, 16.0, n)
+    chunk = min(a.chunk, n)
+    t0 = time.perf_counter()
+    cdpr.wrench_feasible_workspace(robot, poses[:chunk], t_min, t_max, chunk=chunk)
+    first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ws = cdpr.wrench_feasible_workspace(robot, poses, t_min, t_max, chunk=chunk)
+    sweep = time.perf_counter() - t0
+    per_pose = sweep / n
+    counts = np.bincount(ws.status, minlength=4)
+    ws_rows = [
+        [
+            f"{n}",
+            _timing.fmt_time(sweep),
+            _timing.fmt_time(per_pose),
+            f"{per_pose * 1e6:.0f} s",
+            f"{ws.feasible.mean():.3f}",
+            f"{ws.feasible_straight.mean():.3f}",
+            f"{int((ws.feasible != ws.feasible_straight).sum())}",
+            f"{counts[1]}",
+        ]
+    ]
+    text = "\n\n".join(
+        [
+            "# Cable robots: inverse kinetostatics and workspace",
+            f"Machine: {_timing.machine()}. "
+            f"Command: `python benchmarks/cdpr.py --rounds {a.rounds} --poses {a.poses} "
+            f"--chunk {a.chunk}`{' --all-cores' if a.all_cores else ''}.",
+            "## One inverse step (8-cable building robot, one pose, warm)",
+            "Median of interleaved rounds; ratios to the straight-cable closed form timed in "
+            "the same run (target: the exact inverse <= 10x).",
+            _timing.markdown_table(["call", "time", "ratio", "note"], rows),
+            "## Workspace sweep",
+            f"`wrench_feasible_workspace`, tension limits [{t_min:g}, {t_max:g}] N, gravity "
+            f"only, chunks of {chunk} poses; the first (compiling) call of one chunk took "
+            f"{first:.1f} s and is excluded. 'Not converged' poses count as infeasible.",
+            _timing.markdown_table(
+                [
+                    "poses",
+                    "time",
+                    "per pose",
+                    "1e6 poses (extrapolated)",
+                    "feasible, sag",
+                    "feasible, straight",
+                    "verdicts that differ",
+                    "not converged",
+                ],
+                ws_rows,
+            ),
+        ]
+    )
+    return _timing.emit(text + "\n", _common.output_path(a, "cdpr.md"))
+
+
+if __name__ == "__main__":
+    main()
