@@ -115,33 +115,35 @@ def plots(out, results, numbers):
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     for ax, (name, r) in zip(axes, results.items(), strict=True):
         shape = (len(r["b"]), len(r["a"]))
-        margin = np.clip(r["ws"].margin.reshape(shape), -1000.0, None)
+        ws = r["ws"]
+        # Poses whose sag solve did not converge have no margin: left blank (grey).
+        margin = np.where(ws.status == 1, np.nan, np.clip(ws.margin, -1000.0, None))
         extent = (r["a"][0], r["a"][-1], r["b"][0], r["b"][-1])
-        im = ax.imshow(margin, origin="lower", extent=extent, cmap="RdYlGn", aspect="auto")
-        ax.contour(
-            r["a"],
-            r["b"],
-            r["ws"].margin.reshape(shape),
-            levels=[0.0],
-            colors="k",
-            linewidths=1.2,
+        im = ax.imshow(
+            margin.reshape(shape), origin="lower", extent=extent, cmap="RdYlGn", aspect="auto"
         )
-        ax.contour(
-            r["a"],
-            r["b"],
-            r["ws"].margin_straight.reshape(shape),
-            levels=[0.0],
-            colors="m",
-            linewidths=1.0,
-            linestyles="--",
-        )
+        ax.set_facecolor("0.8")
+        for feasible, style in ((ws.feasible, "-"), (ws.feasible_straight, "--")):
+            color = "k" if style == "-" else "m"
+            ax.contour(
+                r["a"],
+                r["b"],
+                feasible.reshape(shape).astype(float),
+                levels=[0.5],
+                colors=color,
+                linewidths=1.2,
+                linestyles=style,
+            )
         differ = (r["ws"].feasible != r["ws"].feasible_straight).reshape(shape)
         jj, ii = np.nonzero(differ)
         ax.plot(r["a"][ii], r["b"][jj], "m.", ms=2)
         xl, yl, title = labels[name]
         ax.set(xlabel=xl, ylabel=yl, title=f"margin to [200 N, 5 kN], {title}")
         fig.colorbar(im, ax=ax, label="margin (N, clipped at -1 kN)")
-    fig.suptitle("building robot: feasible with sag (black) and straight cables (magenta)")
+    fig.suptitle(
+        "building robot: feasible with sag (black), with straight cables (magenta dashed);"
+        " grey: no sag solution"
+    )
     fig.tight_layout()
     fig.savefig(out / "cdpr_ws_slices.png", dpi=110)
     plt.close(fig)

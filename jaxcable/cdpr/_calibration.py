@@ -27,6 +27,9 @@ from ._robot import (
 )
 
 PARAMS = ("anchors", "length_offsets", "EA", "mu")
+#: Parameter groups fitted only when asked for (and the robot has what they describe).
+OPTIONAL_PARAMS = ("pulley_radius",)
+_ALL_PARAMS = PARAMS + OPTIONAL_PARAMS
 METHODS = ("gauss_newton", "lbfgs")
 _LOG_SCALE = 0.1  # EA and mu parameters: one unit is a factor exp(0.1), about 10 %
 _MAX_STEP = 3.0  # Levenberg-Marquardt trust cap: 3 units (3 cm, or a factor 1.35) per step
@@ -222,7 +225,13 @@ def _unpack(theta, guess: CableRobot, anchor_scale, offset_scale) -> CableRobot:
     if "mu" in theta:
         mu = mu * jnp.exp(_LOG_SCALE * theta["mu"])
     cable = dataclasses.replace(guess.cable, mu=mu, E=E)
-    return dataclasses.replace(guess, anchors=anchors, length_offsets=offsets, cable=cable)
+    pulleys = guess.pulleys
+    if "pulley_radius" in theta:  # in units of offset_scale, like the winch offsets
+        radius = pulleys.radius + offset_scale * theta["pulley_radius"]
+        pulleys = dataclasses.replace(pulleys, radius=radius)
+    return dataclasses.replace(
+        guess, anchors=anchors, length_offsets=offsets, cable=cable, pulleys=pulleys
+    )
 
 
 @partial(
@@ -264,12 +273,13 @@ def _run(
     m = jnp.shape(guess.anchors)[0]
     dtype = jnp.asarray(poses).dtype
     shapes = {"anchors": (m, 3), "length_offsets": (m,), "EA": (m,), "mu": (m,)}
+    shapes["pulley_radius"] = (m,)
     theta0 = {k: jnp.zeros(shapes[k], dtype) for k in params}
 
     n_poses = jnp.shape(poses)[0]
     # Prior rows: the parameter's change from the guess over its standard deviation.
     unit = {"anchors": anchor_scale, "length_offsets": offset_scale}
-    unit |= {"EA": _LOG_SCALE, "mu": _LOG_SCALE}
+    unit |= {"EA": _LOG_SCALE, "mu": _LOG_SCALE, "pulley_radius": offset_scale}
     prior_scale = {k: unit[k] / sigma for k, sigma in prior if k in params}
 
     def linearisation(theta):
@@ -387,6 +397,7 @@ def _parameter_std(residuals, theta, anchor_scale, offset_scale):
     s2 = (r @ r) / max(r.size - flat.size, 1)
     std = unravel(jnp.sqrt(s2 * jnp.diag(jnp.linalg.inv(A))))
     unit = {"anchors": anchor_scale, "length_offsets": offset_scale}
+    unit["pulley_radius"] = offset_scale
     return {k: unit.get(k, _LOG_SCALE) * v for k, v in std.items()}
 
 
@@ -501,7 +512,9 @@ def calibrate(
         robot_guess: the nominal robot (initial guess), fields as in ``CableRobot``.
         measured_poses: (n, 6) measured equilibrium poses (camera), m and rad.
         commanded_lengths: (n, m) encoder lengths at those poses, m.
-        params: which of ``"anchors"``, ``"length_offsets"``, ``"EA"``, ``"mu"`` to fit.
+        params: which of ``"anchors"``, ``"length_offsets"``, ``"EA"``, ``"mu"`` to fit
+            (default all four), and ``"pulley_radius"`` (only if asked for, for a robot with
+            ``pulleys``; in units of ``offset_scale``).
         measured_tensions: optional (n, m) measured tensions at the platform end, N.
         tension_weight: weight of the tension residuals relative to the wrench ones.
         cable_model: ``"irvine"`` or ``"straight"``.
@@ -560,12 +573,14 @@ def calibrate(
         True
     """
     check_cable_model(cable_model)
-    unknown = [p for p in params if p not in PARAMS]
+    unknown = [p for p in params if p not in _ALL_PARAMS]
     if unknown:
-        raise ValueError(f"params must be among {PARAMS}, got {unknown}")
+        raise ValueError(f"params must be among {_ALL_PARAMS}, got {unknown}")
+    if "pulley_radius" in params and robot_guess.pulleys is None:
+        raise ValueError("calibrate: params has 'pulley_radius' but robot_guess.pulleys is None")
     if cable_model == "straight":
         params = tuple(p for p in params if p != "mu")
-    params = tuple(p for p in PARAMS if p in params)  # canonical order, hashable
+    params = tuple(p for p in _ALL_PARAMS if p in params)  # canonical order, hashable
     if not params:
         raise ValueError("calibrate: nothing to fit")
     if method not in METHODS:
@@ -573,9 +588,9 @@ def calibrate(
     if weighting not in ("pose", "wrench"):
         raise ValueError(f"weighting must be 'pose' or 'wrench', got {weighting!r}")
     prior = dict(prior or {})
-    bad = {k: v for k, v in prior.items() if k not in PARAMS or not float(v) > 0}
+    bad = {k: v for k, v in prior.items() if k not in _ALL_PARAMS or not float(v) > 0}
     if bad:
-        raise ValueError(f"prior: names must be among {PARAMS} with sigma > 0, got {bad}")
+        raise ValueError(f"prior: names must be among {_ALL_PARAMS} with sigma > 0, got {bad}")
     if linearisations is None:
         linearisations = 3 if weighting == "pose" else 1
     if not (isinstance(linearisations, int) and linearisations >= 1):
