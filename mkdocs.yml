@@ -39,6 +39,7 @@ nav:
   - How-to guides:
       - Batches and devices: howto/batches-and-devices.md
       - Gradients and calibration: howto/gradients-and-calibration.md
+      - "Cable robots: tensions, workspace, pulleys": howto/cdpr-control.md
       - The command line: cli.md
       - float32: howto/float32.md
       - Accuracy and robustness: howto/accuracy-and-robustness.md
