@@ -123,3 +123,25 @@ def test_robot_with_pulleys_round_trip():
         dataclasses.replace(robot, pulleys=None), pose, 200.0, 5000.0
     )
     assert np.all(np.asarray(sol.lengths - plain.lengths) > 0.05)
+
+
+@pytest.mark.slow
+def test_calibration_fits_pulley_radii():
+    true = dataclasses.replace(
+        cdpr.examples.building_robot(),
+        pulleys=cdpr.Pulleys(radius=jnp.full(8, 0.15), axis=jnp.asarray(UP)),
+    )
+    poses = cdpr.examples.grid_poses(cdpr.examples.building_workspace(), 6, seed=1)
+    solve = jax.jit(jax.vmap(lambda p: cdpr.inverse_kinetostatics(true, p, 200.0, 5000.0)))
+    sol = solve(poses)
+    ok = np.asarray(sol.residual) <= cdpr.default_equilibrium_tol(np.float64)
+    assert ok.sum() >= 4
+    guess = dataclasses.replace(true, pulleys=cdpr.Pulleys(radius=jnp.full(8, 0.1), axis=UP))
+    fitted, history = cdpr.calibrate(
+        guess, poses[ok], sol.lengths[ok], params=("pulley_radius",), steps=20
+    )
+    np.testing.assert_allclose(np.asarray(fitted.pulleys.radius), 0.15, atol=1e-6)
+    with pytest.raises(ValueError, match="pulley_radius"):
+        cdpr.calibrate(
+            cdpr.examples.building_robot(), poses, sol.lengths, params=("pulley_radius",)
+        )

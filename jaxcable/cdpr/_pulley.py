@@ -86,7 +86,7 @@ def check_pulleys(caller: str, pulleys: Pulleys, up) -> None:
         r = np.asarray(pulleys.radius, float)
         if not np.all(np.isfinite(r) & (r > 0)):
             raise ValueError(f"{caller}: pulleys.radius must be finite and > 0, got {r}")
-    if _is_concrete(pulleys.axis):
+    if _is_concrete(pulleys.axis) and _is_concrete(up):
         k = np.asarray(pulleys.axis, float).reshape(-1, 3)
         u = np.asarray(up, float)
         if not np.allclose(np.abs(k @ u), 1.0, atol=1e-9) or not np.allclose(
