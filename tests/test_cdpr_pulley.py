@@ -118,11 +118,20 @@ def test_robot_with_pulleys_round_trip():
     eq = cdpr.equilibrium(robot, sol.lengths, pose + 0.01)
     assert bool(eq.converged)
     np.testing.assert_allclose(np.asarray(eq.pose), np.asarray(pose), atol=1e-9)
-    # The wrapped arcs lengthen the commanded lengths against fixed exit points at A.
+    # The wrap lengthens the commanded lengths against fixed exit points at A by about what
+    # the straight-cable pulley geometry gives (sag changes the wrap by millimetres).
     plain = cdpr.inverse_kinetostatics(
         dataclasses.replace(robot, pulleys=None), pose, 200.0, 5000.0
     )
-    assert np.all(np.asarray(sol.lengths - plain.lengths) > 0.05)
+    A = np.asarray(robot.anchors)
+    B = np.asarray(pose[:3]) + np.asarray(robot.attachments)
+    expected = []
+    for i in range(8):
+        _, beta, lf = _straight_pulley(A[i], B[i], 0.15)
+        expected.append(0.15 * beta + lf - np.linalg.norm(B[i] - A[i]))
+    extra = np.asarray(sol.lengths - plain.lengths)
+    assert np.all(extra > 0.01)
+    np.testing.assert_allclose(extra, expected, atol=3e-3)
 
 
 @pytest.mark.slow
