@@ -26,6 +26,8 @@ from ._profile import cable_state as cable_state
 from ._profile import profile as profile
 from ._profile import tension_along as tension_along
 from ._root import default_tol as default_tol
+from ._seabed import Seabed as Seabed
+from ._seabed import SeabedSolution as SeabedSolution
 from ._solution import Solution as Solution
 from ._solution import Status as Status
 from ._solution import status_word as status_word

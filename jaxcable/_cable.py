@@ -22,6 +22,13 @@ class Cable:
         E: Young's modulus, Pa (> 0).
         A: cross-section area, m^2 (> 0). Only the product ``EA`` enters the model.
         g: gravitational acceleration, m/s^2 (> 0), 9.81 by default.
+        rho_fluid: density of the fluid the cable is immersed in, kg/m^3 (0 by default:
+            in air, buoyancy neglected). Its buoyancy reduces the weight per length to
+            ``w = (mu - rho_fluid A_displaced) g``, which may be negative (a buoyant line:
+            solved as the mirror image of a hanging one, see docs/mooring.md).
+        A_displaced: cross-section of fluid displaced per unit length, m^2 (``None``, the
+            default: ``A``). Differs from ``A`` for wire ropes and chains, whose metallic
+            area carries the load but whose volume displaces more.
 
     Examples:
         A 4 mm steel wire rope; ``w`` is the weight per metre (N/m), ``EA`` the axial
@@ -44,11 +51,40 @@ class Cable:
     E: ArrayLike
     A: ArrayLike
     g: ArrayLike = 9.81
+    rho_fluid: ArrayLike = 0.0
+    A_displaced: ArrayLike | None = None
+
+    @classmethod
+    def submerged(
+        cls,
+        mu: ArrayLike,
+        E: ArrayLike,
+        A: ArrayLike,
+        *,
+        rho_fluid: ArrayLike = 1025.0,
+        A_displaced: ArrayLike | None = None,
+        g: ArrayLike = 9.81,
+    ) -> Cable:
+        """A cable in a fluid, sea water (1025 kg/m^3) by default.
+
+        Examples:
+            A buoyant rope: 4.0 kg/m dry, 4.2e-3 m^2 displaced (4.3 kg/m of sea water):
+
+            >>> import jaxcable
+            >>> rope = jaxcable.Cable.submerged(mu=4.0, E=3e9, A=3e-3, A_displaced=4.2e-3)
+            >>> print(f"w = {float(rope.w):.3f} N/m")
+            w = -2.992 N/m
+        """
+        return cls(mu=mu, E=E, A=A, g=g, rho_fluid=rho_fluid, A_displaced=A_displaced)
 
     @property
     def w(self) -> ArrayLike:
-        """Weight per unit unstrained length ``w = mu g``, N/m."""
-        return self.mu * self.g
+        """Net weight per unit unstrained length in the fluid,
+        ``w = (mu - rho_fluid A_displaced) g`` (``mu g`` in air), N/m."""
+        if _is_dry(self):
+            return self.mu * self.g
+        area = self.A if self.A_displaced is None else self.A_displaced
+        return (self.mu - self.rho_fluid * area) * self.g
 
     @property
     def EA(self) -> ArrayLike:
@@ -57,3 +93,12 @@ class Cable:
 
 
 FIELDS = ("mu", "E", "A", "g")
+
+
+def _is_dry(cable: Cable) -> bool:
+    """True for a cable without buoyancy (``rho_fluid`` left at its Python default 0)."""
+    rho = getattr(cable, "rho_fluid", 0.0)
+    return isinstance(rho, (int, float)) and rho == 0
+
+
+is_dry = _is_dry

@@ -12,7 +12,7 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from . import _elementary
-from ._cable import Cable
+from ._cable import Cable, is_dry
 from ._guess import BASES
 from ._model import chord_excess, forces_from_psi, log_as_log1p
 from ._root import ALGORITHMS, METHODS, RootOptions, root_psi
@@ -241,6 +241,7 @@ def solve(
     tol: float | None = None,
     max_iter: int = 25,
     algorithm: str = "robust",
+    seabed=None,
 ) -> Solution:
     """Tension in a suspended elastic cable from its end position: the inverse of (15.1).
 
@@ -333,6 +334,10 @@ def solve(
         ...
         ValueError: solve: x ...
     """
+    if seabed is not None or not is_dry(cable):  # mooring lines: docs/mooring.md
+        from ._seabed import solve_mooring
+
+        return solve_mooring(x, z, L, cable, seabed, method, basis, tol, max_iter, algorithm)
     check_options(method, basis, algorithm, max_iter, tol)
     check_cable("solve", cable)
     arrays, valid = prepare_inputs(

@@ -1,0 +1,459 @@
+"""Mooring lines: a horizontal seabed with friction, and buoyant lines (docs/mooring.md).
+
+The O end (the anchor, A) is at the origin, the other end (the fairlead, B) at ``(x, z)``,
+``z`` up. A horizontal seabed lies ``depth >= 0`` below O (``depth = 0``: the anchor rests on
+it). Where the freely suspended solution of (15.1) would pass below the seabed, part of the
+line rests on it; what is left is one scalar root in the horizontal tension ``H``
+(eq. (M5) of docs/mooring.md), solved by the package's bracketed root and differentiated by
+its one implicit-function rule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.typing import ArrayLike
+
+from ._cable import Cable
+from ._root import Evaluation, bracketed_root, default_tol, implicit_root
+from ._solution import Status
+
+__all__ = ["Seabed", "SeabedSolution", "solve_seabed", "seabed_profile", "seabed_tension_along"]
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Seabed:
+    """A horizontal seabed ``depth`` below the O end, with Coulomb friction.
+
+    A pytree (both fields are leaves), so ``friction`` and ``depth`` pass through ``jit``,
+    ``vmap`` and ``grad`` like the ``Cable`` fields, and may be arrays (one per line).
+
+    Attributes:
+        friction: friction coefficient ``CB >= 0`` between line and seabed: the laid part
+            loses up to ``CB w`` of tension per metre toward the anchor (eq. (M3)). Used
+            only with ``depth == 0`` (anchor on the seabed); a line resting on the seabed
+            between two raised ends is solved without friction.
+        depth: distance of the seabed below the O end, m (``>= 0``).
+
+    Examples:
+        >>> import jaxcable
+        >>> chain = jaxcable.Cable(mu=100.0, E=1e9, A=1e-2)
+        >>> sol = jaxcable.solve(80.0, 40.0, 100.0, chain, seabed=jaxcable.Seabed(friction=0.5))
+        >>> print(f"laid {float(sol.laid_length):.2f} m, anchor {float(sol.Fx_O):.1f} N")
+        laid 40.03 m, anchor 9126.8 N
+    """
+
+    friction: ArrayLike = 0.0
+    depth: ArrayLike = 0.0
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class SeabedSolution:
+    """Tension of a mooring line with seabed contact, one entry per line.
+
+    Signs as in ``jaxcable.Solution``: ``(Fx, Fz)`` is the line's tension at the ``(x, z)``
+    end (the line pulls that support with ``-(Fx, Fz)``); ``(Fx_O, Fz_O)`` is the tension
+    at the O end, which is the force the line puts on the O support (the anchor).
+
+    Attributes:
+        Fx: horizontal tension at the ``(x, z)`` end (and along the suspended part), N.
+        Fz: vertical tension at the ``(x, z)`` end, N.
+        Fx_O: horizontal tension at the O end, N: ``Fx`` less what friction takes,
+            down to 0 (eq. (M3)).
+        Fz_O: vertical tension at the O end, N: ``Fz - w L`` while fully suspended,
+            0 with the anchor on the seabed, minus the weight of the part hanging from O
+            with a seabed below O.
+        laid_length: unstrained length resting on the seabed, m (0 when suspended, ``L``
+            when the whole line lies on it).
+        touchdown: True where some of the line rests on the seabed.
+        iterations: root updates of the seabed root (0 where none was needed).
+        status: ``jaxcable.Status`` code per line (``OK`` when converged).
+    """
+
+    Fx: jax.Array
+    Fz: jax.Array
+    Fx_O: jax.Array
+    Fz_O: jax.Array
+    laid_length: jax.Array
+    touchdown: jax.Array
+    iterations: jax.Array
+    status: jax.Array
+
+    @property
+    def converged(self) -> jax.Array:
+        """True where the tolerance was met on valid input (``status == Status.OK``)."""
+        return self.status == Status.OK
+
+    @property
+    def T(self) -> jax.Array:
+        """Tension magnitude at the ``(x, z)`` end, N."""
+        return jnp.hypot(self.Fx, self.Fz)
+
+    @property
+    def T_O(self) -> jax.Array:
+        """Tension magnitude at the O end (the anchor tension), N."""
+        return jnp.hypot(self.Fx_O, self.Fz_O)
+
+
+# ---------------------------------------------------------------------------------------
+# The touchdown model in normalised units: lengths / L, forces / (w L), e = w L / EA.
+# ---------------------------------------------------------------------------------------
+
+
+def hanging_weight(h, height, e):
+    """Vertical tension ``v`` (over ``w L``) at the top of a part that leaves the seabed
+    horizontally and rises ``height`` (over ``L``) with horizontal tension ``h``: the root
+    of the quadratic (M6) in ``u = sqrt(1 + (v/h)^2) - 1``, taken without cancellation."""
+    a = 0.5 * h * h * e
+    b = h * (1.0 + h * e)
+    up = height > 0  # at 0 the square root's derivative is infinite: "double where"
+    rise = jnp.where(up, height, 1.0)
+    u = 2.0 * rise / (b + jnp.sqrt(b * b + 4.0 * a * rise))
+    return jnp.where(up, h * jnp.sqrt(u * (u + 2.0)), 0.0)
+
+
+def hanging_weight_slack(height, e):
+    """``hanging_weight`` as ``h -> 0``: a vertical part, ``v + e v^2 / 2 = height``."""
+    return 2.0 * height / (1.0 + jnp.sqrt(1.0 + 2.0 * e * height))
+
+
+def _laid_integral(h, laid, c):
+    """Integral of the tension (over ``w L^2``) along the laid part (M3): it falls from
+    ``h`` at touchdown by ``c`` per unit length, and stays at 0 beyond where it reaches 0.
+    For ``laid < 0`` (outside the model: only met by the root's trial points) it is the
+    frictionless ``h laid``, which keeps the residual increasing there."""
+    pos = jnp.maximum(laid, 0.0)
+    absorbed = c * pos > h
+    length = jnp.where(absorbed, h / jnp.where(absorbed, c, 1.0), pos)
+    return length * (h - 0.5 * c * length) + jnp.minimum(laid, 0.0) * h
+
+
+def reach(h, theta):
+    """Horizontal reach ``x/L`` of a line with a laid part and horizontal tension ``h``,
+    eq. (M4) (its hanging parts from (M6)); ``theta = (x_n, hA, hB, e, c)``."""
+    _, hA, hB, e, c = theta
+    vA = hanging_weight(h, hA, e)
+    vB = hanging_weight(h, hB, e)
+    laid = 1.0 - vA - vB
+    arcs = h * (jnp.arcsinh(vA / h) + jnp.arcsinh(vB / h))
+    return laid + arcs + e * (h * (vA + vB) + _laid_integral(h, laid, c)), laid
+
+
+def _residual(h, theta, opts):
+    return reach(h, theta)[0] - theta[0]
+
+
+class SeabedOptions(NamedTuple):
+    """Static options of the seabed root."""
+
+    tol: float | None = None
+    max_iter: int = 60
+
+
+def _seabed_loop(theta, opts: SeabedOptions):
+    x_n = theta[0]
+    tol = opts.tol if opts.tol is not None else default_tol(x_n.dtype)
+    noise = 8.0 * float(np.finfo(x_n.dtype).eps)
+
+    def evaluate(h, params, order):
+        def g(y):
+            value, laid = reach(y, params)
+            return value - params[0], laid
+
+        (value, laid), (slope, _) = jax.jvp(g, (h,), (jnp.ones_like(h),))
+        scale = 1.0 + params[0] + jnp.abs(laid)
+        return Evaluation(value, slope, value > 0, jnp.abs(value) <= noise * scale)
+
+    h0, guess_params = theta[-1], theta[:-1]
+    h, iterations, done = bracketed_root(
+        evaluate,
+        h0,
+        guess_params,
+        tol=tol,
+        max_iter=opts.max_iter,
+        regroup=False,
+    )
+    ok = done & jnp.isfinite(h) & (h > 0)
+    return h, iterations, jnp.where(ok, Status.OK, Status.NOT_CONVERGED).astype(jnp.int8)
+
+
+@implicit_root(lambda h, theta, opts: _residual(h, theta[:-1], opts))
+def seabed_root(theta, opts: SeabedOptions):
+    """Root ``h > 0`` of eq. (M5), ``reach(h) = x/L``, elementwise.
+
+    ``theta = (x_n, hA, hB, e, c, h0)``: reach and heights of the two ends above the
+    seabed over ``L``, ``e = w L / EA``, friction ``c``, and the guess ``h0`` (its
+    derivative is zero: the root does not depend on it).
+
+    Returns:
+        ``(h, iterations, status)``.
+    """
+    return _seabed_loop(theta, opts)
+
+
+# ---------------------------------------------------------------------------------------
+# Lines: inputs -> forces.
+# ---------------------------------------------------------------------------------------
+
+
+def low_point_drop(h, v_o, e):
+    """Depth (over ``L``) of the lowest point of a suspended line below its O end, for
+    horizontal tension ``h`` and vertical tension ``v_o < 0`` at O (over ``w L``)."""
+    q = v_o / h
+    u = q * q / (jnp.sqrt(1.0 + q * q) + 1.0)
+    return h * u + 0.5 * e * v_o * v_o
+
+
+def line_forces(x, z, L, w, EA, friction, depth, *, tol=None, max_iter=60, options=None):
+    """Forces of mooring lines from arrays (already broadcast, one dtype, valid lanes).
+
+    ``w`` is the net weight per length (may be negative: buoyant lines are mirrored,
+    ``z -> -z``, and never rest on the seabed). Returns a dict of the
+    ``SeabedSolution`` fields (status only from the roots, before input checks).
+    """
+    from ._solve import solve  # the suspended solve; imported here (it dispatches to us)
+
+    up = w < 0
+    wa = jnp.abs(w)
+    sign = jnp.where(up, -1.0, 1.0).astype(x.dtype)
+    options = dict(tol=tol, max_iter=min(max_iter, 25)) if options is None else options
+    sus = solve(x, sign * z, L, Cable(mu=wa, E=EA, A=1.0, g=1.0), **options)
+    W = wa * L
+    e = W / EA
+    h_s, vb_s, vo_s = sus.Fx / W, sus.Fz / W, sus.Fz_O / W
+    x_n, d_n = x / L, depth / L
+    hA, hB = d_n, (z + depth) / L
+    below = (vo_s < 0) & (vb_s > 0)
+    drop = low_point_drop(jnp.where(below, h_s, 1.0), jnp.where(below, vo_s, -1.0), e)
+    contact = ~up & below & (drop > d_n)
+    # Friction acts only with the anchor on the seabed (the laid part then ends at O).
+    c = jnp.where(depth > 0, 0.0, friction)
+    vA0, vB0 = hanging_weight_slack(hA, e), hanging_weight_slack(hB, e)
+    laid0 = 1.0 - vA0 - vB0
+    slack = contact & (x_n <= laid0)
+    rooted = contact & ~slack
+    # Stand-in lanes for the root (a valid touchdown case), so no NaN enters it.
+    guess = jnp.where(rooted & jnp.isfinite(h_s) & (h_s > 0), h_s, 0.1)
+    theta = tuple(
+        jnp.where(rooted, a, jnp.asarray(b, x.dtype))
+        for a, b in ((x_n, 0.9), (hA, 0.0), (hB, 0.3), (e, 1e-3), (c, 0.0))
+    )
+    opts = SeabedOptions(tol, max_iter)
+    h, iterations, status = seabed_root((*theta, jax.lax.stop_gradient(guess)), opts)
+    vA = hanging_weight(h, theta[1], theta[3])
+    vB = hanging_weight(h, theta[2], theta[3])
+    laid_r = 1.0 - vA - vB
+    ha_r = jnp.where(theta[1] > 0, h, jnp.maximum(h - theta[4] * laid_r, 0.0))
+
+    def pick(rooted_value, slack_value, suspended_value):
+        return jnp.where(rooted, rooted_value, jnp.where(slack, slack_value, suspended_value))
+
+    zero = jnp.zeros_like(x)
+    Fx = W * pick(h, zero, h_s)
+    Fz = sign * W * pick(vB, vB0, vb_s)
+    Fx_O = W * pick(ha_r, zero, h_s)
+    Fz_O = sign * W * pick(-vA, -vA0, vo_s)
+    laid = L * pick(laid_r, laid0, zero)
+    status = jnp.where(rooted, status, jnp.where(slack, Status.OK, sus.status))
+    iterations = jnp.where(rooted, iterations, 0)
+    return dict(
+        Fx=Fx,
+        Fz=Fz,
+        Fx_O=Fx_O,
+        Fz_O=Fz_O,
+        laid_length=laid,
+        touchdown=contact,
+        iterations=iterations,
+        status=status.astype(jnp.int8),
+    )
+
+
+def _check_seabed(caller: str, seabed) -> None:
+    if not isinstance(seabed, Seabed):
+        raise TypeError(
+            f"{caller}: seabed must be a jaxcable.Seabed(friction=..., depth=...) or None, got "
+            f"{type(seabed).__name__}"
+        )
+
+
+def _prepare(caller, x, z, L, cable, seabed, seabed_given=True):
+    """Inputs broadcast to one shape and dtype, the eager domain checks, and the mask of
+    valid lanes (traced inputs): the solve's rule, plus ``friction >= 0``, ``depth >= 0``,
+    the ``(x, z)`` end not below the seabed, and a net weight that is not zero."""
+    from ._solve import check_cable, prepare_inputs
+
+    check_cable(caller, cable)
+    _check_seabed(caller, seabed)
+    if not seabed_given:
+        seabed = Seabed(0.0, 0.0)
+    arrays, valid = prepare_inputs(
+        caller,
+        x=x,
+        z=z,
+        L=L,
+        mu=cable.mu,
+        E=cable.E,
+        A=cable.A,
+        g=cable.g,
+        rho_fluid=cable.rho_fluid,
+        A_displaced=cable.A if cable.A_displaced is None else cable.A_displaced,
+        friction=seabed.friction,
+        depth=seabed.depth,
+    )
+    a = arrays
+    w = (a["mu"] - a["rho_fluid"] * a["A_displaced"]) * a["g"]
+    rules = {
+        "friction": (a["friction"] >= 0, "must be >= 0"),
+        "depth": (a["depth"] >= 0, "must be >= 0"),
+        "z": (
+            a["z"] >= -a["depth"] if seabed_given else jnp.isfinite(a["z"]),
+            "must be >= -seabed.depth (the end above the seabed)",
+        ),
+        "rho_fluid": (w != 0, "must leave a net weight per length that is not zero"),
+    }
+    for name, (ok, text) in rules.items():
+        if isinstance(ok, jax.core.Tracer):
+            continue
+        bad = ~np.asarray(ok)
+        if bad.any():
+            raise ValueError(
+                f"{caller}: {name} {text}; got {np.asarray(a[name])[bad].ravel()[0]!r}"
+            )
+    for ok, _ in rules.values():
+        valid &= ok
+    return a, w, valid
+
+
+def solve_mooring(x, z, L, cable, seabed, method, basis, tol, max_iter, algorithm):
+    """``jaxcable.solve`` for a seabed or a cable in a fluid (its dispatch target)."""
+    from ._solve import check_options
+
+    check_options(method, basis, algorithm, max_iter, tol)
+    suspended = dict(method=method, basis=basis, tol=tol, max_iter=max_iter, algorithm=algorithm)
+    if seabed is None:
+        return _solve_wet(x, z, L, cable, suspended)
+    return solve_seabed(
+        x, z, L, cable, seabed, tol=tol, max_iter=max(max_iter, 60), _options=suspended
+    )
+
+
+def _solve_wet(x, z, L, cable, options):
+    """A suspended line with a net weight of either sign: a buoyant one (``w < 0``) is the
+    mirror image (``z -> -z``, ``w -> -w``) of a hanging one. ``psi`` is the mirrored
+    line's (> 0) and ``chi`` is negated with it, so ``Fz = Fx sinh(+-(chi + psi))``."""
+
+    a, w, valid = _prepare("solve", x, z, L, cable, Seabed(), seabed_given=False)
+    return _wet_arrays(a, w, valid, tuple(sorted(options.items())))
+
+
+@partial(jax.jit, static_argnums=(3,))
+def _wet_arrays(a, w, valid, options):
+    from ._solution import Solution
+    from ._solve import solve
+
+    stand_in = dict(z=0.5)
+    s = {k: jnp.where(valid, v, stand_in.get(k, 1.0)) for k, v in a.items()}
+    w = jnp.where(valid, w, 1.0)
+    sign = jnp.where(w < 0, -1.0, 1.0).astype(w.dtype)
+    dry = Cable(mu=jnp.abs(w), E=s["E"] * s["A"], A=1.0, g=1.0)
+    sol = solve(s["x"], sign * s["z"], s["L"], dry, **dict(options))
+    nan = jnp.asarray(jnp.nan, w.dtype)
+
+    def out(value):
+        return jnp.where(valid, value, nan)
+
+    return Solution(
+        Fx=out(sol.Fx),
+        Fz=out(sign * sol.Fz),
+        Fz_O=out(sign * sol.Fz_O),
+        psi=out(sol.psi),
+        chi=out(sign * sol.chi),
+        iterations=sol.iterations,
+        status=jnp.where(valid, sol.status, Status.INVALID_INPUT).astype(jnp.int8),
+    )
+
+
+def solve_seabed(
+    x: ArrayLike,
+    z: ArrayLike,
+    L: ArrayLike,
+    cable: Cable,
+    seabed: Seabed,
+    *,
+    tol: float | None = None,
+    max_iter: int = 60,
+    _options=None,
+) -> SeabedSolution:
+    """Tension of mooring lines with a horizontal seabed (``jaxcable.solve(..., seabed=)``).
+
+    The O end (anchor) is at the origin, the other end at ``(x, z)`` (m, ``x > 0``, ``z`` up,
+    ``z >= -seabed.depth``); ``L`` is the unstrained length and ``cable`` the material, whose
+    net weight per length in the fluid (``cable.w``) may be negative (a buoyant line,
+    solved as the mirror image of a hanging one; it never rests on the seabed). Where the
+    suspended line would pass below the seabed, part of it rests there: with friction
+    (``seabed.friction``, anchor on the seabed) the tension falls along the laid part
+    toward the anchor, to zero when friction takes it all. Lines wholly on the seabed, and
+    slack lines hanging vertically from the ``(x, z)`` end onto the seabed (``Fx = 0``),
+    are included. Inputs broadcast; works under ``jit`` and ``vmap``; differentiable in
+    every input (``Cable`` and ``Seabed`` fields included) through the implicit-function
+    rule of the root (M5). The forces are continuous across the touchdown switch; their
+    derivatives are one-sided there and at the friction kink.
+
+    Returns:
+        ``SeabedSolution``. Traced lanes that break the domain rule hold NaN with
+        ``Status.INVALID_INPUT``.
+
+    Raises:
+        ValueError: eager inputs that break the domain rule, naming the argument.
+
+    Examples:
+        A chain with 40 m of its 100 m resting on a seabed through the anchor:
+
+        >>> import jaxcable
+        >>> chain = jaxcable.Cable(mu=100.0, E=1e9, A=1e-2)
+        >>> sol = jaxcable.solve(80.0, 40.0, 100.0, chain, seabed=jaxcable.Seabed())
+        >>> print(f"Fx = {float(sol.Fx):.1f} N, Fz = {float(sol.Fz):.1f} N")
+        Fx = 26678.0 N, Fz = 58833.4 N
+    """
+    from ._solve import check_tol
+
+    check_tol(tol)
+    if not (isinstance(max_iter, int) and max_iter >= 1):
+        raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
+    a, w, valid = _prepare("solve", x, z, L, cable, seabed)
+    options = None if _options is None else tuple(sorted(_options.items()))
+    return _solve_arrays(a, w, valid, tol, max_iter, options)
+
+
+@partial(jax.jit, static_argnums=(3, 4, 5))
+def _solve_arrays(a, w, valid, tol, max_iter, options) -> SeabedSolution:
+    stand_in = dict(x=1.0, z=0.5, L=1.0, friction=0.0, depth=0.0, E=1.0)
+    s = {k: jnp.where(valid, v, stand_in.get(k, 1.0)) for k, v in a.items()}
+    w = jnp.where(valid, w, 1.0)
+    out = line_forces(
+        s["x"],
+        s["z"],
+        s["L"],
+        w,
+        s["E"] * s["A"],
+        s["friction"],
+        s["depth"],
+        tol=tol,
+        max_iter=max_iter,
+    )
+    nan = jnp.asarray(jnp.nan, a["x"].dtype)
+    fields = {k: jnp.where(valid, v, nan) for k, v in out.items() if k not in _DISCRETE}
+    fields["touchdown"] = out["touchdown"] & valid
+    fields["iterations"] = jnp.where(valid, out["iterations"], 0)
+    fields["status"] = jnp.where(valid, out["status"], Status.INVALID_INPUT).astype(jnp.int8)
+    return SeabedSolution(**fields)
+
+
+_DISCRETE = ("touchdown", "iterations", "status")
