@@ -259,7 +259,7 @@ def line_forces(x, z, L, w, EA, friction, depth, *, tol=None, max_iter=60, optio
     Fx = W * pick(h, zero, h_s)
     Fz = sign * W * pick(vB, vB0, vb_s)
     Fx_O = W * pick(ha_r, zero, h_s)
-    Fz_O = sign * W * pick(-vA, -vA0, vo_s)
+    Fz_O = sign * W * pick(0.0 - vA, 0.0 - vA0, vo_s)
     laid = L * pick(laid_r, laid0, zero)
     status = jnp.where(rooted, status, jnp.where(slack, Status.OK, sus.status))
     iterations = jnp.where(rooted, iterations, 0)
@@ -457,3 +457,78 @@ def _solve_arrays(a, w, valid, tol, max_iter, options) -> SeabedSolution:
 
 
 _DISCRETE = ("touchdown", "iterations", "status")
+
+
+# ---------------------------------------------------------------------------------------
+# Shape and tension along the line (eqs. (M7)-(M8)).
+# ---------------------------------------------------------------------------------------
+
+
+def _arc(H, V0, s, w, EA):
+    """Position of a suspended stretch after unstrained length ``s`` from a point where the
+    vertical tension is ``V0`` (horizontal ``H >= 0``; ``H = 0`` is a vertical part)."""
+    V = V0 + w * s
+    pos = H > 0
+    Hs = jnp.where(pos, H, 1.0)
+    dx = jnp.where(pos, (H / w) * (jnp.arcsinh(V / Hs) - jnp.arcsinh(V0 / Hs)), 0.0)
+    dz = (jnp.hypot(H, V) - jnp.hypot(H, V0)) / w
+    return dx + H * s / EA, dz + (V0 * s + 0.5 * w * s * s) / EA, jnp.hypot(H, V)
+
+
+def line_points(x, z, L, w, EA, friction, depth, Fx, Fz, s):
+    """``(x(s), z(s), T(s))`` at unstrained arc length ``s`` from O of a line with tension
+    ``(Fx, Fz)`` at the ``(x, z)`` end; arrays broadcast, ``w`` of either sign.
+
+    The parts: from O a stretch hanging to the seabed (its length from (M6); none with
+    the anchor on the seabed), the laid part (stretched by the tension (M3); a slack
+    line's laid part, longer than the span, is drawn straight to below the end and its
+    excess folded there), and the stretch rising to ``(x, z)``. A suspended line is one
+    stretch from O, eq. (15.1).
+    """
+    dtype = jnp.result_type(x, z, L, w, EA, friction, depth, Fx, Fz, s, float)
+    x, z, L, w, EA, friction, depth, Fx, Fz, s = (
+        jnp.asarray(a, dtype) for a in (x, z, L, w, EA, friction, depth, Fx, Fz, s)
+    )
+    up = w < 0
+    sign = jnp.where(up, -1.0, 1.0).astype(dtype)
+    wa = jnp.abs(w)
+    H, VB, zs = Fx, sign * Fz, sign * z
+    W = wa * L
+    e = W / EA
+    hA = depth / L
+    h = H / W
+    vA = jnp.where(
+        h > 0, hanging_weight(jnp.where(h > 0, h, 1.0), hA, e), hanging_weight_slack(hA, e)
+    )
+    vA = vA * W
+    VO = VB - W  # the suspended line's vertical tension at O
+    below = (VO < 0) & (VB > 0)
+    drop = L * low_point_drop(jnp.where(below, h, 1.0), jnp.where(below, VO / W, -1.0), e)
+    contact = ~up & below & (drop > depth) & (VB + vA <= W * (1.0 + 1e-12))
+    sA = jnp.where(contact, vA / wa, L)  # unstrained end of the part hanging from O
+    laid = jnp.where(contact, jnp.maximum(L - (vA + VB) / wa, 0.0), 0.0)
+    sB = sA + laid  # where the line leaves the seabed toward (x, z)
+    V0 = jnp.where(contact, -vA, VO)
+    # Part hanging from O (the whole line when suspended).
+    x1, z1, T1 = _arc(H, V0, jnp.minimum(s, sA), wa, EA)
+    xA, _, _ = _arc(H, V0, sA, wa, EA)
+    # Laid part: tension falls from H at sB by c w per metre toward O, not below 0.
+    c = jnp.where(depth > 0, 0.0, friction)
+    t = jnp.clip(s - sA, 0.0, laid)
+    cw = c * wa
+    reaches = cw * laid > H
+    t0 = jnp.where(reaches, laid - H / jnp.where(reaches, cw, 1.0), 0.0)
+    tension = jnp.maximum(H - cw * (laid - t), 0.0)
+    stretch = jnp.where(t > t0, (t - t0) * (H - cw * laid) + 0.5 * cw * (t * t - t0 * t0), 0.0)
+    # Rising part, placed so that it ends exactly at (x, z).
+    r = jnp.clip(s - sB, 0.0, L - sB)
+    x3, z3, T3 = _arc(H, jnp.zeros_like(H), r, wa, EA)
+    xE, zE, _ = _arc(H, jnp.zeros_like(H), L - sB, wa, EA)
+    x_touch = x - xE
+    # A slack laid part (H = 0) spans only up to below the end; the rest is folded there.
+    x2 = jnp.minimum(xA + t + stretch / EA, x_touch)
+    hanging = ~contact | (s < sA)
+    xs = jnp.where(hanging, x1, jnp.where(s <= sB, x2, x_touch + x3))
+    zs_ = jnp.where(hanging, z1, jnp.where(s <= sB, -depth, zs - zE + z3))
+    Ts = jnp.where(hanging, T1, jnp.where(s <= sB, tension, T3))
+    return xs, sign * zs_, Ts
