@@ -1,0 +1,283 @@
+"""Seabed contact, friction and buoyant lines (jaxcable._seabed, docs/mooring.md).
+
+References: mpmath.findroot on the ORIGINAL two-unknown equations of a line with a laid
+part (reach and height in (H, V), with the laid length L - V/w and the friction integral
+written as the integral of the tension over the laid part), and on (15.1) for suspended
+lines; round trips of the results through those equations in NumPy.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import mpmath as mp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import jaxcable
+
+G = 9.81
+
+
+def cable(w, EA):
+    return jaxcable.Cable(mu=w / G, E=EA, A=1.0, g=G)
+
+
+def _laid_tension_integral(H, w, c, LB):
+    """Integral over the laid part of max(H - c w t, 0), t from touchdown toward A."""
+    if c == 0:
+        return H * LB
+    zero_at = H / (c * w)  # distance from touchdown where the tension reaches zero
+    t = min(LB, zero_at)
+    return mp.quad(lambda u: H - c * w * u, [0, t]) if t > 0 else mp.mpf(0)
+
+
+def mp_touchdown(x, z, L, w, EA, c, start):
+    """(H, V) of a line whose A end rests on the seabed, from the original equations."""
+    mp.mp.dps = 40
+    x, z, L, w, EA, c = (mp.mpf(v) for v in (x, z, L, w, EA, c))
+
+    def equations(H, V):
+        LB = L - V / w
+        stretch = (H * (V / w) + _laid_tension_integral(H, w, c, LB)) / EA
+        reach = LB + (H / w) * mp.asinh(V / H) + stretch
+        height = (H / w) * (mp.sqrt(1 + (V / H) ** 2) - 1) + V**2 / (2 * EA * w)
+        return [reach - x, height - z]
+
+    H, V = mp.findroot(equations, [mp.mpf(s) for s in start])
+    LB = L - V / w
+    return float(H), float(V), float(max(H - c * w * LB, 0)), float(LB)
+
+
+TOUCHDOWN = [
+    # x, z, L, w, EA, friction: chains and wires, friction 0, partial, absorbing it all.
+    (400.0, 200.0, 500.0, 800.0, 7.51e12, 0.0),
+    (400.0, 200.0, 500.0, 800.0, 7.51e12, 0.1),
+    (400.0, 200.0, 500.0, 800.0, 7.51e12, 5.0),
+    (80.0, 40.0, 100.0, 981.0, 1e7, 0.5),
+    (760.0, 100.0, 800.0, 1500.0, 5e8, 1.0),  # shallow water, long laid part
+    (99.0, 3.0, 100.0, 50.0, 2e5, 0.3),  # soft synthetic, nearly all laid, stretched
+]
+
+
+@pytest.mark.parametrize("case", TOUCHDOWN)
+def test_touchdown_matches_mpmath_original_equations(case):
+    x, z, L, w, EA, c = case
+    sol = jaxcable.solve(x, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction=c))
+    assert int(sol.status) == 0 and bool(sol.touchdown)
+    start = (1.2 * float(sol.Fx), 0.9 * float(sol.Fz))
+    H, V, HA, LB = mp_touchdown(x, z, L, w, EA, c, start)
+    scale = np.hypot(H, V)
+    for got, want in ((sol.Fx, H), (sol.Fz, V), (sol.Fx_O, HA)):
+        assert abs(float(got) - want) <= 1e-11 * scale
+    assert abs(float(sol.laid_length) - LB) <= 1e-10 * L
+    assert float(sol.Fz_O) == 0.0
+
+
+def test_suspended_with_seabed_is_the_plain_solve():
+    steel = cable(800.0, 7.51e12)
+    a = jaxcable.solve(460.0, 200.0, 500.0, steel, seabed=jaxcable.Seabed(friction=1.0))
+    b = jaxcable.solve(460.0, 200.0, 500.0, steel)
+    assert not bool(a.touchdown) and float(a.laid_length) == 0.0
+    np.testing.assert_allclose([a.Fx, a.Fz, a.Fz_O], [b.Fx, b.Fz, b.Fz_O], rtol=1e-14)
+    assert float(b.Fz_O) > 0
+
+
+def _touchdown_switch(z, L, w, EA):
+    """x at which a line with its A end on the seabed just touches it there (V = w L):
+    the height equation with V = w L solved for H in closed form, then the reach."""
+    W, s = w * L, w * (z - w * L**2 / (2 * EA))
+    H = (W**2 - s**2) / (2 * s)
+    return (H / w) * np.arcsinh(W / H) + H * L / EA
+
+
+@pytest.mark.slow
+def test_forces_continuous_and_gradients_finite_across_touchdown():
+    z, L, w, EA = 200.0, 500.0, 800.0, 5e8
+    x_star = _touchdown_switch(z, L, w, EA)
+    xs = x_star * (1.0 + jnp.array([-1e-6, -1e-12, 0.0, 1e-12, 1e-6]))
+    seabed = jaxcable.Seabed(friction=0.7)
+
+    def forces(x, z, L, friction):
+        s = jaxcable.solve(x, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction=friction))
+        return jnp.stack([s.Fx, s.Fz, s.Fx_O, s.laid_length])
+
+    sol = jaxcable.solve(xs, z, L, cable(w, EA), seabed=seabed)
+    assert np.all(np.asarray(sol.status) == 0)
+    F = np.asarray(sol.Fx)
+    assert np.ptp(F[1:4]) <= 1e-6 * F[2]  # continuous at the switch
+    jac = jax.vmap(jax.jacfwd(forces, argnums=(0, 1, 2, 3)), (0, None, None, None))(xs, z, L, 0.7)
+    assert all(np.all(np.isfinite(np.asarray(j))) for j in jac)
+    dFx_dx = np.asarray(jac[0])[:, 0]
+    assert np.all(dFx_dx > 0)  # one-sided slopes of the same sign on both sides
+
+
+@pytest.mark.slow
+def test_gradients_finite_through_friction_kink_and_slack_switch():
+    # x from slack (H = 0) through "friction takes it all" to anchor tension > 0.
+    z, L, w, EA, c = 40.0, 100.0, 981.0, 1e7, 0.5
+    xs = jnp.linspace(55.0, 92.0, 64)
+
+    def anchor(x, c):
+        s = jaxcable.solve(x, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction=c))
+        return s.Fx_O + s.Fx + s.Fz
+
+    sol = jaxcable.solve(xs, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction=c))
+    assert np.all(np.asarray(sol.status) == 0)
+    HA = np.asarray(sol.Fx_O)
+    assert (HA == 0).any() and (HA > 0).any() and (np.asarray(sol.Fx) == 0).any()
+    g = jax.vmap(jax.grad(anchor, argnums=(0, 1)), (0, None))(xs, c)
+    assert all(np.all(np.isfinite(np.asarray(a))) for a in g)
+    # Reverse mode at the exact slack switch x = L - (hanging length) as well.
+    hanging = 2 * z / (1 + np.sqrt(1 + 2 * w * z / EA))
+    assert np.isfinite(float(jax.grad(anchor)(L - hanging, c)))
+
+
+@pytest.mark.slow
+def test_derivatives_match_finite_differences():
+    x, z, L, w, EA, c = 80.0, 40.0, 100.0, 981.0, 1e7, 0.05
+
+    def f(p):
+        s = jaxcable.solve(p[0], p[1], p[2], cable(w, p[3]), seabed=jaxcable.Seabed(friction=p[4]))
+        return jnp.stack([s.Fx, s.Fz, s.Fx_O, s.laid_length])
+
+    p = jnp.array([x, z, L, EA, c])
+    jac = np.asarray(jax.jacfwd(f)(p))
+    jac_rev = np.asarray(jax.grad(lambda q: f(q)[0])(p))
+
+    def jac_at(q):
+        return float(jax.jvp(lambda x: f(q.at[0].set(x))[0], (q[0],), (1.0,))[1])
+
+    h = 1e-6 * np.abs(np.asarray(p))
+    fd = np.stack(
+        [
+            (np.asarray(f(p.at[i].add(h[i]))) - np.asarray(f(p.at[i].add(-h[i])))) / (2 * h[i])
+            for i in range(5)
+        ],
+        axis=1,
+    )
+    np.testing.assert_allclose(jac, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+    np.testing.assert_allclose(jac_rev, jac[0], rtol=1e-10)
+    # Second order goes through the implicit rule too: d2Fx/dx2 against differences.
+    d2 = float(jax.grad(jax.grad(lambda x: f(p.at[0].set(x))[0]))(p[0]))
+    fd2 = (jac_at(p.at[0].add(h[0])) - jac_at(p.at[0].add(-h[0]))) / (2 * h[0])
+    np.testing.assert_allclose(d2, fd2, rtol=1e-5)
+
+
+def test_entirely_on_seabed():
+    L, w, EA, c = 100.0, 100.0, 1e6, 0.3
+    sol = jaxcable.solve(
+        jnp.array([90.0, 100.0, 100.05]), 0.0, L, cable(w, EA), seabed=jaxcable.Seabed(friction=c)
+    )
+    assert np.all(np.asarray(sol.status) == 0)
+    np.testing.assert_array_equal(np.asarray(sol.Fx[:2]), 0.0)
+    # Stretched along the seabed: x - L = (integral of the tension) / EA, the tension
+    # falling from H by c w per metre: (x - L) EA = H^2 / (2 c w) while H < c w L.
+    H = np.sqrt(0.05 * EA * 2 * c * w)
+    np.testing.assert_allclose(float(sol.Fx[2]), H, rtol=1e-10)
+    assert float(sol.Fx_O[2]) == 0.0 and float(sol.laid_length[2]) == L
+
+
+def test_slack_line_hangs_vertically_from_B():
+    z, L, w, EA = 30.0, 100.0, 100.0, 1e8
+    sol = jaxcable.solve(50.0, z, L, cable(w, EA), seabed=jaxcable.Seabed())
+    # Hanging part: its weight V, its stretched length z: V/w + V^2/(2 EA w) = z.
+    V = float(mp.findroot(lambda v: v / w + v**2 / (2 * EA * w) - z, w * z))
+    assert float(sol.Fx) == 0.0
+    np.testing.assert_allclose(float(sol.Fz), V, rtol=1e-13)
+    np.testing.assert_allclose(float(sol.laid_length), L - V / w, rtol=1e-13)
+
+
+def test_buoyant_line_is_the_mirror_of_a_hanging_one():
+    rope = jaxcable.Cable.submerged(mu=4.0, E=3e9, A=3e-3, A_displaced=4.2e-3)
+    w = (4.0 - 1025.0 * 4.2e-3) * 9.81
+    assert w < 0 and np.isclose(float(rope.w), w)
+    x, z, L = 60.0, 50.0, 100.0
+    for seabed in (None, jaxcable.Seabed(friction=0.5)):
+        sol = jaxcable.solve(x, z, L, rope, seabed=seabed)
+        assert int(sol.status) == 0
+        H, V, VO = float(sol.Fx), float(sol.Fz), float(sol.Fz_O)
+        EA = 3e9 * 3e-3
+        # Eq. (15.1) with the (negative) net weight, evaluated in NumPy.
+        xr = (H / w) * (np.arcsinh(V / H) - np.arcsinh(VO / H)) + H * L / EA
+        zr = (np.hypot(H, V) - np.hypot(H, VO)) / w + (V * L - w * L**2 / 2) / EA
+        np.testing.assert_allclose([xr, zr], [x, z], rtol=1e-11)
+        np.testing.assert_allclose(VO, V - w * L, rtol=1e-12)
+        assert VO > 0  # the buoyant line pulls its anchor up
+
+
+def test_invalid_inputs_raise_naming_the_argument():
+    steel = cable(100.0, 1e8)
+    with pytest.raises(ValueError, match="friction"):
+        jaxcable.solve(80.0, 40.0, 100.0, steel, seabed=jaxcable.Seabed(friction=-1.0))
+    with pytest.raises(ValueError, match="z"):
+        jaxcable.solve(80.0, -4.0, 100.0, steel, seabed=jaxcable.Seabed())
+    with pytest.raises(ValueError, match="mu"):
+        jaxcable.solve(
+            80.0, 4.0, 100.0, jaxcable.Cable(mu=-1.0, E=1e9, A=1.0), seabed=jaxcable.Seabed()
+        )
+    traced = jax.jit(
+        lambda c: jaxcable.solve(80.0, 40.0, 100.0, steel, seabed=jaxcable.Seabed(friction=c))
+    )(-1.0)
+    assert int(traced.status) == int(jaxcable.Status.INVALID_INPUT)
+    assert np.isnan(float(traced.Fx))
+
+
+def test_float32():
+    args = (jnp.float32(80.0), jnp.float32(40.0), jnp.float32(100.0))
+    c32 = jaxcable.Cable(mu=jnp.float32(100.0), E=jnp.float32(1e9), A=jnp.float32(1e-2))
+    s32 = jaxcable.solve(*args, c32, seabed=jaxcable.Seabed(friction=jnp.float32(0.5)))
+    s64 = jaxcable.solve(
+        80.0,
+        40.0,
+        100.0,
+        jaxcable.Cable(mu=100.0, E=1e9, A=1e-2),
+        seabed=jaxcable.Seabed(friction=0.5),
+    )
+    assert s32.Fx.dtype == jnp.float32 and int(s32.status) == 0
+    for a, b in ((s32.Fx, s64.Fx), (s32.Fz, s64.Fz), (s32.Fx_O, s64.Fx_O)):
+        assert abs(float(a) - float(b)) <= 2e-5 * float(s64.T)
+
+
+def _numpy_residuals(x, z, L, w, EA, c, H, V):
+    """Relative residuals of the original touchdown equations (laid part integrated in
+    closed form: the tension falls linearly from H, clipped at 0)."""
+    LB = L - V / w
+    t = np.where(c * w * LB > H, H / np.where(c > 0, c * w, 1.0), LB)
+    laid = t * H - 0.5 * c * w * t**2
+    Hs = np.where(H > 0, H, 1.0)
+    reach = LB + np.where(H > 0, (H / w) * np.arcsinh(V / Hs), 0) + (H * V / w + laid) / EA
+    height = np.where(H > 0, (H / w) * (np.hypot(1.0, V / Hs) - 1.0), V / w) + V**2 / (2 * EA * w)
+    return np.abs(reach - x) / L, np.abs(height - z) / L
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    depth_ratio=st.floats(0.01, 0.95),
+    span=st.floats(0.0, 1.0),
+    log_e=st.floats(-10.0, -0.5),
+    friction=st.sampled_from([0.0, 0.05, 0.5, 3.0, 100.0]),
+    w=st.sampled_from([10.0, 1500.0]),
+)
+def test_sweep_zero_non_converged(depth_ratio, span, log_e, friction, w):
+    L = 300.0
+    EA = w * L / 10.0**log_e
+    z = depth_ratio * L
+    # Spans from slack (H = 0) to the touchdown switch; the last lanes fully suspended.
+    hanging = 2 * z / (1 + np.sqrt(1 + 2 * w * z / EA))  # v + w v^2 / (2 EA) = z
+    x_lo = L - hanging
+    x_hi = _touchdown_switch(z, L, w, EA) if z > w * L**2 / (2 * EA) else 1.05 * L
+    x = x_lo + (x_hi - x_lo) * np.clip(np.linspace(0.0, 1.0, 16) * (0.5 + span), 0, 1.02)
+    sol = jaxcable.solve(x, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction=friction))
+    status = np.asarray(sol.status)
+    assert np.all(status == 0), status
+    H, V = np.asarray(sol.Fx), np.asarray(sol.Fz)
+    touch = np.asarray(sol.touchdown)
+    rx, rz = _numpy_residuals(x, z, L, w, EA, friction, H, V)
+    rooted = touch & (H > 0)  # slack lanes (H = 0) satisfy the height equation only
+    assert np.all(rx[rooted] <= 1e-9) and np.all(rz[touch] <= 1e-9)
+    slack = H == 0
+    assert np.all(x[slack] <= np.asarray(sol.laid_length)[slack] * (1 + 1e-12))
+    assert np.all(np.diff(H) >= -1e-9 * np.abs(H).max())  # more reach, more tension
