@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike
 
-from ._cable import Cable
+from ._cable import Cable, is_dry
 from ._model import arc_position, asinh_diff, sinh_minus_x
 from ._solution import Solution
 from ._solve import check_cable, prepare_inputs, sanitize, solve
@@ -99,7 +99,7 @@ def _prepare(caller, Fx, Fz, L, cable, s):
 
 
 def profile(
-    Fx: ArrayLike, Fz: ArrayLike, L: ArrayLike, cable: Cable, s: ArrayLike
+    Fx: ArrayLike, Fz: ArrayLike, L: ArrayLike, cable: Cable, s: ArrayLike, seabed=None
 ) -> tuple[jax.Array, jax.Array]:
     """Position ``(x(s), z(s))`` of the strained cable at unstrained arc length ``s``.
 
@@ -141,13 +141,17 @@ def profile(
         >>> print(np.asarray(xs, float).round(4), np.asarray(zs, float).round(4))
         [1.8838 5.    ] [-3.4561 -2.    ]
     """
+    if seabed is not None or not is_dry(cable):  # mooring lines: docs/mooring.md
+        from ._seabed import seabed_profile
+
+        return seabed_profile(Fx, Fz, L, cable, s, seabed)
     a, valid, w, EA = _prepare("profile", Fx, Fz, L, cable, s)
     x_s, z_s, _ = arc_position(a["Fx"], a["Fz"], a["L"], w, EA, a["s"])
     return jnp.where(valid, x_s, jnp.nan), jnp.where(valid, z_s, jnp.nan)
 
 
 def tension_along(
-    Fx: ArrayLike, Fz: ArrayLike, L: ArrayLike, cable: Cable, s: ArrayLike
+    Fx: ArrayLike, Fz: ArrayLike, L: ArrayLike, cable: Cable, s: ArrayLike, seabed=None
 ) -> jax.Array:
     """Tension magnitude ``T(s) = sqrt(Fx^2 + (Fz - w (L - s))^2)`` in N (section 7).
 
@@ -168,6 +172,10 @@ def tension_along(
         >>> print(np.asarray(T, float).round(4))
         [4.0932 1.4148 2.5433]
     """
+    if seabed is not None or not is_dry(cable):  # mooring lines: docs/mooring.md
+        from ._seabed import seabed_tension_along
+
+        return seabed_tension_along(Fx, Fz, L, cable, s, seabed)
     a, valid, w, _ = _prepare("tension_along", Fx, Fz, L, cable, s)
     T = jnp.hypot(a["Fx"], a["Fz"] - w * (a["L"] - a["s"]))
     return jnp.where(valid, T, jnp.nan)

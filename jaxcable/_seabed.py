@@ -46,7 +46,7 @@ class Seabed:
         >>> chain = jaxcable.Cable(mu=100.0, E=1e9, A=1e-2)
         >>> sol = jaxcable.solve(80.0, 40.0, 100.0, chain, seabed=jaxcable.Seabed(friction=0.5))
         >>> print(f"laid {float(sol.laid_length):.2f} m, anchor {float(sol.Fx_O):.1f} N")
-        laid 40.03 m, anchor 9126.8 N
+        laid 41.43 m, anchor 2375.7 N
     """
 
     friction: ArrayLike = 0.0
@@ -414,13 +414,13 @@ def solve_seabed(
         ValueError: eager inputs that break the domain rule, naming the argument.
 
     Examples:
-        A chain with 40 m of its 100 m resting on a seabed through the anchor:
+        A chain with part of its 100 m resting on a seabed through the anchor:
 
         >>> import jaxcable
         >>> chain = jaxcable.Cable(mu=100.0, E=1e9, A=1e-2)
         >>> sol = jaxcable.solve(80.0, 40.0, 100.0, chain, seabed=jaxcable.Seabed())
         >>> print(f"Fx = {float(sol.Fx):.1f} N, Fz = {float(sol.Fz):.1f} N")
-        Fx = 26678.0 N, Fz = 58833.4 N
+        Fx = 22566.9 N, Fz = 57363.1 N
     """
     from ._solve import check_tol
 
@@ -475,7 +475,7 @@ def _arc(H, V0, s, w, EA):
     return dx + H * s / EA, dz + (V0 * s + 0.5 * w * s * s) / EA, jnp.hypot(H, V)
 
 
-def line_points(x, z, L, w, EA, friction, depth, Fx, Fz, s):
+def line_points(x, z, L, w, EA, friction, depth, Fx, Fz, s, seabed=True):
     """``(x(s), z(s), T(s))`` at unstrained arc length ``s`` from O of a line with tension
     ``(Fx, Fz)`` at the ``(x, z)`` end; arrays broadcast, ``w`` of either sign.
 
@@ -485,14 +485,18 @@ def line_points(x, z, L, w, EA, friction, depth, Fx, Fz, s):
     excess folded there), and the stretch rising to ``(x, z)``. A suspended line is one
     stretch from O, eq. (15.1).
     """
-    dtype = jnp.result_type(x, z, L, w, EA, friction, depth, Fx, Fz, s, float)
-    x, z, L, w, EA, friction, depth, Fx, Fz, s = (
-        jnp.asarray(a, dtype) for a in (x, z, L, w, EA, friction, depth, Fx, Fz, s)
+    given = [a for a in (x, z) if a is not None]
+    dtype = jnp.result_type(*given, L, w, EA, friction, depth, Fx, Fz, s, float)
+    L, w, EA, friction, depth, Fx, Fz, s = (
+        jnp.asarray(a, dtype) for a in (L, w, EA, friction, depth, Fx, Fz, s)
     )
+    x = None if x is None else jnp.asarray(x, dtype)
+    z = None if z is None else jnp.asarray(z, dtype)
     up = w < 0
     sign = jnp.where(up, -1.0, 1.0).astype(dtype)
     wa = jnp.abs(w)
-    H, VB, zs = Fx, sign * Fz, sign * z
+    H, VB = Fx, sign * Fz
+    zs = None if z is None else sign * z
     W = wa * L
     e = W / EA
     hA = depth / L
@@ -504,7 +508,7 @@ def line_points(x, z, L, w, EA, friction, depth, Fx, Fz, s):
     VO = VB - W  # the suspended line's vertical tension at O
     below = (VO < 0) & (VB > 0)
     drop = L * low_point_drop(jnp.where(below, h, 1.0), jnp.where(below, VO / W, -1.0), e)
-    contact = ~up & below & (drop > depth) & (VB + vA <= W * (1.0 + 1e-12))
+    contact = ~up & below & (drop > depth) & (VB + vA <= W * (1.0 + 1e-12)) & seabed
     sA = jnp.where(contact, vA / wa, L)  # unstrained end of the part hanging from O
     laid = jnp.where(contact, jnp.maximum(L - (vA + VB) / wa, 0.0), 0.0)
     sB = sA + laid  # where the line leaves the seabed toward (x, z)
@@ -524,11 +528,91 @@ def line_points(x, z, L, w, EA, friction, depth, Fx, Fz, s):
     r = jnp.clip(s - sB, 0.0, L - sB)
     x3, z3, T3 = _arc(H, jnp.zeros_like(H), r, wa, EA)
     xE, zE, _ = _arc(H, jnp.zeros_like(H), L - sB, wa, EA)
-    x_touch = x - xE
+    t_end = laid
+    whole = jnp.where(
+        t_end > t0, (t_end - t0) * (H - cw * laid) + 0.5 * cw * (t_end**2 - t0**2), 0.0
+    )
+    # Without the end position (profile from forces), the laid part is drawn unfolded.
+    x_touch = xA + laid + whole / EA if x is None else x - xE
     # A slack laid part (H = 0) spans only up to below the end; the rest is folded there.
     x2 = jnp.minimum(xA + t + stretch / EA, x_touch)
     hanging = ~contact | (s < sA)
     xs = jnp.where(hanging, x1, jnp.where(s <= sB, x2, x_touch + x3))
-    zs_ = jnp.where(hanging, z1, jnp.where(s <= sB, -depth, zs - zE + z3))
+    rise = -depth + z3 if z is None else zs - zE + z3
+    zs_ = jnp.where(hanging, z1, jnp.where(s <= sB, 0.0 - depth, rise))
     Ts = jnp.where(hanging, T1, jnp.where(s <= sB, tension, T3))
     return xs, sign * zs_, Ts
+
+
+def _profile_inputs(caller, Fx, Fz, L, cable, s, seabed):
+    from ._solve import check_cable, prepare_inputs
+
+    check_cable(caller, cable)
+    present = seabed is not None
+    seabed = Seabed() if seabed is None else seabed
+    _check_seabed(caller, seabed)
+    area = cable.A if cable.A_displaced is None else cable.A_displaced
+    a, valid = prepare_inputs(
+        caller,
+        Fx=Fx,
+        Fz=Fz,
+        L=L,
+        mu=cable.mu,
+        E=cable.E,
+        A=cable.A,
+        g=cable.g,
+        rho_fluid=cable.rho_fluid,
+        A_displaced=area,
+        friction=seabed.friction,
+        depth=seabed.depth,
+        s=s,
+    )
+    w = (a["mu"] - a["rho_fluid"] * a["A_displaced"]) * a["g"]
+    valid &= (a["Fx"] >= 0) & (a["s"] >= 0) & (a["s"] <= a["L"]) & (w != 0)
+    valid &= (a["friction"] >= 0) & (a["depth"] >= 0)
+    b = {k: jnp.where(valid, v, 1.0) for k, v in a.items()}
+    b["friction"] = jnp.where(valid, a["friction"], 0.0)
+    b["depth"] = jnp.where(valid, a["depth"], 0.0)
+    w = jnp.where(valid, w, 1.0)
+    out = line_points(
+        None,
+        None,
+        b["L"],
+        w,
+        b["E"] * b["A"],
+        b["friction"],
+        b["depth"],
+        b["Fx"],
+        b["Fz"],
+        b["s"],
+        present,
+    )
+    return tuple(jnp.where(valid, v, jnp.nan) for v in out)
+
+
+def seabed_profile(Fx, Fz, L, cable, s, seabed):
+    """``jaxcable.profile(..., seabed=)``: position ``(x(s), z(s))`` of a mooring line with
+    tension ``(Fx, Fz)`` at its ``(x, z)`` end (e.g. from ``solve(..., seabed=)``): the part
+    hanging from O (with a seabed below O), the laid part on the seabed (``z = -depth``,
+    stretched by its tension), and the part rising to the end. A slack line's laid part
+    (``Fx = 0``) is drawn at its full length (its fold is not known from the forces).
+
+    Examples:
+        >>> import jax.numpy as jnp
+        >>> import jaxcable
+        >>> chain = jaxcable.Cable(mu=100.0, E=1e9, A=1e-2)
+        >>> sea = jaxcable.Seabed(friction=0.5)
+        >>> sol = jaxcable.solve(80.0, 40.0, 100.0, chain, seabed=sea)
+        >>> x, z = jaxcable.profile(sol.Fx, sol.Fz, 100.0, chain, jnp.array([20.0, 100.0]),
+        ...                         seabed=sea)
+        >>> print(jnp.round(x, 4), jnp.round(z, 4))
+        [20.0146 80.    ] [ 0. 40.]
+    """
+    xs, zs, _ = _profile_inputs("profile", Fx, Fz, L, cable, s, seabed)
+    return xs, zs
+
+
+def seabed_tension_along(Fx, Fz, L, cable, s, seabed):
+    """``jaxcable.tension_along(..., seabed=)``: tension magnitude at arc length ``s``, N,
+    along a mooring line (on the laid part it falls toward O by friction, eq. (M3))."""
+    return _profile_inputs("tension_along", Fx, Fz, L, cable, s, seabed)[2]

@@ -214,7 +214,7 @@ def _catenary(a, nNodes):
     status = jnp.where(ok, status, Status.INVALID_INPUT).astype(jnp.int8)
     good = ok & ~above
     t = jnp.linspace(0.0, 1.0, nNodes, dtype=s["L"].dtype)
-    arc = s["L"][..., None] * t
+    arc = s["L"][..., None] * t.reshape((1,) * s["L"].ndim + (nNodes,))
     xs, zs, Te = line_points(
         *(s[k][..., None] for k in ("XF", "ZF", "L", "W", "EA")),
         jnp.maximum(s["CB"], 0.0)[..., None],

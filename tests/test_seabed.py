@@ -281,3 +281,24 @@ def test_sweep_zero_non_converged(depth_ratio, span, log_e, friction, w):
     slack = H == 0
     assert np.all(x[slack] <= np.asarray(sol.laid_length)[slack] * (1 + 1e-12))
     assert np.all(np.diff(H) >= -1e-9 * np.abs(H).max())  # more reach, more tension
+
+
+def test_profile_and_tension_along_a_laid_line():
+    x, z, L, w, EA, c = 80.0, 40.0, 100.0, 981.0, 1e7, 0.5
+    line, sea = cable(w, EA), jaxcable.Seabed(friction=c)
+    sol = jaxcable.solve(x, z, L, line, seabed=sea)
+    s = jnp.array([0.0, 10.0, float(sol.laid_length), 70.0, L])
+    xs, zs = jaxcable.profile(sol.Fx, sol.Fz, L, line, s, seabed=sea)
+    T = jaxcable.tension_along(sol.Fx, sol.Fz, L, line, s, seabed=sea)
+    np.testing.assert_allclose([xs[-1], zs[-1]], [x, z], rtol=1e-12)
+    np.testing.assert_array_equal(np.asarray(zs[:3]), 0.0)
+    # The written rule: tension at O is the anchor tension, at touchdown H, at the end T.
+    np.testing.assert_allclose(
+        [T[0], T[2], T[-1]], [sol.Fx_O, sol.Fx, np.hypot(sol.Fx, sol.Fz)], rtol=1e-12
+    )
+    # On the laid part x(s) = s + (integral of the tension from O to s) / EA, with the
+    # tension max(H - c w (LB - t), 0) integrated by mpmath.
+    H, LB = float(sol.Fx), float(sol.laid_length)
+    zero_at = max(LB - H / (c * w), 0.0)
+    integral = mp.quad(lambda t: max(H - c * w * (LB - t), 0), [0, zero_at, 10.0])
+    np.testing.assert_allclose(float(xs[1]), 10.0 + float(integral) / EA, rtol=1e-13)
