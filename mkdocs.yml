@@ -36,6 +36,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Theory: theory.md
+  - Mooring lines: mooring.md
   - How-to guides:
       - Batches and devices: howto/batches-and-devices.md
       - Gradients and calibration: howto/gradients-and-calibration.md
@@ -47,6 +48,7 @@ nav:
   - API reference:
       - jaxcable: api/jaxcable.md
       - jaxcable.cdpr: api/cdpr.md
+      - jaxcable.moorpy: api/moorpy.md
       - jaxcable.plot: api/plot.md
       - jaxcable.reference: api/reference.md
       - jaxcable.testsets: api/testsets.md
