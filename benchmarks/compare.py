@@ -45,6 +45,7 @@ def _parse(argv):
     # Parts measured in a process of their own (JAX's CPU dispatch mode and XLA's flags are
     # fixed when its backend starts); they print JSON and write no file.
     p.add_argument("--latency-only", action="store_true", help="only the 8-cable latencies")
+    p.add_argument("--seabed-only", action="store_true", help="only the seabed set (MoorPy)")
     p.add_argument("--synchronous", action="store_true", help="synchronous CPU dispatch")
     p.add_argument(
         "--head-to-head-only", action="store_true", help="only the alternated timing vs numba"
@@ -285,6 +286,10 @@ def main(argv=None) -> str:
         import jax
 
         jax.config.update("jax_cpu_enable_async_dispatch", False)
+    if args.seabed_only:
+        import seabed_set
+
+        return _timing.emit(seabed_set.run(args), _common.output_path(args, "compare_seabed.md"))
     if args.latency_only or args.head_to_head_only:
         import json
 
@@ -367,6 +372,9 @@ def main(argv=None) -> str:
                 duels[f"`XLA_FLAGS={_timing.WIDE_VECTORS_XLA}`"] = wide[set_name]
             parts += ["", _head_to_head_text(duels, args.rounds)]
     parts += ["", "## Real-time latency", "", _latency_text(latencies)]
+    import seabed_set
+
+    parts += ["", seabed_set.run(args)]
     text = "\n".join(parts) + "\n"
     return _timing.emit(text, _common.output_path(args, "compare.md"))
 

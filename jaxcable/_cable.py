@@ -22,8 +22,9 @@ class Cable:
         E: Young's modulus, Pa (> 0).
         A: cross-section area, m^2 (> 0). Only the product ``EA`` enters the model.
         g: gravitational acceleration, m/s^2 (> 0), 9.81 by default.
-        rho_fluid: density of the fluid the cable is immersed in, kg/m^3 (0 by default:
-            in air, buoyancy neglected). Its buoyancy reduces the weight per length to
+        rho_fluid: density of the fluid the cable is immersed in, kg/m^3 (``None``, the
+            default: in air, buoyancy neglected; ``None`` is no pytree leaf, so a dry
+            cable stays dry under ``jit``). Its buoyancy reduces the weight per length to
             ``w = (mu - rho_fluid A_displaced) g``, which may be negative (a buoyant line:
             solved as the mirror image of a hanging one, see docs/mooring.md).
         A_displaced: cross-section of fluid displaced per unit length, m^2 (``None``, the
@@ -51,7 +52,7 @@ class Cable:
     E: ArrayLike
     A: ArrayLike
     g: ArrayLike = 9.81
-    rho_fluid: ArrayLike = 0.0
+    rho_fluid: ArrayLike | None = None
     A_displaced: ArrayLike | None = None
 
     @classmethod
@@ -96,9 +97,8 @@ FIELDS = ("mu", "E", "A", "g")
 
 
 def _is_dry(cable: Cable) -> bool:
-    """True for a cable without buoyancy (``rho_fluid`` left at its Python default 0)."""
-    rho = getattr(cable, "rho_fluid", 0.0)
-    return isinstance(rho, (int, float)) and rho == 0
+    """True for a cable without buoyancy (``rho_fluid`` left at its default ``None``)."""
+    return getattr(cable, "rho_fluid", None) is None
 
 
 is_dry = _is_dry
