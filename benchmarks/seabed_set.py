@@ -24,17 +24,20 @@ def lines(n: int, seed: int = 0) -> dict[str, np.ndarray]:
     it: chains, wires and soft synthetic ropes, friction 0 to 3, from slack (fairlead right
     above the laid part) to the touchdown switch."""
     rng = np.random.default_rng(seed)
-    L = rng.uniform(200.0, 1500.0, n)
-    z = rng.uniform(0.05, 0.6, n) * L
-    w = rng.uniform(50.0, 2000.0, n)
-    EA = 10.0 ** rng.uniform(6.5, 10.0, n)
-    CB = rng.choice([0.0, 0.3, 1.0, 3.0], n)
+    m = 2 * n  # drawn, then the first n whose fairlead is high enough for a switch are kept
+    L = rng.uniform(200.0, 1500.0, m)
+    z = rng.uniform(0.05, 0.6, m) * L
+    w = rng.uniform(50.0, 2000.0, m)
+    EA = 10.0 ** rng.uniform(6.5, 10.0, m)
+    CB = rng.choice([0.0, 0.3, 1.0, 3.0], m)
     hanging = 2 * z / (1 + np.sqrt(1 + 2 * w * z / EA))  # vertical part: V/w (1 + V/(2 EA)) = z
     W, s = w * L, w * (z - w * L**2 / (2 * EA))
-    H = (W**2 - s**2) / (2 * s)  # the touchdown switch, V = w L (closed form)
-    x_switch = (H / w) * np.arcsinh(W / H) + H * L / EA
-    x = (L - hanging) + rng.uniform(0.02, 0.98, n) * (x_switch - (L - hanging))
-    return dict(XF=x, ZF=z, L=L, EA=EA, W=w, CB=CB)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        H = (W**2 - s**2) / (2 * s)  # the touchdown switch, V = w L (closed form)
+        x_switch = (H / w) * np.arcsinh(W / H) + H * L / EA
+    x = (L - hanging) + rng.uniform(0.02, 0.98, m) * (x_switch - (L - hanging))
+    keep = np.flatnonzero((s > 0) & (x > 0))[:n]
+    return {k: v[keep] for k, v in dict(XF=x, ZF=z, L=L, EA=EA, W=w, CB=CB).items()}
 
 
 def mp_reference(XF, ZF, L, EA, W, CB, start, dps=40):
@@ -42,7 +45,9 @@ def mp_reference(XF, ZF, L, EA, W, CB, start, dps=40):
     import mpmath as mp
 
     mp.mp.dps = dps
-    x, z, L, EA, w, c = (mp.mpf(float(v)) for v in (XF, ZF, L, EA, W, CB))
+    x, z, L, EA, w, c = (
+        v if isinstance(v, mp.mpf) else mp.mpf(float(v)) for v in (XF, ZF, L, EA, W, CB)
+    )
 
     def equations(H, V):
         LB = L - V / w
@@ -67,7 +72,20 @@ def run(args) -> str:
     forces_only = jax.jit(
         lambda a: catenary(a["XF"], a["ZF"], a["L"], a["EA"], a["W"], CB=a["CB"], nNodes=2)[:4]
     )
+    import jaxcable
+
+    native = jax.jit(
+        lambda a: jaxcable.solve(
+            a["XF"],
+            a["ZF"],
+            a["L"],
+            jaxcable.Cable(mu=a["W"], E=a["EA"], A=1.0, g=1.0),
+            seabed=jaxcable.Seabed(friction=a["CB"]),
+        )
+    )
     out = jax.block_until_ready(fn(arrays))
+    t_native = _timing.median_time(lambda: native(arrays), args.repeats) / args.n
+    HF_native = np.asarray(native(arrays).Fx)
     t_full = _timing.median_time(lambda: fn(arrays), args.repeats) / args.n
     t_forces = _timing.median_time(lambda: forces_only(arrays), args.repeats) / args.n
     HF = np.asarray(out[4]["HF"])
@@ -108,9 +126,12 @@ def run(args) -> str:
         start = (1.05 * HF[i], 0.95 * float(np.asarray(out[4]["VF"])[i]))
         try:
             ref_h[i] = float(mp_reference(*p, start)[0])
-            step = 1e-7 * p[0]
-            plus = mp_reference(p[0] + step, *p[1:], start)[0]
-            minus = mp_reference(p[0] - step, *p[1:], start)[0]
+            import mpmath as mp
+
+            x0 = mp.mpf(float(p[0]))
+            step = x0 * mp.mpf("1e-12")  # in mpmath: the perturbed XF is exact
+            plus = mp_reference(x0 + step, *p[1:], start)[0]
+            minus = mp_reference(x0 - step, *p[1:], start)[0]
             ref_k[i] = float((plus - minus) / (2 * step))
         except Exception:
             pass
@@ -138,6 +159,10 @@ def run(args) -> str:
     rows.append(
         summary(HF, KB, t_forces, "jaxcable.moorpy.catenary, batched (forces, stiffness, 2 nodes)")
     )
+    rows.append(
+        summary(HF_native, KB, t_native, "jaxcable.solve(..., seabed=), batched (forces only)")
+    )
+    rows[-1][-2:] = ["", ""]
     for tol, (t, hf, kb) in moorpy.items():
         rows.append(summary(hf, kb, t, f"MoorPy catenary, Tol={tol:g}, one line per call"))
     header = [
@@ -156,7 +181,7 @@ def run(args) -> str:
         "0.3, 1, 3; from slack to the touchdown switch), every one with some length on the "
         f"seabed. jaxcable non-converged: {int(np.sum(status != 0))} / {args.n}. MoorPy timed "
         f"on the first {m} lines; errors on the first {k} against mpmath (40 digits) on the "
-        "original equations, stiffness against its central differences (step 1e-7 XF).",
+        "original equations, stiffness against its central differences (step 1e-12 XF).",
         "",
         _timing.markdown_table(header, rows),
     ]

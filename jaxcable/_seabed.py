@@ -178,7 +178,7 @@ def _seabed_loop(theta, opts: SeabedOptions):
         guess_params,
         tol=tol,
         max_iter=opts.max_iter,
-        regroup=False,
+        regroup=True,
     )
     ok = done & jnp.isfinite(h) & (h > 0)
     return h, iterations, jnp.where(ok, Status.OK, Status.NOT_CONVERGED).astype(jnp.int8)
