@@ -289,7 +289,13 @@ def main(argv=None) -> str:
     if args.seabed_only:
         import seabed_set
 
-        return _timing.emit(seabed_set.run(args), _common.output_path(args, "compare_seabed.md"))
+        head = (
+            "# jaxcable against MoorPy on mooring lines\n\n"
+            f"Machine: {_timing.machine()}.\n"
+            f"Command: `python benchmarks/compare.py {' '.join(argv or sys.argv[1:])}`.\n\n"
+        )
+        text = head + seabed_set.run(args)
+        return _timing.emit(text, _common.output_path(args, "compare_seabed.md"))
     if args.latency_only or args.head_to_head_only:
         import json
 

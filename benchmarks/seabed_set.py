@@ -94,12 +94,12 @@ def run(args) -> str:
 
     rows, notes = [], []
     try:
+        if "moorpy" in getattr(args, "skip", "").split(","):
+            raise ImportError
         from moorpy.Catenary import catenary as moorpy_catenary
     except ImportError:
         moorpy_catenary = None
-        notes.append(
-            "MoorPy is not installed (pip install jaxcable[bench]): its rows are left out."
-        )
+        notes.append("MoorPy skipped or not installed (jaxcable[bench]): its rows are left out.")
     m = min(args.n_slow, args.n)
     moorpy = {}
     if moorpy_catenary is not None:
