@@ -18,14 +18,15 @@ from . import cdpr as cdpr
 from . import testsets as testsets
 from ._batch import solve_batched as solve_batched
 from ._cable import Cable as Cable
+from ._engine import default_tol as default_tol
 from ._length import length_for_tension as length_for_tension
 from ._length import min_tension as min_tension
 from ._model import forward as forward
+from ._options import Options as Options
 from ._profile import CableState as CableState
 from ._profile import cable_state as cable_state
 from ._profile import profile as profile
 from ._profile import tension_along as tension_along
-from ._root import default_tol as default_tol
 from ._solution import Solution as Solution
 from ._solution import Status as Status
 from ._solution import status_word as status_word

@@ -12,7 +12,9 @@ Both are bracketed, safeguarded Newton iterations in ``s = 1/L`` (on a taut cabl
 ``T ~ EA (chord s - 1)`` is nearly linear in s) inside one ``lax.while_loop``, each step one
 solve of (15.8) through ``jaxcable.solve`` with its derivative in L from the solve's
 ``custom_jvp``. Their own derivatives come from a ``custom_jvp`` implicit-function rule on
-the residual, so autodiff never sees the loop (same pattern as ``_root.root_psi``).
+the residual (``_implicit.implicit_root``, the rule of ``_psi.root_psi`` too), so autodiff
+never sees the loop. Both loops are ``_engine.bracketed_root`` (policies ``NESTED`` and
+``STATIONARY``).
 """
 
 from __future__ import annotations
@@ -28,12 +30,13 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from ._cable import FIELDS, Cable
-from ._root import Evaluation, RootOptions, bracketed_root, default_tol, implicit_root
+from ._engine import NESTED, STATIONARY, Evaluation, bracketed_root, default_tol
+from ._implicit import implicit_root
+from ._options import Options, check_max_iter
 from ._solution import Status
 from ._solve import (
     _is_concrete,
     check_cable,
-    check_options,
     check_tol,
     friendly_arguments,
     prepare_inputs,
@@ -44,12 +47,13 @@ from ._solve import (
 _THETA = ("x", "z", *FIELDS)
 
 
-class _Options(NamedTuple):
-    """Static (hashable) options: the outer loop's and those passed to ``solve``."""
+@dataclasses.dataclass(frozen=True)
+class LengthOptions:
+    """Static (hashable) options: the outer loop's, and the ``Options`` of each solve."""
 
     tol: float | None
     max_iter: int
-    solve: RootOptions  # the options of jaxcable.solve, defaults filled in
+    solve: Options  # the options of jaxcable.solve
     branch: str = "taut"  # "taut" (L <= L*) or "slack" (L >= L*)
 
 
@@ -80,12 +84,11 @@ class LengthSolution:
     status: jax.Array
 
 
-def _tension_fn(theta: dict[str, jax.Array], opts: _Options) -> Callable:
+def _tension_fn(theta: dict[str, jax.Array], opts: LengthOptions) -> Callable:
     material = Cable(**{k: theta[k] for k in FIELDS})
-    solve_opts = opts.solve._asdict()
 
     def tension(L):
-        return solve(theta["x"], theta["z"], L, material, **solve_opts).T
+        return solve(theta["x"], theta["z"], L, material, options=opts.solve).T
 
     return tension
 
@@ -103,7 +106,7 @@ def _derivs(tension, L, order: int):
     return T, T_L, T_LL
 
 
-def _length_loop(theta, T_want, opts: _Options):
+def _length_loop(theta, T_want, opts: LengthOptions):
     if opts.branch == "slack":
         return _slack_loop(theta, T_want, opts)
     tension = _tension_fn(theta, opts)
@@ -137,8 +140,7 @@ def _length_loop(theta, T_want, opts: _Options):
         (theta, T_want),
         tol=tol,
         max_iter=opts.max_iter,
-        guard_crawl=True,
-        regroup=False,
+        policy=NESTED,
     )
     L = 1.0 / s
     T, T_L = _derivs(tension, L, 1)
@@ -155,14 +157,14 @@ def _length_loop(theta, T_want, opts: _Options):
     return L, iterations, status.astype(jnp.int8)
 
 
-def _slack_loop(theta, T_want, opts: _Options):
+def _slack_loop(theta, T_want, opts: LengthOptions):
     """The slack branch ``L >= L*``, where T grows with L: bracketed Newton in L from
     ``L* max(T / T_min, 1.01)`` (T grows roughly in proportion to L there), with L* and
     T_min from ``_min_loop``."""
     tension = _tension_fn(theta, opts)
     dtype = T_want.dtype
     tol = opts.tol if opts.tol is not None else default_tol(dtype)
-    L_star, _, min_status = _min_loop(theta, opts._replace(tol=None))
+    L_star, _, min_status = _min_loop(theta, dataclasses.replace(opts, tol=None))
     T_min = tension(L_star)
     ulp = float(np.finfo(dtype).eps)
 
@@ -181,8 +183,7 @@ def _slack_loop(theta, T_want, opts: _Options):
         (theta, T_want),
         tol=tol,
         max_iter=opts.max_iter,
-        guard_crawl=True,
-        regroup=False,
+        policy=NESTED,
     )
     T, T_L = _derivs(tension, L, 1)
     slack = float(np.sqrt(ulp)) * T_want + tol * L * jnp.abs(T_L)
@@ -192,7 +193,7 @@ def _slack_loop(theta, T_want, opts: _Options):
     return L, iterations, status.astype(jnp.int8)
 
 
-def _min_loop(theta, opts: _Options):
+def _min_loop(theta, opts: LengthOptions):
     # T is flat at its minimum: a relative error d in L* costs only ~d^2 in T_min, while
     # dT/dL there is known to a few ulp of T/L only, so aim for sqrt(eps) in L*.
     tol = opts.tol if opts.tol is not None else float(np.sqrt(np.finfo(theta["x"].dtype).eps))
@@ -216,9 +217,7 @@ def _min_loop(theta, opts: _Options):
         theta,
         tol=tol,
         max_iter=opts.max_iter,
-        guard_crawl=True,
-        trust_residual=False,
-        regroup=False,
+        policy=STATIONARY,
     )
     status = jnp.where(done, Status.OK, Status.NOT_CONVERGED).astype(jnp.int8)
     return 1.0 / s, iterations, status
@@ -246,24 +245,14 @@ def _min_root(theta, opts):
     return _min_loop(theta, opts)
 
 
-def _options(tol, max_iter, solve_options, branch: str = "taut") -> _Options:
-    unknown = sorted(set(solve_options) - set(RootOptions._fields))
-    if unknown:
-        raise TypeError(f"unexpected options {unknown}; solve's options are {RootOptions._fields}")
-    solve_opts = RootOptions(**solve_options)
-    check_options(
-        solve_opts.method,
-        solve_opts.basis,
-        solve_opts.algorithm,
-        solve_opts.max_iter,
-        solve_opts.tol,
-    )
+def _options(tol, max_iter, solve_options, branch: str = "taut") -> LengthOptions:
+    options = solve_options.pop("options", None)
+    solve_opts = Options.of(options, **solve_options)
     check_tol(tol)
-    if not (isinstance(max_iter, int) and max_iter >= 1):
-        raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
+    check_max_iter(max_iter)
     if branch not in BRANCHES:
         raise ValueError(f"branch must be one of {BRANCHES}, got {branch!r}")
-    return _Options(tol, max_iter, solve_opts, branch)
+    return LengthOptions(tol, max_iter, solve_opts, branch)
 
 
 class MinTension(NamedTuple):
@@ -429,7 +418,7 @@ def length_for_tension(
             lane["x"],
             lane["z"],
             Cable(**{k: lane[k] for k in FIELDS}),
-            **solve_options,
+            options=opts.solve,
         )
         where = f" at index {index}" if index else ""
         raise ValueError(

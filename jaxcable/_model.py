@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jax import custom_jvp
 from jax.typing import ArrayLike
 
-from . import _elementary
 from ._cable import Cable
+from ._fast import FAST, Kernels
 
 # Up to this psi (per dtype) the residual is log1p of a sum of terms that are small near
 # the root (well conditioned); above it the logarithmic form that cannot overflow (both
@@ -24,15 +23,6 @@ from ._cable import Cable
 PSI_SPLIT = {"float32": 16.0, "float64": 128.0}
 # sinh(psi) - psi by its Taylor series up to here, directly above (no cancellation).
 PSI_SERIES = 1.0
-
-
-def log_as_log1p(S):
-    """``(a, b)`` with ``log(S) = log1p(a) + b`` for ``S > 0``, exactly: ``S = m 2^n``,
-    ``m`` in [1/2, 1), ``a = m - 1`` (exact, Sterbenz), ``b = n log 2``. Lets one
-    ``log1p`` call serve a ``where`` whose other branch needs ``log1p`` of a small number
-    (transcendentals dominate the cost on CPU)."""
-    mantissa, exponent = _elementary.frexp(S)
-    return mantissa - 1.0, exponent * float(np.log(2.0))
 
 
 def asinh_diff(a, b, d):
@@ -165,12 +155,12 @@ def sinh_minus_x(psi):
     return psi * p2 * (1.0 / 6.0 + p2 * series)
 
 
-def residual(psi, x_m, z_m, eps, rm1):
+def residual(psi, x_m, z_m, eps, rm1, ops: Kernels = FAST):
     """The root function of eq. (15.8) as ``log(1 + f(psi))``; see ``residual_with_scale``."""
-    return residual_with_scale(psi, x_m, z_m, eps, rm1)[0]
+    return residual_with_scale(psi, x_m, z_m, eps, rm1, ops=ops)[0]
 
 
-def residual_with_scale(psi, x_m, z_m, eps, rm1, order: int = 0):
+def residual_with_scale(psi, x_m, z_m, eps, rm1, order: int = 0, ops: Kernels = FAST):
     """The root function of eq. (15.8), as ``log(1 + f(psi))``: same root, same sign.
 
     ``f(psi) = (x_m sinh(psi) / (eps + psi))^2 + (z_m / (eps coth(psi) + 1))^2 - 1``.
@@ -199,9 +189,9 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1, order: int = 0):
 
     Transcendental calls and divisions dominate the cost on CPU, so each branch's
     operands are selected before one shared call: one ``exp`` (``exp(psi)`` for sinh, or
-    ``exp(-2 psi)``), one ``log1p`` (vectorised, see ``_elementary``; and
-    ``log_as_log1p``), one ``rsqrt``, four divisions. ``sinh - psi`` and ``f`` go
-    through ``_elementary.stored`` (computed once, not inside each consumer).
+    ``exp(-2 psi)``), one ``log1p`` (``ops.log1p_or_log``), one ``rsqrt``, four
+    divisions. ``ops`` (``jaxcable._fast``) holds the CPU-specific operations; with
+    ``PLAIN`` the same function in plain ``jax.numpy``.
 
     Returns:
         ``(G, scale)``: the residual and the magnitude of the terms it sums, so that
@@ -214,11 +204,11 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1, order: int = 0):
     series = psi_s <= PSI_SERIES
     # The barrier keeps XLA from rewriting 1 / exp(a) as a second exp(-a).
     exp_arg = jnp.where(small, jnp.where(series, PSI_SERIES, psi_s), -2.0 * psi)
-    E = jax.lax.optimization_barrier(jnp.exp(exp_arg))
+    E = ops.barrier(jnp.exp(exp_arg))
     e2 = jnp.where(small, 0.0, E)  # exp(-2 psi) above the split
     inv_E = 1.0 / jnp.where(small, E, 1.0 - e2)  # 1/exp(psi) below, 1/(1 - e2) above
     # sinh(psi) - psi
-    S = _elementary.stored(jnp.where(series, sinh_minus_x(psi_s), 0.5 * (E - inv_E) - psi_s))
+    S = ops.stored(jnp.where(series, sinh_minus_x(psi_s), 0.5 * (E - inv_E) - psi_s))
     sh = psi_s + S
     rs = jax.lax.rsqrt(1.0 + sh * sh)  # sech psi
     tanh_psi = jnp.where(small, sh * rs, 1.0)
@@ -229,13 +219,12 @@ def residual_with_scale(psi, x_m, z_m, eps, rm1, order: int = 0):
     xx, zz = x_m * x_m, z_m * z_m
     X = p * (2.0 + p)
     Z = q * (q - 2.0)
-    f = _elementary.stored(rm1 + xx * X + zz * Z)
+    f = ops.stored(rm1 + xx * X + zz * Z)
     U = (0.5 * x_m * (1.0 - e2) * a) ** 2
     V = (z_m * b) ** 2 * e2
     # One log1p serves both branches (the costliest call here).
-    large_arg, large_offset = log_as_log1p(U + V)
     f_ok = f > -1.0
-    log_arg = _elementary.log1p(jnp.where(small, jnp.where(f_ok, f, 0.0), large_arg))
+    log_arg, large_offset = ops.log1p_or_log(small, jnp.where(f_ok, f, 0.0), U + V)
     G = jnp.where(small, jnp.where(f_ok, log_arg, -jnp.inf), 2.0 * psi + large_offset + log_arg)
     c = 1.0 / jnp.where(small, jnp.where(f_ok, 1.0 + f, 1.0), U + V)
     scale = jnp.where(

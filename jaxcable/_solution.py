@@ -10,6 +10,8 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+from ._fast import new_frozen
+
 
 class Status(enum.IntEnum):
     """Per-cable outcome of every jaxcable result (``Solution.status``,
@@ -164,13 +166,10 @@ def _flatten_with_keys(solution: Solution):
 def solution_of_fields(fields: Any) -> Solution:
     """A ``Solution`` of ``fields``: a dict, or pairs, of exactly its seven fields.
 
-    Every jitted call returning a Solution builds one. Through a frozen dataclass's
-    __init__, which sets each field by object.__setattr__, that took 2.5 us (a tenth of an
-    8-cable solve); filling the instance's dict directly, 1.1 us.
+    Every jitted call returning a Solution builds one, so it skips the frozen dataclass's
+    ``__init__`` (``jaxcable._fast.new_frozen``).
     """
-    solution = object.__new__(Solution)
-    solution.__dict__.update(fields)
-    return solution
+    return new_frozen(Solution, fields)
 
 
 def _unflatten(_, leaves) -> Solution:

@@ -11,11 +11,12 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike
 
-from . import _elementary
 from ._cable import Cable
-from ._guess import BASES
-from ._model import chord_excess, forces_from_psi, log_as_log1p
-from ._root import ALGORITHMS, METHODS, RootOptions, root_psi
+from ._fast import Kernels, kernels
+from ._model import chord_excess, forces_from_psi
+from ._options import Options
+from ._options import check_tol as check_tol
+from ._psi import root_psi
 from ._solution import Solution, Status
 
 
@@ -23,27 +24,21 @@ def check_options(
     method: str, basis: str, algorithm: str, max_iter: int, tol: float | None = None
 ) -> None:
     """Raise ``ValueError`` for an unknown option (these are static, never traced)."""
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if basis not in BASES:
-        raise ValueError(f"basis must be one of {tuple(BASES)}, got {basis!r}")
-    if algorithm not in ALGORITHMS:
-        raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
-    if not (isinstance(max_iter, int) and max_iter >= 1):
-        raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
-    check_tol(tol)
+    Options(method=method, basis=basis, algorithm=algorithm, tol=tol, max_iter=max_iter)
 
 
-def check_tol(tol, name: str = "tol") -> None:
-    """Raise for a tolerance that is not None or a real number with ``0 < tol < 1``."""
-    if tol is None:
-        return
-    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a float with 0 < {name} < 1 (or None), got {tol!r}")
-    if not (0.0 < float(tol) < 1.0):
-        raise ValueError(
-            f"{name} must be finite with 0 < {name} < 1 (or None for the default), got {tol!r}"
-        )
+def options_of(caller: str, options: Options | None, **named) -> Options:
+    """The ``Options`` of a call: ``options`` if given (then every keyword option must be
+    left at its default), else the keyword options ``named``."""
+    if options is None:
+        return Options(**named)
+    if not isinstance(options, Options):
+        raise TypeError(f"{caller}: options must be a jaxcable.Options, got {options!r}")
+    default = Options()
+    changed = sorted(k for k, v in named.items() if v != getattr(default, k))
+    if changed:
+        raise TypeError(f"{caller}: pass options= or the keyword options {changed}, not both")
+    return options
 
 
 #: MoorPy's catenary() argument names and what to pass to jaxcable instead.
@@ -241,6 +236,8 @@ def solve(
     tol: float | None = None,
     max_iter: int = 25,
     algorithm: str = "robust",
+    fast: bool = True,
+    options: Options | None = None,
 ) -> Solution:
     """Tension in a suspended elastic cable from its end position: the inverse of (15.1).
 
@@ -270,6 +267,11 @@ def solve(
         max_iter: most root updates per cable (the chapter's j_max = 25).
         algorithm: ``"robust"`` (default: bracketed, never diverges, our guesses) or
             ``"chapter"`` (Algorithm 1 of Sect. 15.5 as printed, for comparison).
+        fast: use the CPU-specific arithmetic (``jaxcable._fast``, default); ``False``
+            computes the same in plain ``jax.numpy`` (equal to a few ulp; e.g. for an
+            accelerator).
+        options: all of the above as one ``jaxcable.Options`` (then leave the keyword
+            options at their defaults).
 
     Inputs: numbers, NumPy/JAX arrays or (nested) lists of them, broadcasting together;
     integer inputs are promoted as NumPy does. The computation runs in the common
@@ -333,17 +335,25 @@ def solve(
         ...
         ValueError: solve: x ...
     """
-    check_options(method, basis, algorithm, max_iter, tol)
+    opts = options_of(
+        "solve",
+        options,
+        method=method,
+        basis=basis,
+        tol=tol,
+        max_iter=max_iter,
+        algorithm=algorithm,
+        fast=fast,
+    )
     check_cable("solve", cable)
     arrays, valid = prepare_inputs(
         "solve", x=x, z=z, L=L, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
     )
-    opts = RootOptions(method, basis, algorithm, tol, max_iter)
     return _solve_arrays(arrays, valid, opts)
 
 
 @partial(jax.jit, static_argnums=(2,))
-def _solve_arrays(arrays: dict[str, jax.Array], valid: jax.Array, opts: RootOptions) -> Solution:
+def _solve_arrays(arrays: dict[str, jax.Array], valid: jax.Array, opts: Options) -> Solution:
     # Always compiled, so eager calls, jit, vmap and the CLI give the same bits (XLA's
     # fused code and op-by-op dispatch differ in the last ulp).
     a = sanitize(arrays, valid)
@@ -353,7 +363,7 @@ def _solve_arrays(arrays: dict[str, jax.Array], valid: jax.Array, opts: RootOpti
     rm1 = chord_excess(a["x"], a["z"], a["L"])
     psi, iterations, status = root_psi((x_m, z_m, eps, rm1), opts)
     Fx, Fz = forces_from_psi(psi, a["x"], a["z"], a["L"], w, eps, rm1)
-    chi = _chi(psi, x_m, z_m, eps)
+    chi = _chi(psi, x_m, z_m, eps, kernels(opts.fast))
     Fz_O = Fz - w * a["L"]
     # A root is an answer only if the forces are finite numbers and Fx > 0 (15.2):
     # otherwise the dtype's range was left (overflow, or Fx underflowing to 0). chi is
@@ -381,14 +391,14 @@ def _solve_arrays(arrays: dict[str, jax.Array], valid: jax.Array, opts: RootOpti
     )
 
 
-def _chi(psi, x_m, z_m, eps):
+def _chi(psi, x_m, z_m, eps, ops: Kernels):
     """chi of eq. (15.9), ``atanh(v)``, by one ``log1p``.
 
     ``|v| <= 1/2``: ``atanh(v) = log1p(2|v| / (1 - |v|)) / 2``. ``|v| > 1/2``:
     ``|chi| = log((1 + |v|) / u)`` with ``u = sech(chi) = x_m sinh(psi) / (eps + psi)``
     (15.7), which stays accurate as ``|v| -> 1``, written ``log(A) - psi`` with
     ``A = (1 + |v|)(eps + psi) / (x_m (1 - exp(-2 psi)) / 2)`` (no overflow for large psi)
-    and ``log(A)`` by ``log_as_log1p``.
+    and ``log(A)`` from the same call (``ops.log1p_or_log``).
     """
     # 1 - exp(-2 psi) = tanh(psi) (1 + exp(-2 psi)): no expm1, which XLA calls as a
     # scalar function (the fused loop would not vectorise); forces_from_psi shares both.
@@ -402,7 +412,6 @@ def _chi(psi, x_m, z_m, eps):
     quotient = jnp.where(near_one, (d + n) * (eps + psi), 2.0 * n) / jnp.where(
         near_one, 0.5 * one_minus_e2 * x_m * d, d - n
     )
-    far_arg, far_offset = log_as_log1p(quotient)
-    log_arg = _elementary.log1p(jnp.where(near_one, far_arg, quotient))
+    log_arg, far_offset = ops.log1p_or_log(~near_one, quotient, quotient)
     far = log_arg + far_offset - psi
     return jnp.sign(z_m) * jnp.where(near_one, far, 0.5 * log_arg)

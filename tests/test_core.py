@@ -175,7 +175,7 @@ def test_broadcast_vmap_jit_eager_agree():
 
 
 def test_large_arrays_solved_in_chunks_agree_with_per_cable_solves():
-    s = jaxcable.testsets.paper_set(2 * jaxcable._root.CHUNK + 77, seed=4)
+    s = jaxcable.testsets.paper_set(2 * jaxcable._lanes.CHUNK + 77, seed=4)
     chunked = jaxcable.solve(s.x, s.z, s.L, s.cable)
     axes = jaxcable.Cable(0, 0, 0, 0)
     single = jax.vmap(jaxcable.solve, in_axes=(0, 0, 0, axes))(s.x, s.z, s.L, s.cable)

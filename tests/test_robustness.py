@@ -295,7 +295,7 @@ def test_regrouped_iteration_matches_iteration_in_place(method, max_iter):
     stacked = {k: np.concatenate([getattr(t, k) for t in sets.values()]) for k in fields}
     s = jaxcable.testsets.CableSet("mixed", *(stacked[k] for k in fields))
     n = len(s)
-    assert n >= jaxcable._root.GROUP_MIN
+    assert n >= jaxcable._lanes.GROUP_MIN
 
     def one(x, z, L, cable):
         return jaxcable.solve(x, z, L, cable, method=method, max_iter=max_iter)

@@ -10,7 +10,6 @@ loop and ``jvp``, ``grad``, ``jacfwd``, ``jacrev`` and higher orders all work.
 from __future__ import annotations
 
 import dataclasses
-from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -18,7 +17,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike, DTypeLike
 
-from .._solve import check_tol
+from .._implicit import dense_solve, implicit_root
+from .._options import check_tol
 from ._robot import (
     CableRobot,
     _wrench_at,
@@ -201,27 +201,23 @@ def _newton(cable_model, tol, max_steps, robot, lengths, pose0):
     return s.pose, s.norm, s.steps
 
 
-@partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _pose_residual(pose, theta, opts):
+    """The scaled wrench whose zero ``_solve_pose`` finds; ``pose0`` only picks the branch."""
+    robot, lengths, _ = theta
+    cable_model, _, _ = opts
+    return scaled_wrench(robot, pose, lengths, cable_model=cable_model)
+
+
+# The shared implicit rule with a dense solve: d pose = -J^{-1} (dW/d(robot, lengths) . d),
+# J = dW/dpose at the solution.
+@implicit_root(_pose_residual, dense_solve)
+def _pose_root(theta, opts):
+    cable_model, tol, max_steps = opts
+    return _newton(cable_model, tol, max_steps, *theta)
+
+
 def _solve_pose(cable_model, tol, max_steps, robot, lengths, pose0):
-    return _newton(cable_model, tol, max_steps, robot, lengths, pose0)
-
-
-@_solve_pose.defjvp
-def _solve_pose_jvp(cable_model, tol, max_steps, primals, tangents):
-    # Implicit function theorem on W(pose; robot, lengths) = 0:
-    # d pose = -J^{-1} (dW/d(robot, lengths) . tangent), J = dW/dpose at the solution.
-    robot, lengths, pose0 = primals
-    d_robot, d_lengths, _ = tangents  # pose0 only picks the branch: zero tangent
-    pose, norm, it = _solve_pose(cable_model, tol, max_steps, robot, lengths, pose0)
-
-    def res(r, lens, p):
-        return scaled_wrench(r, p, lens, cable_model=cable_model)
-
-    _, dW = jax.jvp(lambda r, lens: res(r, lens, pose), (robot, lengths), (d_robot, d_lengths))
-    J = jax.jacfwd(lambda p: res(robot, lengths, p))(pose)
-    d_pose = -jnp.linalg.solve(J, dW)
-    zero_it = np.zeros(np.shape(it), dtype=jax.dtypes.float0)
-    return (pose, norm, it), (d_pose, jnp.zeros_like(norm), zero_it)
+    return _pose_root((robot, lengths, pose0), (cable_model, tol, max_steps))
 
 
 def equilibrium(

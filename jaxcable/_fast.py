@@ -1,19 +1,36 @@
-"""Elementwise arithmetic for the solve's hot paths, written for XLA on CPU.
+"""The CPU-specific arithmetic of the solve, behind one switch (``Options.fast``).
 
-* ``log`` and ``log1p`` as vector arithmetic (about 2 ulp). XLA on CPU evaluates its own
-  ``log`` at about 3.5 ns and ``log1p`` at about 4.7 ns per float64 element on the CPU of
-  the README's benchmarks (scalar calls), against 1.4 ns for ``exp``; the solve takes a
-  logarithm about ten times per cable. These reduce the argument with ``frexp`` (bit
-  operations) and sum the series of ``2 atanh(s) = log((1 + s)/(1 - s))`` with
-  ``|s| <= 3 - 2 sqrt(2) = 0.1716``: about 1.6 ns per element. Both carry a ``custom_jvp``
-  (``d log(x) = dx / x``). ``log_rough`` is the shorter series the guesses use.
+XLA on CPU evaluates some operations slowly or in ways that cost the fused loops their
+vector code; the solve's hot paths therefore use, when ``fast`` is on (the default):
+
+* ``log`` and ``log1p`` as vector arithmetic (about 2 ulp): the argument is reduced with
+  ``frexp`` (bit operations) and the series of ``2 atanh(s) = log((1 + s)/(1 - s))`` is
+  summed for ``|s| <= 3 - 2 sqrt(2) = 0.1716``; XLA's own calls are scalar functions on
+  CPU, and the solve takes a logarithm about ten times per cable. Both carry a
+  ``custom_jvp`` (``d log(x) = dx / x``). ``log_rough`` is the shorter series the guesses
+  use.
+* ``log_split``: ``log(S) = log1p(a) + b`` exactly, so that one ``log1p`` call serves a
+  ``where`` whose other branch needs ``log1p`` of a small number.
 * ``frexp`` from the bits alone, with ``jnp.frexp``'s derivative.
-* ``stored``: values XLA computes once instead of inside each consumer.
+* ``stored``: values XLA computes once instead of inside each consumer (XLA on CPU has
+  no multi-output fusion), and ``barrier``, XLA's optimisation barrier, which keeps it
+  from rewriting ``1 / exp(a)`` as a second ``exp(-a)``.
+* the float32 guess of float64 input (``jaxcable._guess.narrowed_guess``) is switched here
+  too (``Kernels.narrow``).
+* ``new_frozen``: a frozen dataclass built by filling its ``__dict__`` (host side; every
+  jitted call returning a ``Solution`` builds one).
+
+``PLAIN`` (``fast=False``) is the same computation in plain ``jax.numpy``: no barrier, no
+stored values, ``jnp.log``/``jnp.log1p``, the guess in the input's dtype. Its answers agree
+with the fast path's to a few ulp (tested over the chapter's set and the hard sets); it
+is the reference the tests compare against and the path to use on an accelerator.
 
 Subnormal arguments count as zero, as everywhere in XLA on CPU, which flushes them.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -128,3 +145,73 @@ def log_rough(x):
     need no more and call it often (seven series terms instead of ten)."""
     s, e = _reduce(x)
     return _atanh_series(s, e, 7 if x.dtype == jnp.float64 else 5)
+
+
+def log_split(S):
+    """``(a, b)`` with ``log(S) = log1p(a) + b`` for ``S > 0``, exactly: ``S = m 2^n``,
+    ``m`` in [1/2, 1), ``a = m - 1`` (exact, Sterbenz), ``b = n log 2``."""
+    mantissa, exponent = frexp(S)
+    return mantissa - 1.0, exponent * _LOG_2
+
+
+def new_frozen(cls, fields):
+    """An instance of the frozen dataclass ``cls`` with ``fields`` (a dict, or pairs), its
+    ``__dict__`` filled directly instead of one ``object.__setattr__`` per field."""
+    instance = object.__new__(cls)
+    instance.__dict__.update(fields)
+    return instance
+
+
+def _identity(*values):
+    return values if len(values) > 1 else values[0]
+
+
+@dataclasses.dataclass(frozen=True)
+class Kernels:
+    """The switchable operations of the solve: ``FAST`` (the CPU tricks above) or
+    ``PLAIN`` (``jax.numpy`` as written). Use ``kernels(fast)``."""
+
+    fast: bool
+
+    def stored(self, *values):
+        """``values`` unchanged; computed once and stored (``fast``), see ``stored``."""
+        return stored(*values) if self.fast else _identity(*values)
+
+    def barrier(self, value):
+        """``value`` behind XLA's optimisation barrier (``fast``), else itself."""
+        return jax.lax.optimization_barrier(value) if self.fast else value
+
+    def log(self, x):
+        return log(x) if self.fast else jnp.log(x)
+
+    def log1p(self, x):
+        return log1p(x) if self.fast else jnp.log1p(x)
+
+    def log_rough(self, x):
+        """A logarithm good enough for guesses (positive finite ``x``)."""
+        return log_rough(x) if self.fast else jnp.log(x)
+
+    def log1p_or_log(self, use_log1p, a, S):
+        """``(value, offset)`` with ``value + offset`` equal to ``log1p(a)`` where
+        ``use_log1p`` and to ``log(S)`` elsewhere (``S > 0`` there); the fast path makes
+        it one ``log1p`` call (``log_split``), the plain path two calls and offset 0."""
+        if self.fast:
+            arg, offset = log_split(S)
+            return log1p(jnp.where(use_log1p, a, arg)), offset
+        # Double where: the branch not taken sees a harmless argument.
+        value = jnp.where(use_log1p, jnp.log1p(a), jnp.log(jnp.where(use_log1p, 1.0, S)))
+        return value, 0.0
+
+    @property
+    def narrow(self) -> bool:
+        """Whether float64 input takes its guess in float32 (``narrowed_guess``)."""
+        return self.fast
+
+
+FAST = Kernels(True)
+PLAIN = Kernels(False)
+
+
+def kernels(fast: bool) -> Kernels:
+    """``FAST`` or ``PLAIN``."""
+    return FAST if fast else PLAIN

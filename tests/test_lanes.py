@@ -1,0 +1,75 @@
+"""The lane strategy of ``jaxcable._lanes`` (compaction indices), and that a cable's bits
+do not depend on the size or the other lanes of its batch."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import jaxcable
+from jaxcable._lanes import CHUNK, first_true
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.booleans(), min_size=1, max_size=300),
+    st.integers(min_value=1, max_value=64),
+)
+def testfirst_true_is_nonzero_with_a_static_size(mask, size):
+    mask = np.array(mask)
+    index = np.asarray(first_true(jnp.asarray(mask), size))
+    np.testing.assert_array_equal(index, _nonzero_padded(mask, size))
+
+
+def _nonzero_padded(mask, size):
+    """The first ``size`` indices of ``mask``'s true entries, padded with ``len(mask)``."""
+    expected = np.full(size, len(mask))
+    hits = np.nonzero(mask)[0][:size]
+    expected[: len(hits)] = hits
+    return expected
+
+
+@pytest.mark.parametrize("n", [64, 2048, 4097, 70_000])
+def testfirst_true_on_long_masks(n):
+    """Rows of 64, then rows of rows: two and three levels of the blocked running count,
+    and counts beyond one block's products."""
+    rng = np.random.default_rng(n)
+    for density, size in ((0.02, n // 8), (0.5, n), (1.0, n // 2)):
+        mask = rng.random(n) < density
+        index = np.asarray(jax.jit(first_true, static_argnums=1)(jnp.asarray(mask), size))
+        np.testing.assert_array_equal(index, _nonzero_padded(mask, size))
+
+
+@pytest.mark.slow
+def test_a_cables_bits_do_not_depend_on_its_batch():
+    """The same cables solved in one chunked batch (> CHUNK), in a short batch and in a
+    regrouped one of other cables in another order give identical bits per cable."""
+    sets = jaxcable.testsets.all_sets(240, seed=5)
+    pool = {
+        k: np.concatenate([getattr(s, k) for s in sets.values()])
+        for k in sets["chapter"]._fields[1:]
+    }
+    n = len(pool["x"])
+    assert n > CHUNK
+    order = np.random.default_rng(0).permutation(n)
+
+    def solve(index):
+        p = {k: jnp.asarray(v[index]) for k, v in pool.items()}
+        sol = jaxcable.solve(
+            p["x"], p["z"], p["L"], jaxcable.Cable(p["mu"], p["E"], p["A"], p["g"])
+        )
+        return {
+            f: np.asarray(getattr(sol, f))
+            for f in ("Fx", "Fz", "psi", "chi", "iterations", "status")
+        }
+
+    whole = solve(order)
+    for index in (order[:7], order[::-7][:300]):
+        part = solve(index)
+        position = np.argsort(order)[index]  # each cable's slot in the whole batch
+        for field, values in part.items():
+            np.testing.assert_array_equal(
+                values.view(np.uint8), whole[field][position].view(np.uint8), err_msg=field
+            )
