@@ -44,6 +44,7 @@ nav:
       - Accuracy and robustness: howto/accuracy-and-robustness.md
       - Performance settings: howto/performance.md
   - Examples: examples.md
+  - Architecture: architecture.md
   - API reference:
       - jaxcable: api/jaxcable.md
       - jaxcable.cdpr: api/cdpr.md

@@ -35,10 +35,10 @@ from ._implicit import implicit_root
 from ._options import Options, check_max_iter
 from ._solution import Status
 from ._solve import (
-    _is_concrete,
     check_cable,
     check_tol,
     friendly_arguments,
+    is_concrete,
     prepare_inputs,
     sanitize,
     solve,
@@ -69,19 +69,24 @@ class LengthSolution:
         L: unstrained length on the requested branch, m (NaN where not found).
         T: the end tension the solve gives at that length, N.
         iterations: outer Newton/bisection updates.
-        converged: True where ``|T(L) - T_wanted| <= sqrt(eps_machine) T_wanted +
-            tol L |dT/dL|`` (the second term: on a steep taut cable a relative ``tol`` in L
-            moves T by more than ``sqrt(eps) T``).
-        status: ``Status``: ``OK``; ``NOT_CONVERGED`` (``max_iter`` reached, or
-            the solve gave no tension on the way); ``INVALID_INPUT`` (an input breaks the
-            rule); ``OUT_OF_RANGE`` (the wanted T is at or below ``T_min``).
+        status: ``Status``: ``OK`` where ``|T(L) - T_wanted| <= sqrt(eps_machine)
+            T_wanted + tol L |dT/dL|`` (the second term: on a steep taut cable a relative
+            ``tol`` in L moves T by more than ``sqrt(eps) T``); ``NOT_CONVERGED``
+            (``max_iter`` reached, or the solve gave no tension on the way);
+            ``INVALID_INPUT`` (an input breaks the rule, or T is not > 0);
+            ``OUT_OF_RANGE`` (the wanted T is at or below ``T_min``: no length gives it).
+            The property ``converged`` is ``status == OK``.
     """
 
     L: jax.Array
     T: jax.Array
     iterations: jax.Array
-    converged: jax.Array
     status: jax.Array
+
+    @property
+    def converged(self) -> jax.Array:
+        """True where the wanted tension was met (``status == Status.OK``)."""
+        return self.status == Status.OK
 
 
 def _tension_fn(theta: dict[str, jax.Array], opts: LengthOptions) -> Callable:
@@ -256,12 +261,17 @@ def _options(tol, max_iter, solve_options, branch: str = "taut") -> LengthOption
 
 
 class MinTension(NamedTuple):
-    """Result of ``min_tension`` with ``return_info=True``."""
+    """Result of ``min_tension`` with ``return_info=True`` (a pytree)."""
 
     T_min: jax.Array  #: N, NaN where not found
     L_star: jax.Array  #: m, NaN where not found
     iterations: jax.Array
     status: jax.Array  #: ``Status``: OK, NOT_CONVERGED or INVALID_INPUT
+
+    @property
+    def converged(self) -> jax.Array:
+        """True where the minimum was found (``status == Status.OK``)."""
+        return self.status == Status.OK
 
 
 @friendly_arguments
@@ -403,14 +413,14 @@ def length_for_tension(
     arrays, valid = prepare_inputs(
         "length_for_tension", x=x, z=z, T=T, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
     )
-    if _is_concrete(T) and not bool(np.all(np.asarray(T) > 0)):
+    if is_concrete(T) and not bool(np.all(np.asarray(T) > 0)):
         raise ValueError(f"length_for_tension: T must be > 0, got {T!r}")
     valid &= arrays["T"] > 0
     theta = sanitize(arrays, valid)
     L, iterations, status = _length_root(theta, opts)
     status = jnp.where(valid, status, Status.INVALID_INPUT).astype(jnp.int8)
     out_of_range = valid & (status == Status.OUT_OF_RANGE)
-    concrete = all(_is_concrete(a) for a in arrays.values())
+    concrete = all(is_concrete(a) for a in arrays.values())
     if concrete and bool(jnp.any(out_of_range)):
         index = tuple(int(i) for i in np.argwhere(np.asarray(out_of_range))[0])
         lane = {k: a[index] for k, a in theta.items()}
@@ -437,6 +447,5 @@ def length_for_tension(
         L=L_out,
         T=jnp.where(ok, T_found, jnp.nan),
         iterations=iterations,
-        converged=ok,
         status=status,
     )

@@ -14,9 +14,9 @@ from ._fast import new_frozen
 
 
 class Status(enum.IntEnum):
-    """Per-cable outcome of every jaxcable result (``Solution.status``,
-    ``LengthSolution.status``); ``converged`` is ``status == OK``. Each code has a
-    one-line ``message``.
+    """Per-lane outcome of every jaxcable result (``Solution``, ``LengthSolution``,
+    ``MinTension``, ``cdpr.Equilibrium``: a ``status`` field each); their ``converged``
+    is ``status == OK``. Each code has a one-line ``message``.
 
     Examples:
         >>> import jaxcable

@@ -13,11 +13,25 @@ from jax.typing import ArrayLike
 
 from ._cable import Cable
 from ._fast import Kernels, kernels
-from ._model import chord_excess, forces_from_psi
+from ._inputs import DTYPES as DTYPES
+from ._inputs import POSITIVE as POSITIVE
+from ._inputs import CableInputs
+from ._inputs import as_input as as_input
+from ._inputs import broken_lanes as broken_lanes
+from ._inputs import broken_rule as broken_rule
+from ._inputs import is_concrete as is_concrete
+from ._inputs import prepare_inputs as prepare_inputs
+from ._inputs import rule as rule
+from ._inputs import sanitize as sanitize
+from ._model import forces_from_psi
 from ._options import Options
 from ._options import check_tol as check_tol
 from ._psi import root_psi
 from ._solution import Solution, Status
+
+# The names _batch.py imported before the input layer moved to _inputs.
+_as_input = as_input
+_is_concrete = is_concrete
 
 
 def check_options(
@@ -92,136 +106,6 @@ def check_cable(caller: str, cable) -> None:
             f"{caller}: cable must be a jaxcable.Cable(mu=kg/m, E=Pa, A=m^2, g=9.81), got "
             f"{type(cable).__name__}; e.g. Cable(mu=0.079, E=100e9, A=1.2566e-5)"
         )
-
-
-#: Inputs that must be positive normal numbers of the working dtype; every input must be
-#: finite. This module holds the domain rule (``broken_rule``); the API and the CLI's
-#: row checks both use it.
-POSITIVE = ("x", "L", "mu", "E", "A", "g")
-_POSITIVE = POSITIVE
-#: The floating dtypes jaxcable computes in.
-DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
-
-
-def _is_concrete(value) -> bool:
-    return not isinstance(value, jax.core.Tracer)
-
-
-def broken_rule(name: str, value: float, dtype=np.float64) -> str | None:
-    """The domain rule that ``value`` of input ``name`` breaks in ``dtype``, or None.
-
-    The rule, written once for the API and the CLI: every input is finite in ``dtype``
-    (after rounding to it), and those in ``POSITIVE`` are normal numbers > 0 there,
-    i.e. at least ``np.finfo(dtype).smallest_normal`` (subnormal and zero lengths,
-    positions ``x`` and material values are invalid; XLA on CPU flushes subnormals to zero,
-    so eager calls and ``jit`` could not agree on them otherwise).
-    """
-    bad = broken_lanes(name, np.asarray(value, np.float64), dtype)
-    return rule(name, dtype) if bool(bad) else None
-
-
-def rule(name: str, dtype=np.float64) -> str:
-    """The text of the domain rule for input ``name`` in ``dtype``."""
-    if name in POSITIVE:
-        tiny = float(np.finfo(dtype).smallest_normal)
-        return f"must be finite and > 0 (a normal {np.dtype(dtype).name}, >= {tiny:.4g})"
-    return f"must be finite in {np.dtype(dtype).name}"
-
-
-def broken_lanes(name: str, host: np.ndarray, dtype) -> np.ndarray:
-    """Boolean mask of the entries of the host array ``host`` that break the rule of
-    ``broken_rule`` for input ``name`` once rounded to ``dtype``."""
-    with np.errstate(over="ignore", invalid="ignore"):
-        values = np.asarray(host).astype(dtype)
-    bad = ~np.isfinite(values)
-    if name in POSITIVE:
-        bad |= ~(values >= np.finfo(dtype).smallest_normal)
-    return bad
-
-
-def _valid_lanes(name: str, array: jax.Array) -> jax.Array:
-    """``broken_lanes`` (negated) in the graph, for traced inputs."""
-    ok = jnp.isfinite(array)
-    if name in POSITIVE:
-        ok &= array >= np.finfo(array.dtype).smallest_normal
-    return ok
-
-
-def _as_input(caller: str, name: str, value):
-    """``value`` as solve takes it: lists and tuples as NumPy arrays, Python ints beyond
-    int64 as floats; TypeError for a dtype jaxcable cannot compute in."""
-    if isinstance(value, (list, tuple)):
-        try:
-            value = np.asarray(value)
-        except jax.errors.TracerArrayConversionError:  # a list of traced values (jit)
-            value = jnp.asarray(value)
-        if value.dtype == object:  # e.g. Python ints beyond int64
-            value = value.astype(np.float64)
-    elif type(value) is int and not -(2**63) <= value < 2**63:
-        value = float(value)
-    dtype = getattr(value, "dtype", None)
-    if dtype is None and not isinstance(value, (bool, int, float)):
-        if isinstance(value, complex):
-            dtype = np.dtype(complex)
-        else:
-            raise TypeError(
-                f"{caller}: {name} must be a real number or array of them; got "
-                f"{type(value).__name__}"
-            )
-    if dtype is not None:
-        dtype = np.dtype(dtype)
-        if dtype.kind == "c":
-            raise TypeError(
-                f"{caller}: {name} is complex ({dtype}); pass real values (e.g. {name}.real)"
-            )
-        if dtype.kind == "f" and dtype not in DTYPES or dtype.kind not in "biuf":
-            raise TypeError(
-                f"{caller}: {name} has dtype {dtype}; jaxcable computes in float32 or float64:"
-                f" pass {name}.astype(np.float32) or a float64 array"
-            )
-    return value
-
-
-def prepare_inputs(caller: str, **named: ArrayLike) -> tuple[dict[str, jax.Array], jax.Array]:
-    """Broadcast inputs to one shape and the common floating dtype; check eager values.
-
-    Lists and tuples are taken as NumPy arrays; complex, float16 and bfloat16 inputs raise
-    ``TypeError`` naming the argument. Eager (untraced) inputs that break the domain rule
-    (``broken_rule``) raise ``ValueError`` naming the argument. Traced inputs cannot be
-    checked in Python; the returned ``valid`` mask marks lanes that obey the rule (the
-    same rule: the mask is computed in the graph from the values rounded to the working
-    dtype), and callers return NaN with ``Status.INVALID_INPUT`` elsewhere.
-    """
-    named = {k: _as_input(caller, k, v) for k, v in named.items()}
-    dtype = jnp.result_type(*named.values(), float)
-    arrays = {k: jnp.asarray(v, dtype) for k, v in named.items()}
-    shape = jnp.broadcast_shapes(*(a.shape for a in arrays.values()))
-    arrays = {k: jnp.broadcast_to(a, shape) for k, a in arrays.items()}
-    for name, value in named.items():
-        if not _is_concrete(value):
-            continue
-        host = np.asarray(value)
-        if host.dtype.kind != "f":
-            host = host.astype(np.float64)
-        bad = broken_lanes(name, host, dtype)
-        if bad.any():
-            where = (
-                "" if host.ndim == 0 else f" at index {tuple(int(i) for i in np.argwhere(bad)[0])}"
-            )
-            raise ValueError(
-                f"{caller}: {name} {rule(name, dtype)}; got {host[bad].ravel()[0]!r}{where}"
-            )
-    valid = jnp.ones(shape, bool)
-    for name, a in arrays.items():
-        valid &= _valid_lanes(name, a)
-    return arrays, valid
-
-
-def sanitize(arrays: dict[str, jax.Array], valid: jax.Array) -> dict[str, jax.Array]:
-    """Replace invalid lanes by a harmless valid cable, so no NaN reaches the loop or the
-    derivative rule (the first half of the "double where")."""
-    stand_in = {"z": 0.0}
-    return {k: jnp.where(valid, a, stand_in.get(k, 1.0)) for k, a in arrays.items()}
 
 
 @friendly_arguments
@@ -346,25 +230,22 @@ def solve(
         fast=fast,
     )
     check_cable("solve", cable)
-    arrays, valid = prepare_inputs(
-        "solve", x=x, z=z, L=L, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
-    )
-    return _solve_arrays(arrays, valid, opts)
+    return solve_inputs(CableInputs.prepare("solve", x, z, L, cable), opts)
 
 
-@partial(jax.jit, static_argnums=(2,))
-def _solve_arrays(arrays: dict[str, jax.Array], valid: jax.Array, opts: Options) -> Solution:
+@partial(jax.jit, static_argnums=(1,))
+def solve_inputs(inputs: CableInputs, opts: Options) -> Solution:
+    """``solve`` of prepared inputs (``CableInputs.prepare``) and ``Options``: the input
+    layer's cable through the psi problem (``_psi.root_psi``) to its forces."""
     # Always compiled, so eager calls, jit, vmap and the CLI give the same bits (XLA's
     # fused code and op-by-op dispatch differ in the last ulp).
-    a = sanitize(arrays, valid)
-    w = a["mu"] * a["g"]
-    eps = w * a["L"] / (2.0 * a["E"] * a["A"])
-    x_m, z_m = a["x"] / a["L"], a["z"] / a["L"]
-    rm1 = chord_excess(a["x"], a["z"], a["L"])
+    valid = inputs.valid
+    a = inputs.sanitized()
+    w, eps, x_m, z_m, rm1 = a.w, a.eps, a.x_m, a.z_m, a.rm1
     psi, iterations, status = root_psi((x_m, z_m, eps, rm1), opts)
-    Fx, Fz = forces_from_psi(psi, a["x"], a["z"], a["L"], w, eps, rm1)
+    Fx, Fz = forces_from_psi(psi, a.x, a.z, a.L, w, eps, rm1)
     chi = _chi(psi, x_m, z_m, eps, kernels(opts.fast))
-    Fz_O = Fz - w * a["L"]
+    Fz_O = Fz - w * a.L
     # A root is an answer only if the forces are finite numbers and Fx > 0 (15.2):
     # otherwise the dtype's range was left (overflow, or Fx underflowing to 0). chi is
     # left out, so that callers reading only the forces do not compute it.

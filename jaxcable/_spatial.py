@@ -18,7 +18,7 @@ from jax.typing import ArrayLike
 
 from ._cable import FIELDS, Cable
 from ._solution import Solution, Status
-from ._solve import _is_concrete, check_cable, prepare_inputs, sanitize, solve
+from ._solve import check_cable, is_concrete, prepare_inputs, sanitize, solve
 
 
 def _vertical_floor(L: jax.Array) -> jax.Array:
@@ -69,7 +69,7 @@ def _inputs_3d(caller: str, P, B, L, cable: Cable, up):
     arrays, valid = prepare_inputs(caller, **named)
     up_raw = jnp.stack([arrays[f"up[{i}]"] for i in range(3)], axis=-1)
     up_norm = jnp.linalg.norm(up_raw, axis=-1)
-    if _is_concrete(up_norm) and not bool(jnp.all(up_norm > 0)):
+    if is_concrete(up_norm) and not bool(jnp.all(up_norm > 0)):
         raise ValueError(f"{caller}: up must be a non-zero vector")
     valid &= up_norm > 0
     a = sanitize(arrays, valid)

@@ -19,6 +19,7 @@ from jax.typing import ArrayLike, DTypeLike
 
 from .._implicit import dense_solve, implicit_root
 from .._options import check_tol
+from .._solution import Status
 from ._robot import (
     CableRobot,
     _wrench_at,
@@ -41,7 +42,9 @@ class Equilibrium:
 
     Attributes:
         pose: (6,) equilibrium position (m) and rotation vector (rad).
-        converged: True where the scaled residual met the tolerance.
+        status: ``jaxcable.Status`` code (int8): ``OK`` where the scaled residual met the
+            tolerance, ``NOT_CONVERGED`` otherwise (too many steps, or a line search that
+            could not decrease the residual); ``converged`` is ``status == OK``.
         iterations: Newton steps taken (int32).
         residual: final scaled residual norm ``|(F / (m g), M / (m g s))|`` (see
             ``scaled_wrench``).
@@ -52,15 +55,20 @@ class Equilibrium:
 
         >>> import jax
         >>> from jaxcable import cdpr
-        >>> leaves = jax.tree_util.tree_leaves(cdpr.Equilibrium(1.0, True, 0, 0.0))
+        >>> leaves = jax.tree_util.tree_leaves(cdpr.Equilibrium(1.0, 0, 0, 0.0))
         >>> len(leaves)
         4
     """
 
     pose: jax.Array
-    converged: jax.Array
+    status: jax.Array
     iterations: jax.Array
     residual: jax.Array
+
+    @property
+    def converged(self) -> jax.Array:
+        """True where the tolerance was met (``status == Status.OK``)."""
+        return self.status == Status.OK
 
 
 def default_equilibrium_tol(dtype: DTypeLike) -> float:
@@ -237,7 +245,7 @@ def equilibrium(
     the cable model, each step capped (0.5 rad, a quarter of the anchor spread) and
     halved up to 11 times until the residual norm decreases. At most ``max_steps`` steps
     in one ``lax.while_loop``; failure (too many steps, or a line search that cannot
-    decrease the residual) is reported in ``converged``, never raised.
+    decrease the residual) is reported in ``status`` (``converged``), never raised.
 
     Differentiable with respect to ``lengths`` and every field of ``robot`` by the
     implicit function theorem, ``d pose = -J^{-1} (dW/dtheta) dtheta``, through a
@@ -254,7 +262,7 @@ def equilibrium(
         max_steps: most Newton steps.
 
     Returns:
-        ``Equilibrium`` (pose, converged, iterations, residual).
+        ``Equilibrium`` (pose, status, iterations, residual; ``converged``).
 
     Examples:
         Lengths chosen with the straight-cable tension distribution at ``z = 0.5`` m leave
@@ -287,7 +295,8 @@ def equilibrium(
     pose0 = jnp.asarray(pose0, dtype)
     tol = default_equilibrium_tol(dtype) if tol is None else float(tol)
     pose, norm, it = _solve_pose(cable_model, tol, max_steps, robot, lengths, pose0)
-    return Equilibrium(pose=pose, converged=norm <= tol, iterations=it, residual=norm)
+    status = jnp.where(norm <= tol, Status.OK, Status.NOT_CONVERGED).astype(jnp.int8)
+    return Equilibrium(pose=pose, status=status, iterations=it, residual=norm)
 
 
 def platform_stiffness(
@@ -330,3 +339,9 @@ def platform_stiffness(
         )
 
     return -jax.jacfwd(W)(jnp.zeros_like(pose))
+
+
+# Public names for the helpers other modules of the package use (calibration).
+jacobian_and_value = _jacobian_and_value
+scales = _scales
+wrench_scale = _wrench_scale

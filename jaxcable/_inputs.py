@@ -1,0 +1,207 @@
+"""The input layer: the domain rule, written once, and inputs as a pytree.
+
+``prepare_inputs`` broadcasts named inputs to one shape and dtype, raises for eager values
+that break the rule (``broken_rule``) and returns the validity mask of traced ones;
+``CableInputs`` carries a solve's geometry, material and mask through ``jit`` with the
+normalised quantities of (15.7) as properties. The API, the CLI's row checks
+(``broken_lanes``) and every caller's extras use this rule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.typing import ArrayLike
+
+from ._cable import Cable
+from ._model import chord_excess
+
+#: Inputs that must be positive normal numbers of the working dtype; every input must be
+#: finite. ``jaxcable._inputs`` holds the domain rule (``broken_rule``); the API and the CLI's
+#: row checks both use it.
+POSITIVE = ("x", "L", "mu", "E", "A", "g")
+#: The floating dtypes jaxcable computes in.
+DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
+def is_concrete(value) -> bool:
+    """True for a value known in Python (not a tracer under ``jit``/``vmap``/``grad``)."""
+    return not isinstance(value, jax.core.Tracer)
+
+
+def broken_rule(name: str, value: float, dtype=np.float64) -> str | None:
+    """The domain rule that ``value`` of input ``name`` breaks in ``dtype``, or None.
+
+    The rule, written once for the API and the CLI: every input is finite in ``dtype``
+    (after rounding to it), and those in ``POSITIVE`` are normal numbers > 0 there,
+    i.e. at least ``np.finfo(dtype).smallest_normal`` (subnormal and zero lengths,
+    positions ``x`` and material values are invalid; XLA on CPU flushes subnormals to zero,
+    so eager calls and ``jit`` could not agree on them otherwise).
+    """
+    bad = broken_lanes(name, np.asarray(value, np.float64), dtype)
+    return rule(name, dtype) if bool(bad) else None
+
+
+def rule(name: str, dtype=np.float64) -> str:
+    """The text of the domain rule for input ``name`` in ``dtype``."""
+    if name in POSITIVE:
+        tiny = float(np.finfo(dtype).smallest_normal)
+        return f"must be finite and > 0 (a normal {np.dtype(dtype).name}, >= {tiny:.4g})"
+    return f"must be finite in {np.dtype(dtype).name}"
+
+
+def broken_lanes(name: str, host: np.ndarray, dtype) -> np.ndarray:
+    """Boolean mask of the entries of the host array ``host`` that break the rule of
+    ``broken_rule`` for input ``name`` once rounded to ``dtype``."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        values = np.asarray(host).astype(dtype)
+    bad = ~np.isfinite(values)
+    if name in POSITIVE:
+        bad |= ~(values >= np.finfo(dtype).smallest_normal)
+    return bad
+
+
+def valid_lanes(name: str, array: jax.Array) -> jax.Array:
+    """``broken_lanes`` (negated) in the graph, for traced inputs."""
+    ok = jnp.isfinite(array)
+    if name in POSITIVE:
+        ok &= array >= np.finfo(array.dtype).smallest_normal
+    return ok
+
+
+def as_input(caller: str, name: str, value):
+    """``value`` as solve takes it: lists and tuples as NumPy arrays, Python ints beyond
+    int64 as floats; TypeError for a dtype jaxcable cannot compute in."""
+    if isinstance(value, (list, tuple)):
+        try:
+            value = np.asarray(value)
+        except jax.errors.TracerArrayConversionError:  # a list of traced values (jit)
+            value = jnp.asarray(value)
+        if value.dtype == object:  # e.g. Python ints beyond int64
+            value = value.astype(np.float64)
+    elif type(value) is int and not -(2**63) <= value < 2**63:
+        value = float(value)
+    dtype = getattr(value, "dtype", None)
+    if dtype is None and not isinstance(value, (bool, int, float)):
+        if isinstance(value, complex):
+            dtype = np.dtype(complex)
+        else:
+            raise TypeError(
+                f"{caller}: {name} must be a real number or array of them; got "
+                f"{type(value).__name__}"
+            )
+    if dtype is not None:
+        dtype = np.dtype(dtype)
+        if dtype.kind == "c":
+            raise TypeError(
+                f"{caller}: {name} is complex ({dtype}); pass real values (e.g. {name}.real)"
+            )
+        if dtype.kind == "f" and dtype not in DTYPES or dtype.kind not in "biuf":
+            raise TypeError(
+                f"{caller}: {name} has dtype {dtype}; jaxcable computes in float32 or float64:"
+                f" pass {name}.astype(np.float32) or a float64 array"
+            )
+    return value
+
+
+def prepare_inputs(caller: str, **named: ArrayLike) -> tuple[dict[str, jax.Array], jax.Array]:
+    """Broadcast inputs to one shape and the common floating dtype; check eager values.
+
+    Lists and tuples are taken as NumPy arrays; complex, float16 and bfloat16 inputs raise
+    ``TypeError`` naming the argument. Eager (untraced) inputs that break the domain rule
+    (``broken_rule``) raise ``ValueError`` naming the argument. Traced inputs cannot be
+    checked in Python; the returned ``valid`` mask marks lanes that obey the rule (the
+    same rule: the mask is computed in the graph from the values rounded to the working
+    dtype), and callers return NaN with ``Status.INVALID_INPUT`` elsewhere.
+    """
+    named = {k: as_input(caller, k, v) for k, v in named.items()}
+    dtype = jnp.result_type(*named.values(), float)
+    arrays = {k: jnp.asarray(v, dtype) for k, v in named.items()}
+    shape = jnp.broadcast_shapes(*(a.shape for a in arrays.values()))
+    arrays = {k: jnp.broadcast_to(a, shape) for k, a in arrays.items()}
+    for name, value in named.items():
+        if not is_concrete(value):
+            continue
+        host = np.asarray(value)
+        if host.dtype.kind != "f":
+            host = host.astype(np.float64)
+        bad = broken_lanes(name, host, dtype)
+        if bad.any():
+            where = (
+                "" if host.ndim == 0 else f" at index {tuple(int(i) for i in np.argwhere(bad)[0])}"
+            )
+            raise ValueError(
+                f"{caller}: {name} {rule(name, dtype)}; got {host[bad].ravel()[0]!r}{where}"
+            )
+    valid = jnp.ones(shape, bool)
+    for name, a in arrays.items():
+        valid &= valid_lanes(name, a)
+    return arrays, valid
+
+
+def sanitize(arrays: dict[str, jax.Array], valid: jax.Array) -> dict[str, jax.Array]:
+    """Replace invalid lanes by a harmless valid cable, so no NaN reaches the loop or the
+    derivative rule (the first half of the "double where")."""
+    stand_in = {"z": 0.0}
+    return {k: jnp.where(valid, a, stand_in.get(k, 1.0)) for k, a in arrays.items()}
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class CableInputs:
+    """One solve's inputs, broadcast to one shape and dtype (a pytree).
+
+    Attributes:
+        x, z: end position, m (``z`` up); L: unstrained length, m.
+        cable: the material, its fields broadcast like ``x``.
+        valid: lanes that obey the domain rule (``broken_rule``).
+    """
+
+    x: jax.Array
+    z: jax.Array
+    L: jax.Array
+    cable: Cable
+    valid: jax.Array
+
+    @classmethod
+    def prepare(cls, caller: str, x: ArrayLike, z: ArrayLike, L: ArrayLike, cable: Cable):
+        """``prepare_inputs`` of the geometry and the material, as ``CableInputs``."""
+        c = cable
+        a, valid = prepare_inputs(caller, x=x, z=z, L=L, mu=c.mu, E=c.E, A=c.A, g=c.g)
+        material = Cable(mu=a["mu"], E=a["E"], A=a["A"], g=a["g"])
+        return cls(a["x"], a["z"], a["L"], material, valid)
+
+    def sanitized(self) -> CableInputs:
+        """Invalid lanes replaced by a harmless valid cable (``sanitize``)."""
+        c = self.cable
+        a = sanitize(dict(x=self.x, z=self.z, L=self.L, mu=c.mu, E=c.E, A=c.A, g=c.g), self.valid)
+        material = Cable(mu=a["mu"], E=a["E"], A=a["A"], g=a["g"])
+        return CableInputs(a["x"], a["z"], a["L"], material, self.valid)
+
+    @property
+    def w(self) -> jax.Array:
+        """Weight per unit unstrained length, N/m."""
+        return self.cable.mu * self.cable.g
+
+    @property
+    def eps(self) -> jax.Array:
+        """The strain parameter ``w L / (2 EA)`` of (15.7)."""
+        return self.w * self.L / (2.0 * self.cable.E * self.cable.A)
+
+    @property
+    def x_m(self) -> jax.Array:
+        """``x / L``."""
+        return self.x / self.L
+
+    @property
+    def z_m(self) -> jax.Array:
+        """``z / L``."""
+        return self.z / self.L
+
+    @property
+    def rm1(self) -> jax.Array:
+        """``r^2 - 1 = (x^2 + z^2 - L^2) / L^2``, accurate (``chord_excess``)."""
+        return chord_excess(self.x, self.z, self.L)
