@@ -1,0 +1,67 @@
+"""The one implicit-function rule of ``jaxcable._implicit``, scalar and vector, against
+closed forms and finite differences (forward, reverse and second order)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxcable._implicit import dense_solve, implicit_root
+
+
+def _sqrt_residual(y, a, opts):
+    return y * y - a
+
+
+@implicit_root(_sqrt_residual)
+def _sqrt(a, opts):
+    y = jax.lax.fori_loop(0, 40, lambda i, y: 0.5 * (y + a / y), jnp.ones_like(a) + a)
+    return y, jnp.zeros(a.shape, jnp.int32)
+
+
+def test_scalar_rule_gives_the_derivatives_of_the_square_root():
+    a = jnp.array([0.25, 2.0, 9.0])
+    y, _ = _sqrt(a, None)
+    np.testing.assert_allclose(y, np.sqrt(a), rtol=1e-15)
+    one = jax.vmap(jax.grad(lambda a: _sqrt(a, None)[0]))(a)
+    two = jax.vmap(jax.grad(jax.grad(lambda a: _sqrt(a, None)[0])))(a)
+    np.testing.assert_allclose(one, 0.5 / np.sqrt(a), rtol=1e-14)
+    np.testing.assert_allclose(two, -0.25 * np.asarray(a) ** -1.5, rtol=1e-13)
+    _, tangent = jax.jvp(lambda a: _sqrt(a, None)[0], (a,), (jnp.ones_like(a),))
+    np.testing.assert_allclose(tangent, one, rtol=1e-15)
+
+
+_M = np.array([[3.0, 1.0, 0.0], [0.5, 4.0, 1.0], [0.0, 1.0, 2.0]])
+
+
+def _cubic_residual(y, theta, opts):
+    a, k = theta
+    return jnp.asarray(_M) @ y + k * y**3 - a
+
+
+@implicit_root(_cubic_residual, dense_solve)
+def _cubic(theta, opts):
+    def step(i, y):
+        J = jnp.asarray(_M) + jnp.diag(3.0 * theta[1] * y**2)
+        return y - jnp.linalg.solve(J, _cubic_residual(y, theta, opts))
+
+    y = jax.lax.fori_loop(0, 50, step, jnp.zeros_like(theta[0]))
+    return y, jnp.int32(50), jnp.linalg.norm(_cubic_residual(y, theta, opts))
+
+
+def test_vector_rule_matches_the_inverse_jacobian_and_finite_differences():
+    a, k = jnp.array([1.0, -2.0, 0.5]), jnp.asarray(0.3)
+    y = np.asarray(_cubic((a, k), None)[0])
+    J = _M + np.diag(3 * 0.3 * y**2)
+    expected = np.linalg.inv(J)  # dy/da
+    forward = jax.jacfwd(lambda a: _cubic((a, k), None)[0])(a)
+    reverse = jax.jacrev(lambda a: _cubic((a, k), None)[0])(a)
+    np.testing.assert_allclose(forward, expected, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(reverse, expected, rtol=1e-12, atol=1e-14)
+    # dy/dk = -J^-1 y^3, and the second derivative by central differences of dy/da.
+    dk = jax.jacfwd(lambda k: _cubic((a, k), None)[0])(k)
+    np.testing.assert_allclose(dk, -expected @ y**3, rtol=1e-12)
+    h = 1e-5
+    second = jax.jacfwd(jax.jacrev(lambda a: _cubic((a, k), None)[0]))(a)[:, :, 0]
+    jac = jax.jacrev(lambda a: _cubic((a, k), None)[0])
+    fd = (jac(a.at[0].add(h)) - jac(a.at[0].add(-h))) / (2 * h)
+    np.testing.assert_allclose(second, fd, rtol=1e-6, atol=1e-9)
