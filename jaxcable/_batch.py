@@ -24,10 +24,11 @@ from jax.sharding import Mesh
 from jax.typing import ArrayLike
 
 from ._cable import FIELDS, Cable
+from ._inputs import as_input as _as_input
+from ._options import Options
 from ._pipeline import BATCH_AXIS, SOLUTION_FIELDS, Pipeline, batch_mesh, check_mesh
-from ._root import RootOptions
 from ._solution import Solution, Status, solution_of_fields
-from ._solve import _as_input, check_cable, check_options, friendly_arguments, prepare_inputs
+from ._solve import check_cable, check_options, friendly_arguments, prepare_inputs
 
 _NAMES = ("x", "z", "L", *FIELDS)
 # A plain int: comparing the status array with an int is cheaper than with the IntEnum.
@@ -124,11 +125,11 @@ def solve_batched(
         >>> print(np.asarray(sol.Fx, float).round(4), type(sol.Fx).__name__)
         [0.7311 1.1461 1.8317 0.7311 1.1461 1.8317] ndarray
     """
-    unknown = set(solve_opts) - set(RootOptions._fields)
+    unknown = set(solve_opts) - set(Options.names())
     if unknown:
         raise TypeError(f"solve_batched: unexpected options {sorted(unknown)}")
     # solve()'s options with their defaults filled in: equal options share a compilation.
-    options = RootOptions(**solve_opts)
+    options = Options(**solve_opts)
     check_options(options.method, options.basis, options.algorithm, options.max_iter, options.tol)
     check_cable("solve_batched", cable)
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
@@ -156,7 +157,7 @@ def solve_batched(
         for h, s in zip(host, scalar, strict=True)
     ]
     fields = SOLUTION_FIELDS
-    pipeline = Pipeline(mesh, tuple(options._asdict().items()), dtype, scalar, fields, chunk_size)
+    pipeline = Pipeline(mesh, tuple(options.as_dict().items()), dtype, scalar, fields, chunk_size)
     out = {k: np.empty(n, dtype) for k in fields}
     out["iterations"] = np.empty(n, np.int32)
     out["status"] = np.empty(n, np.int8)

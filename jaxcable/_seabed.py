@@ -20,7 +20,8 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from ._cable import Cable
-from ._root import Evaluation, bracketed_root, default_tol, implicit_root
+from ._engine import DIRECT, Evaluation, bracketed_root, default_tol
+from ._implicit import implicit_root
 from ._solution import Status
 
 __all__ = ["Seabed", "SeabedSolution", "solve_seabed", "seabed_profile", "seabed_tension_along"]
@@ -178,7 +179,7 @@ def _seabed_loop(theta, opts: SeabedOptions):
         guess_params,
         tol=tol,
         max_iter=opts.max_iter,
-        regroup=True,
+        policy=DIRECT,
     )
     ok = done & jnp.isfinite(h) & (h > 0)
     return h, iterations, jnp.where(ok, Status.OK, Status.NOT_CONVERGED).astype(jnp.int8)

@@ -11,11 +11,22 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike
 
-from . import _elementary
 from ._cable import Cable, is_dry
-from ._guess import BASES
-from ._model import chord_excess, forces_from_psi, log_as_log1p
-from ._root import ALGORITHMS, METHODS, RootOptions, root_psi
+from ._fast import Kernels, kernels
+from ._inputs import DTYPES as DTYPES
+from ._inputs import POSITIVE as POSITIVE
+from ._inputs import CableInputs
+from ._inputs import as_input as as_input
+from ._inputs import broken_lanes as broken_lanes
+from ._inputs import broken_rule as broken_rule
+from ._inputs import is_concrete as is_concrete
+from ._inputs import prepare_inputs as prepare_inputs
+from ._inputs import rule as rule
+from ._inputs import sanitize as sanitize
+from ._model import forces_from_psi
+from ._options import Options
+from ._options import check_tol as check_tol
+from ._psi import root_psi
 from ._solution import Solution, Status
 
 
@@ -23,27 +34,21 @@ def check_options(
     method: str, basis: str, algorithm: str, max_iter: int, tol: float | None = None
 ) -> None:
     """Raise ``ValueError`` for an unknown option (these are static, never traced)."""
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if basis not in BASES:
-        raise ValueError(f"basis must be one of {tuple(BASES)}, got {basis!r}")
-    if algorithm not in ALGORITHMS:
-        raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
-    if not (isinstance(max_iter, int) and max_iter >= 1):
-        raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
-    check_tol(tol)
+    Options(method=method, basis=basis, algorithm=algorithm, tol=tol, max_iter=max_iter)
 
 
-def check_tol(tol, name: str = "tol") -> None:
-    """Raise for a tolerance that is not None or a real number with ``0 < tol < 1``."""
-    if tol is None:
-        return
-    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a float with 0 < {name} < 1 (or None), got {tol!r}")
-    if not (0.0 < float(tol) < 1.0):
-        raise ValueError(
-            f"{name} must be finite with 0 < {name} < 1 (or None for the default), got {tol!r}"
-        )
+def options_of(caller: str, options: Options | None, **named) -> Options:
+    """The ``Options`` of a call: ``options`` if given (then every keyword option must be
+    left at its default), else the keyword options ``named``."""
+    if options is None:
+        return Options(**named)
+    if not isinstance(options, Options):
+        raise TypeError(f"{caller}: options must be a jaxcable.Options, got {options!r}")
+    default = Options()
+    changed = sorted(k for k, v in named.items() if v != getattr(default, k))
+    if changed:
+        raise TypeError(f"{caller}: pass options= or the keyword options {changed}, not both")
+    return options
 
 
 #: MoorPy's catenary() argument names and what to pass to jaxcable instead.
@@ -53,7 +58,7 @@ _FOREIGN_NAMES = {
     "EA": "cable=Cable(mu=..., E=EA, A=1.0)",
     "W": "cable=Cable(mu=W / 9.81, E=..., A=...) (W is the wet weight per metre, N/m)",
     "w": "cable=Cable(mu=w / g, ...)",
-    "CB": "nothing: jaxcable has no seabed contact (CB)",
+    "CB": "seabed=jaxcable.Seabed(friction=CB) (or jaxcable.moorpy.catenary)",
     "HF": "nothing: the tension is the output (Solution.Fx)",
     "VF": "nothing: the tension is the output (Solution.Fz)",
     "Tol": "tol=...",
@@ -99,136 +104,6 @@ def check_cable(caller: str, cable) -> None:
         )
 
 
-#: Inputs that must be positive normal numbers of the working dtype; every input must be
-#: finite. This module holds the domain rule (``broken_rule``); the API and the CLI's
-#: row checks both use it.
-POSITIVE = ("x", "L", "mu", "E", "A", "g")
-_POSITIVE = POSITIVE
-#: The floating dtypes jaxcable computes in.
-DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
-
-
-def _is_concrete(value) -> bool:
-    return not isinstance(value, jax.core.Tracer)
-
-
-def broken_rule(name: str, value: float, dtype=np.float64) -> str | None:
-    """The domain rule that ``value`` of input ``name`` breaks in ``dtype``, or None.
-
-    The rule, written once for the API and the CLI: every input is finite in ``dtype``
-    (after rounding to it), and those in ``POSITIVE`` are normal numbers > 0 there,
-    i.e. at least ``np.finfo(dtype).smallest_normal`` (subnormal and zero lengths,
-    positions ``x`` and material values are invalid; XLA on CPU flushes subnormals to zero,
-    so eager calls and ``jit`` could not agree on them otherwise).
-    """
-    bad = broken_lanes(name, np.asarray(value, np.float64), dtype)
-    return rule(name, dtype) if bool(bad) else None
-
-
-def rule(name: str, dtype=np.float64) -> str:
-    """The text of the domain rule for input ``name`` in ``dtype``."""
-    if name in POSITIVE:
-        tiny = float(np.finfo(dtype).smallest_normal)
-        return f"must be finite and > 0 (a normal {np.dtype(dtype).name}, >= {tiny:.4g})"
-    return f"must be finite in {np.dtype(dtype).name}"
-
-
-def broken_lanes(name: str, host: np.ndarray, dtype) -> np.ndarray:
-    """Boolean mask of the entries of the host array ``host`` that break the rule of
-    ``broken_rule`` for input ``name`` once rounded to ``dtype``."""
-    with np.errstate(over="ignore", invalid="ignore"):
-        values = np.asarray(host).astype(dtype)
-    bad = ~np.isfinite(values)
-    if name in POSITIVE:
-        bad |= ~(values >= np.finfo(dtype).smallest_normal)
-    return bad
-
-
-def _valid_lanes(name: str, array: jax.Array) -> jax.Array:
-    """``broken_lanes`` (negated) in the graph, for traced inputs."""
-    ok = jnp.isfinite(array)
-    if name in POSITIVE:
-        ok &= array >= np.finfo(array.dtype).smallest_normal
-    return ok
-
-
-def _as_input(caller: str, name: str, value):
-    """``value`` as solve takes it: lists and tuples as NumPy arrays, Python ints beyond
-    int64 as floats; TypeError for a dtype jaxcable cannot compute in."""
-    if isinstance(value, (list, tuple)):
-        try:
-            value = np.asarray(value)
-        except jax.errors.TracerArrayConversionError:  # a list of traced values (jit)
-            value = jnp.asarray(value)
-        if value.dtype == object:  # e.g. Python ints beyond int64
-            value = value.astype(np.float64)
-    elif type(value) is int and not -(2**63) <= value < 2**63:
-        value = float(value)
-    dtype = getattr(value, "dtype", None)
-    if dtype is None and not isinstance(value, (bool, int, float)):
-        if isinstance(value, complex):
-            dtype = np.dtype(complex)
-        else:
-            raise TypeError(
-                f"{caller}: {name} must be a real number or array of them; got "
-                f"{type(value).__name__}"
-            )
-    if dtype is not None:
-        dtype = np.dtype(dtype)
-        if dtype.kind == "c":
-            raise TypeError(
-                f"{caller}: {name} is complex ({dtype}); pass real values (e.g. {name}.real)"
-            )
-        if dtype.kind == "f" and dtype not in DTYPES or dtype.kind not in "biuf":
-            raise TypeError(
-                f"{caller}: {name} has dtype {dtype}; jaxcable computes in float32 or float64:"
-                f" pass {name}.astype(np.float32) or a float64 array"
-            )
-    return value
-
-
-def prepare_inputs(caller: str, **named: ArrayLike) -> tuple[dict[str, jax.Array], jax.Array]:
-    """Broadcast inputs to one shape and the common floating dtype; check eager values.
-
-    Lists and tuples are taken as NumPy arrays; complex, float16 and bfloat16 inputs raise
-    ``TypeError`` naming the argument. Eager (untraced) inputs that break the domain rule
-    (``broken_rule``) raise ``ValueError`` naming the argument. Traced inputs cannot be
-    checked in Python; the returned ``valid`` mask marks lanes that obey the rule (the
-    same rule: the mask is computed in the graph from the values rounded to the working
-    dtype), and callers return NaN with ``Status.INVALID_INPUT`` elsewhere.
-    """
-    named = {k: _as_input(caller, k, v) for k, v in named.items()}
-    dtype = jnp.result_type(*named.values(), float)
-    arrays = {k: jnp.asarray(v, dtype) for k, v in named.items()}
-    shape = jnp.broadcast_shapes(*(a.shape for a in arrays.values()))
-    arrays = {k: jnp.broadcast_to(a, shape) for k, a in arrays.items()}
-    for name, value in named.items():
-        if not _is_concrete(value):
-            continue
-        host = np.asarray(value)
-        if host.dtype.kind != "f":
-            host = host.astype(np.float64)
-        bad = broken_lanes(name, host, dtype)
-        if bad.any():
-            where = (
-                "" if host.ndim == 0 else f" at index {tuple(int(i) for i in np.argwhere(bad)[0])}"
-            )
-            raise ValueError(
-                f"{caller}: {name} {rule(name, dtype)}; got {host[bad].ravel()[0]!r}{where}"
-            )
-    valid = jnp.ones(shape, bool)
-    for name, a in arrays.items():
-        valid &= _valid_lanes(name, a)
-    return arrays, valid
-
-
-def sanitize(arrays: dict[str, jax.Array], valid: jax.Array) -> dict[str, jax.Array]:
-    """Replace invalid lanes by a harmless valid cable, so no NaN reaches the loop or the
-    derivative rule (the first half of the "double where")."""
-    stand_in = {"z": 0.0}
-    return {k: jnp.where(valid, a, stand_in.get(k, 1.0)) for k, a in arrays.items()}
-
-
 @friendly_arguments
 def solve(
     x: ArrayLike,
@@ -241,6 +116,8 @@ def solve(
     tol: float | None = None,
     max_iter: int = 25,
     algorithm: str = "robust",
+    fast: bool = True,
+    options: Options | None = None,
     seabed=None,
 ) -> Solution:
     """Tension in a suspended elastic cable from its end position: the inverse of (15.1).
@@ -271,6 +148,16 @@ def solve(
         max_iter: most root updates per cable (the chapter's j_max = 25).
         algorithm: ``"robust"`` (default: bracketed, never diverges, our guesses) or
             ``"chapter"`` (Algorithm 1 of Sect. 15.5 as printed, for comparison).
+        fast: use the CPU-specific arithmetic (``jaxcable._fast``, default); ``False``
+            computes the same in plain ``jax.numpy`` (equal to a few ulp; e.g. for an
+            accelerator).
+        options: all of the above as one ``jaxcable.Options`` (then leave the keyword
+            options at their defaults).
+        seabed: ``None`` (no seabed, the default), or a ``jaxcable.Seabed`` through the O
+            end (the anchor): the line may rest on it, and the result is a
+            ``SeabedSolution`` with the laid length and the anchor tension (see
+            docs/mooring.md). A ``Cable`` in a fluid (``rho_fluid``) is solved with its
+            net weight, which may be negative (a buoyant line).
 
     Inputs: numbers, NumPy/JAX arrays or (nested) lists of them, broadcasting together;
     integer inputs are promoted as NumPy does. The computation runs in the common
@@ -334,32 +221,39 @@ def solve(
         ...
         ValueError: solve: x ...
     """
+    opts = options_of(
+        "solve",
+        options,
+        method=method,
+        basis=basis,
+        tol=tol,
+        max_iter=max_iter,
+        algorithm=algorithm,
+        fast=fast,
+    )
     if seabed is not None or not is_dry(cable):  # mooring lines: docs/mooring.md
         from ._seabed import solve_mooring
 
-        return solve_mooring(x, z, L, cable, seabed, method, basis, tol, max_iter, algorithm)
-    check_options(method, basis, algorithm, max_iter, tol)
+        return solve_mooring(
+            x, z, L, cable, seabed, opts.method, opts.basis, opts.tol, opts.max_iter, opts.algorithm
+        )
     check_cable("solve", cable)
-    arrays, valid = prepare_inputs(
-        "solve", x=x, z=z, L=L, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
-    )
-    opts = RootOptions(method, basis, algorithm, tol, max_iter)
-    return _solve_arrays(arrays, valid, opts)
+    return solve_inputs(CableInputs.prepare("solve", x, z, L, cable), opts)
 
 
-@partial(jax.jit, static_argnums=(2,))
-def _solve_arrays(arrays: dict[str, jax.Array], valid: jax.Array, opts: RootOptions) -> Solution:
+@partial(jax.jit, static_argnums=(1,))
+def solve_inputs(inputs: CableInputs, opts: Options) -> Solution:
+    """``solve`` of prepared inputs (``CableInputs.prepare``) and ``Options``: the input
+    layer's cable through the psi problem (``_psi.root_psi``) to its forces."""
     # Always compiled, so eager calls, jit, vmap and the CLI give the same bits (XLA's
     # fused code and op-by-op dispatch differ in the last ulp).
-    a = sanitize(arrays, valid)
-    w = a["mu"] * a["g"]
-    eps = w * a["L"] / (2.0 * a["E"] * a["A"])
-    x_m, z_m = a["x"] / a["L"], a["z"] / a["L"]
-    rm1 = chord_excess(a["x"], a["z"], a["L"])
+    valid = inputs.valid
+    a = inputs.sanitized()
+    w, eps, x_m, z_m, rm1 = a.w, a.eps, a.x_m, a.z_m, a.rm1
     psi, iterations, status = root_psi((x_m, z_m, eps, rm1), opts)
-    Fx, Fz = forces_from_psi(psi, a["x"], a["z"], a["L"], w, eps, rm1)
-    chi = _chi(psi, x_m, z_m, eps)
-    Fz_O = Fz - w * a["L"]
+    Fx, Fz = forces_from_psi(psi, a.x, a.z, a.L, w, eps, rm1)
+    chi = _chi(psi, x_m, z_m, eps, kernels(opts.fast))
+    Fz_O = Fz - w * a.L
     # A root is an answer only if the forces are finite numbers and Fx > 0 (15.2):
     # otherwise the dtype's range was left (overflow, or Fx underflowing to 0). chi is
     # left out, so that callers reading only the forces do not compute it.
@@ -386,14 +280,14 @@ def _solve_arrays(arrays: dict[str, jax.Array], valid: jax.Array, opts: RootOpti
     )
 
 
-def _chi(psi, x_m, z_m, eps):
+def _chi(psi, x_m, z_m, eps, ops: Kernels):
     """chi of eq. (15.9), ``atanh(v)``, by one ``log1p``.
 
     ``|v| <= 1/2``: ``atanh(v) = log1p(2|v| / (1 - |v|)) / 2``. ``|v| > 1/2``:
     ``|chi| = log((1 + |v|) / u)`` with ``u = sech(chi) = x_m sinh(psi) / (eps + psi)``
     (15.7), which stays accurate as ``|v| -> 1``, written ``log(A) - psi`` with
     ``A = (1 + |v|)(eps + psi) / (x_m (1 - exp(-2 psi)) / 2)`` (no overflow for large psi)
-    and ``log(A)`` by ``log_as_log1p``.
+    and ``log(A)`` from the same call (``ops.log1p_or_log``).
     """
     # 1 - exp(-2 psi) = tanh(psi) (1 + exp(-2 psi)): no expm1, which XLA calls as a
     # scalar function (the fused loop would not vectorise); forces_from_psi shares both.
@@ -407,7 +301,6 @@ def _chi(psi, x_m, z_m, eps):
     quotient = jnp.where(near_one, (d + n) * (eps + psi), 2.0 * n) / jnp.where(
         near_one, 0.5 * one_minus_e2 * x_m * d, d - n
     )
-    far_arg, far_offset = log_as_log1p(quotient)
-    log_arg = _elementary.log1p(jnp.where(near_one, far_arg, quotient))
+    log_arg, far_offset = ops.log1p_or_log(~near_one, quotient, quotient)
     far = log_arg + far_offset - psi
     return jnp.sign(z_m) * jnp.where(near_one, far, 0.5 * log_arg)

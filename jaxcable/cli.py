@@ -89,7 +89,7 @@ np = LazyModule("numpy", __name__, "np")  # imported at first use: --help needs 
 STEEL = {"mu": 0.079, "E": 100e9, "A": 4e-6 * math.pi, "g": 9.81}
 _UNITS = {"x": "m", "z": "m", "L": "m", "mu": "kg/m", "E": "Pa", "A": "m^2", "g": "m/s^2"}
 #: The solver's option choices, for --help without importing the solver (a test checks
-#: them against jaxcable._root.METHODS, ALGORITHMS and jaxcable._guess.BASES).
+#: them against jaxcable._options.METHODS, ALGORITHMS and jaxcable._guess.BASES).
 METHODS = ("secant", "newton")
 ALGORITHMS = ("robust", "chapter")
 BASES = ("power", "acosh")

@@ -209,7 +209,7 @@ def test_wide_vectors_give_the_same_bits(tmp_path):
     assert run.returncode == 0, run.stderr[-3000:]
     wide = np.load(out)
     geo, cable = _mixed_set(300, 5)  # the snippet's batch
-    assert len(geo["x"]) > jc._root.CHUNK
+    assert len(geo["x"]) > jc._lanes.CHUNK
     here = _solve_jit(geo["x"], geo["z"], geo["L"], cable)
     for field in FIELDS:
         np.testing.assert_array_equal(wide[field], np.asarray(getattr(here, field)), err_msg=field)

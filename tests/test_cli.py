@@ -380,10 +380,10 @@ def test_help_version_and_usage_errors_import_no_jax():
 
 
 def test_option_choices_are_the_solvers():
-    from jaxcable import _guess, _root, _solve, cli
+    from jaxcable import _guess, _options, _solve, cli
     from jaxcable._io import POSITIVE
 
-    assert cli.METHODS == _root.METHODS and cli.ALGORITHMS == _root.ALGORITHMS
+    assert cli.METHODS == _options.METHODS and cli.ALGORITHMS == _options.ALGORITHMS
     assert cli.BASES == tuple(_guess.BASES)
     assert frozenset(_solve.POSITIVE) == POSITIVE
 

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 from jax.typing import ArrayLike
 
-from ._equilibrium import _jacobian_and_value, _scales, _wrench_scale
+from ._equilibrium import jacobian_and_value, scales, wrench_scale
 from ._robot import (
     CableRobot,
     _magnitudes,
@@ -119,7 +119,7 @@ def calibration_residuals(
 
     W, T = jax.vmap(one)(poses, lengths)
     if weights is None:
-        r = W * _wrench_scale(robot)[None, :]  # scaled_wrench
+        r = W * wrench_scale(robot)[None, :]  # scaled_wrench
     else:
         r = jax.vmap(jnp.matmul)(jnp.asarray(weights, poses.dtype), W)
     if measured_tensions is None:
@@ -154,7 +154,7 @@ def pose_weights(
 
 def _pose_scaled(robot: CableRobot, compliance: jax.Array, pose_unit: float) -> jax.Array:
     """``D K^{-1} / pose_unit`` of ``pose_weights`` from the compliances ``K^{-1}``."""
-    _, size = _scales(robot)
+    _, size = scales(robot)
     D = jnp.concatenate([jnp.ones((3,)), jnp.full((3,), size)]) / pose_unit
     return D[:, None] * compliance
 
@@ -390,7 +390,7 @@ def _parameter_std(residuals, theta, anchor_scale, offset_scale):
     from jax.flatten_util import ravel_pytree
 
     flat, unravel = ravel_pytree(theta)
-    J, r = _jacobian_and_value(lambda f: residuals(unravel(f)), flat)
+    J, r = jacobian_and_value(lambda f: residuals(unravel(f)), flat)
     A = J.T @ J
     # A tiny ridge keeps directions the rows do not see finite and huge, not NaN.
     A = A + jnp.diag(jnp.full(flat.shape, 1e-12 * jnp.max(jnp.diag(A))))
@@ -428,7 +428,7 @@ def _levenberg_marquardt(theta0, residuals, n_meas, steps):
     def step(carry, k):
         flat, d, lam, value, A, g = carry
         trial = flat + d
-        J, r = _jacobian_and_value(res, trial)
+        J, r = jacobian_and_value(res, trial)
         new_value = sq(r)
         first = k == 0  # the initial point (d = 0), taken as is
         accept = (new_value < value) | first

@@ -10,7 +10,6 @@ loop and ``jvp``, ``grad``, ``jacfwd``, ``jacrev`` and higher orders all work.
 from __future__ import annotations
 
 import dataclasses
-from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -18,15 +17,17 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike, DTypeLike
 
-from .._solve import check_tol
+from .._implicit import dense_solve, implicit_root
+from .._options import check_tol
+from .._solution import Status
 from ._robot import (
     CableRobot,
-    _wrench_at,
     check_cable_model,
     check_per_cable,
     check_pose,
     rotation_matrix,
     wrench,
+    wrench_at,
 )
 
 _HALVINGS = 12  # line-search trials: step lengths 1, 1/2, ..., 1/2048
@@ -41,7 +42,9 @@ class Equilibrium:
 
     Attributes:
         pose: (6,) equilibrium position (m) and rotation vector (rad).
-        converged: True where the scaled residual met the tolerance.
+        status: ``jaxcable.Status`` code (int8): ``OK`` where the scaled residual met the
+            tolerance, ``NOT_CONVERGED`` otherwise (too many steps, or a line search that
+            could not decrease the residual); ``converged`` is ``status == OK``.
         iterations: Newton steps taken (int32).
         residual: final scaled residual norm ``|(F / (m g), M / (m g s))|`` (see
             ``scaled_wrench``).
@@ -52,15 +55,20 @@ class Equilibrium:
 
         >>> import jax
         >>> from jaxcable import cdpr
-        >>> leaves = jax.tree_util.tree_leaves(cdpr.Equilibrium(1.0, True, 0, 0.0))
+        >>> leaves = jax.tree_util.tree_leaves(cdpr.Equilibrium(1.0, 0, 0, 0.0))
         >>> len(leaves)
         4
     """
 
     pose: jax.Array
-    converged: jax.Array
+    status: jax.Array
     iterations: jax.Array
     residual: jax.Array
+
+    @property
+    def converged(self) -> jax.Array:
+        """True where the tolerance was met (``status == Status.OK``)."""
+        return self.status == Status.OK
 
 
 def default_equilibrium_tol(dtype: DTypeLike) -> float:
@@ -201,27 +209,23 @@ def _newton(cable_model, tol, max_steps, robot, lengths, pose0):
     return s.pose, s.norm, s.steps
 
 
-@partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _pose_residual(pose, theta, opts):
+    """The scaled wrench whose zero ``_solve_pose`` finds; ``pose0`` only picks the branch."""
+    robot, lengths, _ = theta
+    cable_model, _, _ = opts
+    return scaled_wrench(robot, pose, lengths, cable_model=cable_model)
+
+
+# The shared implicit rule with a dense solve: d pose = -J^{-1} (dW/d(robot, lengths) . d),
+# J = dW/dpose at the solution.
+@implicit_root(_pose_residual, dense_solve)
+def _pose_root(theta, opts):
+    cable_model, tol, max_steps = opts
+    return _newton(cable_model, tol, max_steps, *theta)
+
+
 def _solve_pose(cable_model, tol, max_steps, robot, lengths, pose0):
-    return _newton(cable_model, tol, max_steps, robot, lengths, pose0)
-
-
-@_solve_pose.defjvp
-def _solve_pose_jvp(cable_model, tol, max_steps, primals, tangents):
-    # Implicit function theorem on W(pose; robot, lengths) = 0:
-    # d pose = -J^{-1} (dW/d(robot, lengths) . tangent), J = dW/dpose at the solution.
-    robot, lengths, pose0 = primals
-    d_robot, d_lengths, _ = tangents  # pose0 only picks the branch: zero tangent
-    pose, norm, it = _solve_pose(cable_model, tol, max_steps, robot, lengths, pose0)
-
-    def res(r, lens, p):
-        return scaled_wrench(r, p, lens, cable_model=cable_model)
-
-    _, dW = jax.jvp(lambda r, lens: res(r, lens, pose), (robot, lengths), (d_robot, d_lengths))
-    J = jax.jacfwd(lambda p: res(robot, lengths, p))(pose)
-    d_pose = -jnp.linalg.solve(J, dW)
-    zero_it = np.zeros(np.shape(it), dtype=jax.dtypes.float0)
-    return (pose, norm, it), (d_pose, jnp.zeros_like(norm), zero_it)
+    return _pose_root((robot, lengths, pose0), (cable_model, tol, max_steps))
 
 
 def equilibrium(
@@ -241,7 +245,7 @@ def equilibrium(
     the cable model, each step capped (0.5 rad, a quarter of the anchor spread) and
     halved up to 11 times until the residual norm decreases. At most ``max_steps`` steps
     in one ``lax.while_loop``; failure (too many steps, or a line search that cannot
-    decrease the residual) is reported in ``converged``, never raised.
+    decrease the residual) is reported in ``status`` (``converged``), never raised.
 
     Differentiable with respect to ``lengths`` and every field of ``robot`` by the
     implicit function theorem, ``d pose = -J^{-1} (dW/dtheta) dtheta``, through a
@@ -258,7 +262,7 @@ def equilibrium(
         max_steps: most Newton steps.
 
     Returns:
-        ``Equilibrium`` (pose, converged, iterations, residual).
+        ``Equilibrium`` (pose, status, iterations, residual; ``converged``).
 
     Examples:
         Lengths chosen with the straight-cable tension distribution at ``z = 0.5`` m leave
@@ -291,7 +295,8 @@ def equilibrium(
     pose0 = jnp.asarray(pose0, dtype)
     tol = default_equilibrium_tol(dtype) if tol is None else float(tol)
     pose, norm, it = _solve_pose(cable_model, tol, max_steps, robot, lengths, pose0)
-    return Equilibrium(pose=pose, converged=norm <= tol, iterations=it, residual=norm)
+    status = jnp.where(norm <= tol, Status.OK, Status.NOT_CONVERGED).astype(jnp.int8)
+    return Equilibrium(pose=pose, status=status, iterations=it, residual=norm)
 
 
 def platform_stiffness(
@@ -329,8 +334,12 @@ def platform_stiffness(
     p, R = pose[:3], rotation_matrix(pose[3:])
 
     def W(delta):
-        return _wrench_at(
-            robot, p + delta[:3], rotation_matrix(delta[3:]) @ R, lengths, cable_model
-        )
+        return wrench_at(robot, p + delta[:3], rotation_matrix(delta[3:]) @ R, lengths, cable_model)
 
     return -jax.jacfwd(W)(jnp.zeros_like(pose))
+
+
+# Public names for the helpers other modules of the package use (calibration).
+jacobian_and_value = _jacobian_and_value
+scales = _scales
+wrench_scale = _wrench_scale

@@ -29,9 +29,10 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike
 
+from .._inputs import is_concrete
+from .._options import check_tol
 from .._solution import Status
-from .._solve import _is_concrete, check_tol
-from ._equilibrium import _wrench_scale, default_equilibrium_tol
+from ._equilibrium import default_equilibrium_tol, wrench_scale
 from ._robot import (
     UP,
     CableRobot,
@@ -105,10 +106,10 @@ def straight_distribution(
     chord directions, (m,), N (see ``tension_distribution``)."""
     pose = jnp.asarray(pose)
     p, R = pose[:3], rotation_matrix(pose[3:])
-    return _straight(robot, p, R, external, reference)[0]
+    return straight_tensions(robot, p, R, external, reference)[0]
 
 
-def _straight(robot, p, R, external, t_ref):
+def straight_tensions(robot, p, R, external, t_ref):
     B = _world_attachments(robot, p, R)
     d = jnp.broadcast_to(jnp.asarray(robot.anchors), B.shape) - B
     chord = jnp.sqrt(jnp.sum(d * d, axis=-1))
@@ -167,7 +168,7 @@ def _residual(cable_model, robot, pose, external, t_ref, t_scale, z):
     m = robot.num_cables
     lengths, lam = z[:m], z[m:]
     W, _, t, _, A, _ = _parts(cable_model, robot, pose, lengths)
-    r_wrench = (W + external) * _wrench_scale(robot)
+    r_wrench = (W + external) * wrench_scale(robot)
     r_rule = (t - t_ref - A.T @ lam) / t_scale
     return jnp.concatenate([r_wrench, r_rule])
 
@@ -184,7 +185,7 @@ def _residual_and_jacobian(cable_model, robot, pose, external, t_ref, t_scale, z
     (W, f, t, u, A, arm), (_, df, dt, du, _, _) = jax.jvp(
         parts, (lengths,), (jnp.ones_like(lengths),)
     )
-    scale = _wrench_scale(robot)
+    scale = wrench_scale(robot)
     r = jnp.concatenate([(W + external) * scale, (t - t_ref - A.T @ lam) / t_scale])
     # Column i of d(wrench)/dl: (df_i, arm_i x df_i); row i of the rule: dt_i - dA_i . lambda.
     J_wl = _structure(df, arm) * scale[:, None]
@@ -279,10 +280,10 @@ def _solve_lengths_jvp(cable_model, tol, max_steps, primals, tangents):
     return (z, norm, steps), (dz, jnp.zeros_like(norm), zero_steps)
 
 
-def _check_limits(robot, t_min, t_max):
+def check_limits(robot, t_min, t_max):
     check_per_cable("inverse_kinetostatics", robot, "t_min", t_min)
     check_per_cable("inverse_kinetostatics", robot, "t_max", t_max)
-    if _is_concrete(t_min) and _is_concrete(t_max):
+    if is_concrete(t_min) and is_concrete(t_max):
         lo, hi = np.asarray(t_min, float), np.asarray(t_max, float)
         if not (np.all(np.isfinite(lo)) and np.all(lo >= 0)):
             raise ValueError(f"inverse_kinetostatics: t_min must be finite and >= 0, got {lo}")
@@ -383,7 +384,7 @@ def inverse_kinetostatics(
         raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
     check_tol(tol)
     pose = check_pose("inverse_kinetostatics", pose)
-    _check_limits(robot, t_min, t_max)
+    check_limits(robot, t_min, t_max)
     dtype = jnp.result_type(pose, robot.anchors, float)
     pose = jnp.asarray(pose, dtype)
     m = robot.num_cables
@@ -398,13 +399,13 @@ def inverse_kinetostatics(
     tol = default_equilibrium_tol(dtype) if tol is None else float(tol)
 
     p, R = pose[:3], rotation_matrix(pose[3:])
-    t0, lam0, B, d, chord, w_ext = _straight(robot, p, R, external, t_ref)
+    t0, lam0, B, d, chord, w_ext = straight_tensions(robot, p, R, external, t_ref)
     offsets = jnp.asarray(robot.length_offsets)
     if cable_model == "straight":
         EA = robot.cable.EA
         lengths = EA * chord / (EA + t0) - offsets
         W, _ = _wrench_and_forces(robot, p, R, lengths, cable_model)
-        norm = jnp.linalg.norm((W + external) * _wrench_scale(robot))
+        norm = jnp.linalg.norm((W + external) * wrench_scale(robot))
         solved = jnp.all(jnp.isfinite(t0)) & (jnp.min(t0) > 0)
         tensions, steps = t0, jnp.zeros((), jnp.int32)
     else:

@@ -28,7 +28,7 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from .._cable import FIELDS, Cable
-from .._solve import _is_concrete
+from .._inputs import is_concrete
 from .._spatial import cable_forces_3d
 
 _MAX_ITER = 30
@@ -82,11 +82,11 @@ class PulleyGeometry:
 
 def check_pulleys(caller: str, pulleys: Pulleys, up) -> None:
     """``ValueError`` for radii that are not > 0 or swivel axes that are not vertical."""
-    if _is_concrete(pulleys.radius):
+    if is_concrete(pulleys.radius):
         r = np.asarray(pulleys.radius, float)
         if not np.all(np.isfinite(r) & (r > 0)):
             raise ValueError(f"{caller}: pulleys.radius must be finite and > 0, got {r}")
-    if _is_concrete(pulleys.axis) and _is_concrete(up):
+    if is_concrete(pulleys.axis) and is_concrete(up):
         k = np.asarray(pulleys.axis, float).reshape(-1, 3)
         u = np.asarray(up, float)
         if not np.allclose(np.abs(k @ u), 1.0, atol=1e-9) or not np.allclose(

@@ -227,7 +227,7 @@ def _wrench_and_forces(robot, p, R, lengths, cable_model):
     return jnp.concatenate([force, moment]), f
 
 
-def _wrench_at(robot, p, R, lengths, cable_model):
+def wrench_at(robot, p, R, lengths, cable_model):
     """Wrench for a platform position ``p`` and rotation matrix ``R`` (see ``wrench``)."""
     return _wrench_and_forces(robot, p, R, lengths, cable_model)[0]
 
@@ -275,7 +275,7 @@ def wrench(
     check_cable_model(cable_model)
     pose = check_pose("wrench", pose)
     check_per_cable("wrench", robot, "lengths", lengths)
-    return _wrench_at(robot, pose[:3], rotation_matrix(pose[3:]), lengths, cable_model)
+    return wrench_at(robot, pose[:3], rotation_matrix(pose[3:]), lengths, cable_model)
 
 
 def cable_tensions(

@@ -18,7 +18,7 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from .._solution import Status
-from ._inverse import _check_limits, _straight, inverse_kinetostatics
+from ._inverse import check_limits, inverse_kinetostatics, straight_tensions
 from ._robot import CableRobot, rotation_matrix
 
 
@@ -55,7 +55,7 @@ def _one_pose(robot, pose, wrenches, t_min, t_max, t_ref, max_steps):
             robot, pose, t_min, t_max, external=w, reference=t_ref, max_steps=max_steps
         )
         p, R = pose[:3], rotation_matrix(pose[3:])
-        t_s = _straight(robot, p, R, w, t_ref)[0]
+        t_s = straight_tensions(robot, p, R, w, t_ref)[0]
         m_s = jnp.min(jnp.minimum(t_s - t_min, t_max - t_s))
         m_s = jnp.where(jnp.isfinite(m_s), m_s, -jnp.inf)
         return sol.margin, sol.status, m_s, jnp.max(sol.tensions)
@@ -134,7 +134,7 @@ def wrench_feasible_workspace(
     """
     if not (isinstance(chunk, int) and chunk >= 1):
         raise ValueError(f"wrench_feasible_workspace: chunk must be a positive int, got {chunk!r}")
-    _check_limits(robot, t_min, t_max)
+    check_limits(robot, t_min, t_max)
     poses = np.asarray(poses, dtype=np.result_type(float, np.asarray(robot.anchors).dtype))
     if poses.ndim != 2 or poses.shape[1] != 6:
         raise ValueError(
