@@ -23,6 +23,7 @@ from ._inputs import is_concrete as is_concrete
 from ._inputs import prepare_inputs as prepare_inputs
 from ._inputs import rule as rule
 from ._inputs import sanitize as sanitize
+from ._lanes import CHUNK
 from ._model import forces_from_psi
 from ._options import Options
 from ._options import check_tol as check_tol
@@ -238,7 +239,46 @@ def solve(
             x, z, L, cable, seabed, opts.method, opts.basis, opts.tol, opts.max_iter, opts.algorithm
         )
     check_cable("solve", cable)
-    return solve_inputs(CableInputs.prepare("solve", x, z, L, cable), opts)
+    return in_buckets(solve_inputs, CableInputs.prepare("solve", x, z, L, cable), opts)
+
+
+#: Sizes up to the in-graph chunk that eager calls are padded to (then multiples of it).
+BUCKETS = (16, 64, 256, 1024, CHUNK)
+
+
+def bucket_size(n: int) -> int:
+    """The padded size of an eager call on ``n`` cables: the first of ``BUCKETS`` that holds
+    them, else a multiple ``m CHUNK`` with ``m`` rounded up to ``2^j`` times 1, 5/4, 3/2 or
+    7/4 (at most a quarter of padding), so that a session compiles a handful of programs
+    instead of one per array length."""
+    for size in BUCKETS:
+        if n <= size:
+            return size
+    rows = -(-n // CHUNK)
+    step = max(1, 2 ** (rows.bit_length() - 3))  # eighths of the leading power of two
+    return -(-rows // step) * step * CHUNK
+
+
+def in_buckets(kernel, inputs: CableInputs, opts):
+    """``kernel(inputs, opts)`` for an eager call, its lanes padded to ``bucket_size`` by
+    repeating the last cable (the padding rule of the batch pipeline) and cut back.
+
+    Each cable's bits do not depend on the other lanes of the call (tests/test_lanes.py), so
+    the answer is the unpadded one. Traced calls (``jit``, ``vmap``, ``grad``) have static
+    shapes and call ``kernel`` as they are.
+    """
+    leaves = jax.tree.leaves(inputs)
+    if not all(is_concrete(leaf) for leaf in leaves):
+        return kernel(inputs, opts)
+    shape = inputs.x.shape
+    n = inputs.x.size
+    size = bucket_size(n)
+    if n == 0 or (size == n and len(shape) == 1):
+        return kernel(inputs, opts)
+    # On the host: padding and cutting in JAX would compile two programs per length.
+    padded = jax.tree.map(lambda a: np.pad(np.ravel(a), (0, size - n), mode="edge"), inputs)
+    out = kernel(padded, opts)
+    return jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[:n].reshape(shape)), out)
 
 
 @partial(jax.jit, static_argnums=(1,))

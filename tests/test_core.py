@@ -255,3 +255,48 @@ def test_chapter_algorithm_non_convergence_is_data():
     assert not bool(sol.converged)
     assert int(sol.status) == jaxcable.Status.NOT_CONVERGED
     assert int(sol.iterations) == 2
+
+
+def test_eager_calls_are_padded_to_a_few_sizes_with_unchanged_bits():
+    """Eager calls of different lengths share a compiled program (size buckets), and each
+    cable's answer is the bits of a jitted call on the unpadded array."""
+    from jaxcable import _solve
+
+    # The written rule: buckets up to the chunk, then multiples of it with <= 25 % padding.
+    assert [_solve.bucket_size(n) for n in (1, 16, 17, 64, 65, 2048)] == [
+        16,
+        16,
+        64,
+        64,
+        256,
+        2048,
+    ]
+    chunk = _solve.CHUNK
+    for n in (chunk + 1, 5 * chunk + 1, 40 * chunk + 7, 10**7):
+        size = _solve.bucket_size(n)
+        assert size % chunk == 0 and n <= size <= max(n * 1.25, n + chunk)
+    rng = np.random.default_rng(3)
+    x = rng.uniform(1.0, 9.0, 37)
+    z = rng.uniform(-6.0, 6.0, 37)
+    L = np.hypot(x, z) * rng.uniform(1.0001, 1.5, 37)
+    full = jax.jit(lambda x, z, L: jaxcable.solve(x, z, L, STEEL_CABLE))(x, z, L)
+    compiled = []
+
+    def listen(event, duration, **kwargs):
+        if event == "/jax/core/compile/backend_compile_duration" and duration > 0.2:
+            compiled.append(event)  # a solve (small programs such as a copy take ms)
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        parts = [jaxcable.solve(x[:n], z[:n], L[:n], STEEL_CABLE) for n in (3, 5, 9, 16)]
+        scalar = jaxcable.solve(float(x[7]), float(z[7]), float(L[7]), STEEL_CABLE)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    assert len(compiled) <= 1  # all in the bucket of 16
+    whole = jaxcable.solve(x, z, L, STEEL_CABLE)  # the bucket of 64
+    assert whole.Fx.shape == (37,) and scalar.Fx.shape == ()
+    for sol, index in [*((p, slice(0, len(p.Fx))) for p in parts), (whole, slice(None))]:
+        for name in ("Fx", "Fz", "psi", "chi", "iterations", "status"):
+            np.testing.assert_array_equal(getattr(sol, name), getattr(full, name)[index])
+    for name in ("Fx", "Fz", "psi", "chi"):
+        assert float(getattr(scalar, name)) == float(getattr(full, name)[7])
