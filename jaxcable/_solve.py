@@ -128,7 +128,9 @@ def solve(
     broadcast against each other (scalars or arrays of any shape, including ``Cable``
     fields); one compiled call solves the whole array, arrays of more than 2048 cables
     in chunks of 2048 (inside a ``lax.map``, so memory stays bounded and each chunk
-    iterates only its own slow cables). Works under ``jit`` and ``vmap``, and is
+    iterates only its own slow cables). Eager calls are padded to one of a few sizes
+    (``bucket_size``), so arrays of many lengths share a compiled program; the padding
+    changes no bit of the answer. Works under ``jit`` and ``vmap``, and is
     differentiable in ``x, z, L`` and every ``Cable`` field through one
     implicit-function ``custom_jvp`` on the root of (15.8).
 

@@ -156,6 +156,7 @@ _TWO_DEVICES = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_sharded_over_two_devices_equals_one_device():
     env = dict(os.environ)
     env["XLA_FLAGS"] = (

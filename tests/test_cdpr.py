@@ -129,6 +129,7 @@ def test_lengths_for_tensions_round_trip(model):
     np.testing.assert_allclose(back, T, rtol=1e-8)
 
 
+@pytest.mark.slow
 def test_reduced_calibration_recovers_parameters():
     # Noise-free equilibria of a perturbed building robot at 12 poses, with tension
     # sensors; the nominal robot is the initial guess. Tolerances: anchors 1 mm,
@@ -173,6 +174,7 @@ def test_bad_options_raise():
         cdpr.calibrate(robot, target[None], jnp.ones((1, 8)), params=("mass",))
 
 
+@pytest.mark.slow
 def test_tension_correction_predicts_equilibrium_tensions():
     """T + S W at a pose off equilibrium recovers the equilibrium tensions to second order
     in the offset (pose_linearisation, used by weighting="pose")."""
@@ -195,6 +197,7 @@ def test_tension_correction_predicts_equilibrium_tensions():
     assert remaining[1] < 0.03 * remaining[0]  # quadratic: a factor 100 for 10x smaller
 
 
+@pytest.mark.slow
 def test_calibration_prior():
     """A tight prior keeps the guess; a bad prior name or sigma raises."""
     nominal = cdpr.examples.building_robot()

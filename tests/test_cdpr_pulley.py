@@ -65,6 +65,7 @@ def test_weightless_cables_follow_straight_pulley_kinematics():
         np.testing.assert_allclose(f / np.linalg.norm(f), (C - B[i]) / lf, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_small_radius_gives_the_fixed_exit_point():
     A, B = _setup()
     L = np.linalg.norm(B - A, axis=1) * 1.0003

@@ -174,6 +174,7 @@ def test_round_trip_good_and_bad_rows(tmp_path, capsys):
     assert sum(r["note"] == 'a, "quoted" note' for r in table) == 1
 
 
+@pytest.mark.slow
 def test_chunk_size_changes_no_bit_of_the_output(tmp_path, capsys):
     """--chunk-size 64 and 1000 (full chunks, a padded last chunk, one padded chunk) give
     the bits of jit(jaxcable.solve) on all the rows at once, hard regimes included."""

@@ -66,6 +66,7 @@ def test_example_runs(script, tmp_path):
         assert _git_status() == before, "the example changed tracked or unignored files"
 
 
+@pytest.mark.slow
 def test_example_out_folder(tmp_path):
     """``--out DIR`` puts the figure and its numbers there."""
     out = tmp_path / "figures"

@@ -122,6 +122,7 @@ def test_frexp_and_rough_log_on_positive_normal_numbers(dtype):
     assert np.max(np.abs(rough - exact) / np.maximum(np.abs(exact), 1.0)) <= bound
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_fast_path_agrees_with_the_plain_path_to_a_few_ulp(dtype):
     """``fast=True`` (the CPU tricks) against ``fast=False`` (plain jax.numpy) over the

@@ -216,6 +216,7 @@ def _x64_off(script, *args):
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_float32_near_vertical_taut_cables_converge_accurately():
     """x64 off: the cables above converge, with (Fx, Fz) within 2e-5 of a 40-digit mpmath
     solve of eq. (15.1) for the same float32 inputs; a soft cable whose float32 solve

@@ -29,6 +29,7 @@ def _taut_branch_sets(n, seed):
     return {f: v[keep] for f, v in s.items()}
 
 
+@pytest.mark.slow
 def test_round_trip_across_regimes():
     s = _taut_branch_sets(60, seed=2)
     assert s["x"].shape[0] > 100
@@ -48,6 +49,7 @@ def test_round_trip_across_regimes():
     EA=st.floats(1e3, 1e7),
     mu=st.floats(1e-3, 3.0),
 )
+@pytest.mark.slow
 def test_round_trip_property(x, angle, stretch, EA, mu):
     """L -> solve -> T -> length_for_tension -> L on the taut branch; above it, the length
     found gives the same T and lies on the taut branch."""
@@ -67,6 +69,7 @@ def test_round_trip_property(x, angle, stretch, EA, mu):
         np.testing.assert_allclose(float(info.T), T, rtol=1e-10)
 
 
+@pytest.mark.slow
 def test_steep_taut_cables_round_trip():
     """Stiff, nearly straight cables, where T(L) is steep (|dlnT/dlnL| up to ~1e5): the
     rounding of L alone moves T by more than sqrt(eps) T, which once made the loop report
@@ -93,6 +96,7 @@ def test_steep_taut_cables_round_trip():
     np.testing.assert_allclose(float(eager), float(info.L[0]), rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_min_tension_analytic_and_dense_sampling():
     # Nearly inextensible cable, ends at one height: c tanh c = 1 (see the docstring).
     c = brentq(lambda c: c * np.tanh(c) - 1.0, 0.5, 2.0)
@@ -115,6 +119,7 @@ def test_min_tension_analytic_and_dense_sampling():
         assert T_min[i] >= T_grid.min() * (1 - 1e-6)
 
 
+@pytest.mark.slow
 def test_out_of_range_tension():
     with pytest.raises(ValueError, match="T must exceed the minimum end tension T_min = 1.2"):
         jaxcable.length_for_tension(3.0, -2.0, 0.5, STEEL)
@@ -130,6 +135,7 @@ def test_out_of_range_tension():
     np.testing.assert_allclose(T, 50.0, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_derivatives_match_finite_differences():
     """grad of L in (x, z, T, mu, E) against central differences of the eager function."""
     args = np.array([3.0, -2.0, 40.0, 0.079, 1e6])
@@ -155,6 +161,7 @@ def test_derivatives_match_finite_differences():
     np.testing.assert_allclose(np.asarray(hess_row), fd, rtol=1e-5, atol=1e-14)
 
 
+@pytest.mark.slow
 def test_float32_round_trip_and_vmap():
     x = jnp.asarray([3.0, 5.0, 1.0], jnp.float32)
     z = jnp.asarray([-2.0, 1.0, -0.5], jnp.float32)
@@ -169,6 +176,7 @@ def test_float32_round_trip_and_vmap():
 README_STEEL = Cable(mu=0.079, E=100e9, A=1.2566e-5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("T", [1e14, 1e16, 1e300])
 def test_huge_tension_is_found_or_not_converged_never_blamed_on_T_min(T):
     """Old code: T >= 1e14 N raised "T must exceed T_min = 2.29 N" (INVALID_INPUT under
@@ -187,6 +195,7 @@ def test_huge_tension_is_found_or_not_converged_never_blamed_on_T_min(T):
             assert np.isnan(float(info.L)) and np.isnan(float(info.T))
 
 
+@pytest.mark.slow
 def test_slack_branch_gives_back_the_readme_cable():
     """The README's cable (x=5, z=-2, L=8): the taut branch answers 5.994 m for its
     tension, the slack branch 8 m; both solve forward to the wanted T."""
@@ -199,6 +208,7 @@ def test_slack_branch_gives_back_the_readme_cable():
     assert float(taut) < float(L_star) < float(slack)
 
 
+@pytest.mark.slow
 def test_slack_branch_round_trips_across_regimes():
     """Slack lengths over a few regimes: forward solve gives the wanted T, L >= L*, and
     brentq on T(L) - T over [L*, 2 L] (an independent root finder) finds the same L."""
@@ -228,6 +238,7 @@ def test_slack_branch_round_trips_across_regimes():
         np.testing.assert_allclose(float(info.L[j]), root, rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_slack_branch_out_of_range_and_bad_branch():
     with pytest.raises(ValueError, match="T must exceed the minimum end tension"):
         jaxcable.length_for_tension(5.0, -2.0, 1.0, README_STEEL, branch="slack")
@@ -241,6 +252,7 @@ def test_slack_branch_out_of_range_and_bad_branch():
         jaxcable.length_for_tension(5.0, -2.0, 3.0, README_STEEL, branch="long")
 
 
+@pytest.mark.slow
 def test_min_tension_reports_a_status():
     """min_tension(return_info=True): NaN lanes say why (old code: bare NaN)."""
     f = jax.jit(lambda x: jaxcable.min_tension(x, -2.0, README_STEEL, return_info=True))

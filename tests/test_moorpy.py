@@ -20,6 +20,7 @@ CASES = json.loads((Path(__file__).parent / "data" / "moorpy_catenary_cases.json
 APPROXIMATE = {7}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("index", [i for i in range(10) if i not in APPROXIMATE])
 def test_published_moorpy_values(index):
     ins, want = CASES["cases"][index]

@@ -140,6 +140,7 @@ def test_initial_guess_is_the_chapter_formula(basis):
 # --- the fit ---------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_fit_reproduces_chapter_constants_at_reduced_cost():
     """Short L-BFGS fits from a neutral start, coarse rule: the chapter's 3-decimal values."""
     power = fit_guess_constants.fit("power", nodes=24, steps=0, lbfgs_steps=40, check=False,
@@ -157,6 +158,7 @@ def test_fit_reproduces_chapter_constants_at_reduced_cost():
         assert _J_scipy(fitted, res.basis) <= _J_scipy(CHAPTER[res.basis], res.basis) * (1 + 1e-9)
 
 
+@pytest.mark.slow
 def test_script_writes_json_and_png(tmp_path, capsys):
     out, png = tmp_path / "fit.json", tmp_path / "loss.png"
     rc = fit_guess_constants.main(
@@ -230,6 +232,7 @@ def test_compare_bases_markdown_table():
     assert table[3].endswith("| acosh | 1.500 | 1 | 4 | 0 | 0 |")
 
 
+@pytest.mark.slow
 def test_paper_command_explains_itself():
     """`jaxcable paper` says what it does before the (long) run starts, and explains the
     words of its table: "the chapter", "Sect. 15.6", "robust"."""

@@ -301,6 +301,7 @@ def _sag_low(p):
     return st_.sag, st_.lowest_z
 
 
+@pytest.mark.slow
 def test_gradients_of_sag_and_lowest_point_against_finite_differences():
     p = {k: np.array(v) for k, v in GRAD_CASES.items()}
     grads = jax.jit(
@@ -333,6 +334,7 @@ def test_gradients_of_sag_and_lowest_point_against_finite_differences():
             assert np.all(np.abs(ad - fdiff) <= tol), (name, k, ad, fdiff)
 
 
+@pytest.mark.slow
 def test_jit_vmap_options_and_invalid_lanes(sampled):
     geo, cable, jitted = sampled
     m = 8  # a few cables of the chapter's set
@@ -353,6 +355,7 @@ def test_jit_vmap_options_and_invalid_lanes(sampled):
         cable_state(-1.0, 0.0, 1.0, STEEL)
 
 
+@pytest.mark.slow
 def test_float32_inputs(sampled):
     geo, cable, st64 = sampled
     keep = geo["x"] / geo["L"] > 1e-3  # stay clear of float32's limits for near-vertical cables

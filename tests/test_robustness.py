@@ -23,6 +23,7 @@ SETS = jaxcable.testsets.all_sets(2_000, seed=5)
 SOLVE = jax.jit(jaxcable.solve, static_argnames=("method",))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["secant", "newton"])
 @pytest.mark.parametrize("name", list(SETS))
 def test_every_regime_converges_with_bounded_worst_case(name, method):
@@ -69,6 +70,7 @@ def cables(draw):
     return x, z, L, w, w * L / (2 * eps)
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(cables())
 def test_property_converges_round_trips_and_gradients_are_finite(case):
@@ -101,6 +103,7 @@ def test_property_residual_is_strictly_increasing(case, psis):
     assert float(g_lo) < float(g_hi)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["secant", "newton"])
 def test_whole_domain_sweep_round_trips(method):
     """60,000 random cables over the whole domain (as benchmarks/domain.py), plus cases
@@ -197,6 +200,7 @@ def test_eager_invalid_input_raises_naming_the_argument(name, bad):
         )
 
 
+@pytest.mark.slow
 def test_invalid_lanes_under_jit_are_data_and_leave_others_bit_identical():
     x = np.array([5.0, 0.0, 5.0, -1.0, 5.0, 5.0])
     z = np.array([-2.0, -2.0, np.nan, -2.0, -2.0, -2.0])
@@ -219,6 +223,7 @@ def test_invalid_lanes_under_jit_are_data_and_leave_others_bit_identical():
     assert bool(jnp.all(jnp.isfinite(g))) and np.all(np.asarray(g)[~good] == 0)
 
 
+@pytest.mark.slow
 def test_float32_with_x64_disabled_has_no_nan_anywhere():
     """A fresh process with x64 off: every regime converges, finite, float32 accuracy."""
     script = textwrap.dedent(
@@ -285,6 +290,7 @@ def test_hand_written_residual_derivatives_match_autodiff(dtype):
         assert np.percentile(rel, 99) < (1e-9 if tight else 1e-2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("method", "max_iter"), [("secant", 1), ("secant", 25), ("newton", 2)])
 def test_regrouped_iteration_matches_iteration_in_place(method, max_iter):
     """Pending lanes of an array are gathered into groups for the while_loop; a vmap over
@@ -316,6 +322,7 @@ def test_regrouped_iteration_matches_iteration_in_place(method, max_iter):
         assert not bool(np.all(np.asarray(grouped.converged)))
 
 
+@pytest.mark.slow
 def test_narrowed_guess_is_as_good_as_the_float64_guess():
     """float64 input takes its guess in float32 inside a box (jaxcable._guess.NARROW_*),
     the float64 guess outside it. Over the robustness domain the float32 guess is about as

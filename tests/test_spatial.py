@@ -46,6 +46,7 @@ def mixed_set(n, seed):
     return {f: cat(f) for f in ("x", "z", "L", "mu", "E", "A", "g")}
 
 
+@pytest.mark.slow
 def test_agrees_with_rotated_planar_solve():
     rng = np.random.default_rng(1)
     s = mixed_set(40, seed=3)
@@ -86,6 +87,7 @@ def c_w(cable):
     return np.asarray(cable.mu) * np.asarray(cable.g)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("slack", [True, False])
 def test_vertical_limit(slack):
     """B directly above or below P (offsets 0 .. 1e-9 m): finite, continuous, and equal to the
@@ -130,6 +132,7 @@ def test_vertical_limit(slack):
     assert np.all(np.isfinite(grad))
 
 
+@pytest.mark.slow
 def test_vertical_limit_float32():
     P = jnp.zeros((3, 3), jnp.float32)
     B = jnp.array([[0.0, 0.0, -2.0], [1e-9, 0.0, -2.0], [0.0, 0.0, 3.0]], jnp.float32)
@@ -144,6 +147,7 @@ def test_vertical_limit_float32():
     np.testing.assert_allclose(np.asarray(sol.Fz), np.asarray(ref.Fz), rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_gradient_matches_finite_differences():
     """Reverse-mode gradient of a scalar of both forces vs central differences in B, P, L."""
     rng = np.random.default_rng(11)
@@ -175,6 +179,7 @@ def test_gradient_matches_finite_differences():
             np.testing.assert_allclose(np.atleast_1d(grads[k])[i], fd, rtol=1e-6, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_stiffness_finite_differences_and_symmetry():
     sets = testsets.all_sets(30, seed=5)
     s = {
@@ -217,6 +222,7 @@ def test_stiffness_matches_moorpy():
         np.testing.assert_allclose(K_i, info["stiffnessB"], rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_stiffness_3d_finite_differences_and_planar_form():
     rng = np.random.default_rng(13)
     n = 6
@@ -257,6 +263,7 @@ def test_stiffness_3d_finite_differences_and_planar_form():
     np.testing.assert_allclose(J, -K3, rtol=0, atol=1e-10 * scale.max())
 
 
+@pytest.mark.slow
 def test_broadcasting_vmap_and_batch_agree():
     rng = np.random.default_rng(17)
     P = rng.uniform(-1, 1, (4, 3))
@@ -272,6 +279,7 @@ def test_broadcasting_vmap_and_batch_agree():
     assert f_P.shape == (4, 3)
 
 
+@pytest.mark.slow
 def test_invalid_input():
     with pytest.raises(ValueError, match="B\\[1\\]"):
         jaxcable.cable_forces_3d(np.zeros(3), np.array([1.0, np.nan, 0.0]), 2.0, STEEL)
