@@ -1,4 +1,4 @@
-"""``jaxcable solve`` and its files under bad input (issue 17): nothing lost, nothing silently
+"""``jaxcable solve`` and its files under bad input: nothing lost, nothing silently
 wrong. Same-file guard through standard input/output, quoted line breaks, atomic outputs,
 unclosed quotes, one-line errors instead of tracebacks, the SIGPIPE convention, Parquet
 types of empty tables, JSON without NaN, float32 without warnings, --sanitize-formulas.

@@ -1,5 +1,5 @@
 """``jaxcable solve`` killed mid-run (SIGINT, SIGTERM) leaves the old output or none, and a
-reader that stops early (``| head -1``) gives exit 141 (issue 17, items 3 and 10).
+reader that stops early (``| head -1``) gives exit 141.
 
 Each test starts the command in a subprocess on a generated table big enough to still be
 running when the signal comes; the compilation is shared through JAX's persistent cache."""

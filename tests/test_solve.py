@@ -1,4 +1,4 @@
-"""The core contract (issue 2): accuracy, derivatives, transforms, dtypes, options."""
+"""`solve`: accuracy against mpmath, derivatives, transforms, dtypes, options, size buckets."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Robustness (issue 3): every regime converges, bounded worst case, accuracy, bad input."""
+"""The psi problem (`_psi`, `_guess`, `_engine`): every regime converges, bounded worst
+case, accuracy, bad input."""
 
 from __future__ import annotations
 
