@@ -284,6 +284,14 @@ def _check_seabed(caller: str, seabed) -> None:
         )
 
 
+def _fluid(cable):
+    """The fluid fields of ``cable`` as inputs: a dry cable displaces nothing."""
+    rho = 0.0 if cable.rho_fluid is None else cable.rho_fluid
+    return dict(
+        rho_fluid=rho, A_displaced=cable.A if cable.A_displaced is None else cable.A_displaced
+    )
+
+
 def _prepare(caller, x, z, L, cable, seabed, seabed_given=True):
     """Inputs broadcast to one shape and dtype, the eager domain checks, and the mask of
     valid lanes (traced inputs): the solve's rule, plus ``friction >= 0``, ``depth >= 0``,
@@ -303,8 +311,7 @@ def _prepare(caller, x, z, L, cable, seabed, seabed_given=True):
         E=cable.E,
         A=cable.A,
         g=cable.g,
-        rho_fluid=0.0 if cable.rho_fluid is None else cable.rho_fluid,
-        A_displaced=cable.A if cable.A_displaced is None else cable.A_displaced,
+        **_fluid(cable),
         friction=seabed.friction,
         depth=seabed.depth,
     )
@@ -552,7 +559,6 @@ def _profile_inputs(caller, Fx, Fz, L, cable, s, seabed):
     present = seabed is not None
     seabed = Seabed() if seabed is None else seabed
     _check_seabed(caller, seabed)
-    area = cable.A if cable.A_displaced is None else cable.A_displaced
     a, valid = prepare_inputs(
         caller,
         Fx=Fx,
@@ -562,8 +568,7 @@ def _profile_inputs(caller, Fx, Fz, L, cable, s, seabed):
         E=cable.E,
         A=cable.A,
         g=cable.g,
-        rho_fluid=0.0 if cable.rho_fluid is None else cable.rho_fluid,
-        A_displaced=area,
+        **_fluid(cable),
         friction=seabed.friction,
         depth=seabed.depth,
         s=s,
