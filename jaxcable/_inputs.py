@@ -205,3 +205,212 @@ class CableInputs:
     def rm1(self) -> jax.Array:
         """``r^2 - 1 = (x^2 + z^2 - L^2) / L^2``, accurate (``chord_excess``)."""
         return chord_excess(self.x, self.z, self.L)
+
+
+def require(caller: str, name: str, ok: jax.Array, text: str, *shown: tuple[str, jax.Array]):
+    """A caller's extra rule on top of the domain rule (e.g. ``Fx > 0`` for ``profile``):
+    ``ok`` is the mask of the lanes that obey it. Eager masks with a broken lane raise
+    ``ValueError`` ``"{caller}: {name} {text}; got ..."``, showing the first broken lane's
+    values of ``shown`` (``(label, array)`` pairs; an empty label shows the bare value);
+    traced masks are returned for the caller's validity mask."""
+    if is_concrete(ok):
+        bad = ~np.asarray(ok)
+        if bad.any():
+            got = " with ".join(
+                f"{label} = {np.asarray(a)[bad].ravel()[0]!r}"
+                if label
+                else repr(np.asarray(a)[bad].ravel()[0])
+                for label, a in shown
+            )
+            raise ValueError(f"{caller}: {name} {text}" + (f"; got {got}" if got else ""))
+    return ok
+
+
+def _material(a: dict[str, jax.Array]) -> Cable:
+    return Cable(mu=a["mu"], E=a["E"], A=a["A"], g=a["g"])
+
+
+def _fields(cable: Cable) -> dict[str, ArrayLike]:
+    return dict(mu=cable.mu, E=cable.E, A=cable.A, g=cable.g)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class EndInputs:
+    """An end position and the material, without a length (a pytree): the inputs of
+    ``min_tension`` and, with the wanted end tension ``T``, of ``length_for_tension``.
+
+    Attributes:
+        x, z: end position, m (``z`` up).
+        cable: the material, its fields broadcast like ``x``.
+        valid: lanes that obey the domain rule (and ``T > 0``).
+        T: wanted tension magnitude at the ``(x, z)`` end, N, or None.
+    """
+
+    x: jax.Array
+    z: jax.Array
+    cable: Cable
+    valid: jax.Array
+    T: jax.Array | None = None
+
+    @classmethod
+    def prepare(cls, caller: str, x: ArrayLike, z: ArrayLike, cable: Cable, T=None):
+        """``prepare_inputs`` of the end, the material and ``T`` (which must be > 0)."""
+        wanted = {} if T is None else dict(T=T)
+        a, valid = prepare_inputs(caller, x=x, z=z, **wanted, **_fields(cable))
+        if T is not None:
+            valid &= require(caller, "T", a["T"] > 0, "must be > 0", ("", a["T"]))
+        return cls(a["x"], a["z"], _material(a), valid, a.get("T"))
+
+    def sanitized(self) -> EndInputs:
+        """Invalid lanes replaced by a harmless valid cable (``sanitize``)."""
+        wanted = {} if self.T is None else dict(T=self.T)
+        a = sanitize(dict(x=self.x, z=self.z, **wanted, **_fields(self.cable)), self.valid)
+        return EndInputs(a["x"], a["z"], _material(a), self.valid, a.get("T"))
+
+    def lane(self, index: tuple[int, ...]) -> EndInputs:
+        """The inputs of one lane (eager inputs)."""
+        return jax.tree.map(lambda a: a[index], self)
+
+    @property
+    def w(self) -> jax.Array:
+        """Weight per unit unstrained length, N/m."""
+        return self.cable.mu * self.cable.g
+
+    @property
+    def EA(self) -> jax.Array:
+        """Axial stiffness, N."""
+        return self.cable.E * self.cable.A
+
+    @property
+    def chord(self) -> jax.Array:
+        """Distance between the ends, m."""
+        return jnp.hypot(self.x, self.z)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class TensionInputs:
+    """A cable given by its end tension, and arc lengths along it (a pytree): the inputs of
+    ``profile`` and ``tension_along``.
+
+    Attributes:
+        Fx, Fz: tension at the ``(x, z)`` end, N; L: unstrained length, m.
+        cable: the material; s: unstrained arc length from the O end, m.
+        valid: lanes that obey the domain rule, ``Fx > 0`` (15.2) and ``0 <= s <= L``.
+    """
+
+    Fx: jax.Array
+    Fz: jax.Array
+    L: jax.Array
+    cable: Cable
+    s: jax.Array
+    valid: jax.Array
+
+    @classmethod
+    def prepare(cls, caller: str, Fx, Fz, L, cable: Cable, s):
+        """``prepare_inputs`` of the tension, length, material and ``s``, with the rules
+        ``Fx > 0`` and ``s`` in ``[0, L]``."""
+        a, valid = prepare_inputs(caller, Fx=Fx, Fz=Fz, L=L, **_fields(cable), s=s)
+        valid &= require(caller, "Fx", a["Fx"] > 0, "must be > 0 (15.2)", ("", a["Fx"]))
+        inside = (a["s"] >= 0) & (a["s"] <= a["L"])
+        valid &= require(caller, "s", inside, "must lie in [0, L]", ("s", a["s"]), ("L", a["L"]))
+        return cls(a["Fx"], a["Fz"], a["L"], _material(a), a["s"], valid)
+
+    def sanitized(self) -> TensionInputs:
+        """Invalid lanes replaced by stand-ins ``Fx = Fz = L = s = 1`` (a valid cable)."""
+        fields = dict(Fx=self.Fx, Fz=self.Fz, L=self.L, **_fields(self.cable), s=self.s)
+        a = sanitize(fields, self.valid)
+        return TensionInputs(a["Fx"], a["Fz"], a["L"], _material(a), a["s"], self.valid)
+
+    @property
+    def w(self) -> jax.Array:
+        """Weight per unit unstrained length, N/m."""
+        return self.cable.mu * self.cable.g
+
+    @property
+    def EA(self) -> jax.Array:
+        """Axial stiffness, N."""
+        return self.cable.E * self.cable.A
+
+
+def _components(caller: str, name: str, value) -> dict[str, ArrayLike]:
+    """A ``(..., 3)`` point as named components for ``prepare_inputs``; Python sequences
+    stay Python scalars so they do not fix the dtype (weak typing)."""
+    if isinstance(value, (tuple, list)):
+        parts = list(value)
+        if len(parts) != 3:
+            raise ValueError(f"{caller}: {name} must have 3 components, got {len(parts)}")
+        return {f"{name}[{i}]": parts[i] for i in range(3)}
+    if not isinstance(value, np.ndarray):
+        value = jnp.asarray(value)
+    if value.shape[-1:] != (3,):
+        raise ValueError(
+            f"{caller}: {name} must have a last axis of length 3, got shape {value.shape}"
+        )
+    return {f"{name}[{i}]": value[..., i] for i in range(3)}
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class SpatialInputs:
+    """A cable between an exit point P and an attachment point B in 3-D (a pytree), the
+    inputs of ``cable_forces_3d`` and ``stiffness_3d``, with the plane of the cable
+    (section 8 of docs/theory.md) as properties.
+
+    Attributes:
+        P, B: the points, m, shape ``(..., 3)``; L: unstrained length, m, shape ``(...)``.
+        cable: the material, its fields broadcast like ``L``.
+        up: unit vector against gravity, ``(..., 3)``.
+        valid: lanes that obey the domain rule and have a non-zero ``up``.
+    """
+
+    P: jax.Array
+    B: jax.Array
+    L: jax.Array
+    cable: Cable
+    up: jax.Array
+    valid: jax.Array
+
+    @classmethod
+    def prepare(cls, caller: str, P, B, L, cable: Cable, up) -> SpatialInputs:
+        """Broadcast P, B, up ``(..., 3)``, L and the material to one leading shape and
+        dtype with ``prepare_inputs``; ``up`` must be non-zero, and is normalised. Invalid
+        lanes are sanitised (harmless values; ``up`` then ``(1, 1, 1) / sqrt(3)``)."""
+        named: dict[str, ArrayLike] = {}
+        for name, value in (("P", P), ("B", B), ("up", up)):
+            named.update(_components(caller, name, value))
+        a, valid = prepare_inputs(caller, **named, L=L, **_fields(cable))
+        up_norm = jnp.linalg.norm(cls._point(a, "up"), axis=-1)
+        valid &= require(caller, "up", up_norm > 0, "must be a non-zero vector")
+        a = sanitize(a, valid)
+        u = cls._point(a, "up")
+        u = u / jnp.linalg.norm(u, axis=-1, keepdims=True)
+        fluid = {k: getattr(cable, k) for k in ("rho_fluid", "A_displaced")}
+        material = dataclasses.replace(_material(a), **fluid)
+        return cls(cls._point(a, "P"), cls._point(a, "B"), a["L"], material, u, valid)
+
+    @staticmethod
+    def _point(a: dict[str, jax.Array], name: str) -> jax.Array:
+        return jnp.stack([a[f"{name}[{i}]"] for i in range(3)], axis=-1)
+
+    @property
+    def d(self) -> jax.Array:
+        """``B - P``, m."""
+        return self.B - self.P
+
+    @property
+    def z(self) -> jax.Array:
+        """Height of B above P, ``d . up``, m."""
+        return jnp.sum(self.d * self.up, axis=-1)
+
+    @property
+    def d_h(self) -> jax.Array:
+        """Horizontal part of ``d``, ``d - z up``, m."""
+        return self.d - self.z[..., None] * self.up
+
+    @property
+    def x2(self) -> jax.Array:
+        """Squared horizontal distance ``|d_h|^2``, m^2."""
+        d_h = self.d_h
+        return jnp.sum(d_h * d_h, axis=-1)

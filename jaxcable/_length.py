@@ -29,22 +29,13 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike
 
-from ._cable import FIELDS, Cable
+from ._cable import Cable
 from ._engine import NESTED, STATIONARY, Evaluation, bracketed_root, default_tol
 from ._implicit import implicit_root
+from ._inputs import EndInputs, is_concrete
 from ._options import Options, check_max_iter
 from ._solution import Status
-from ._solve import (
-    check_cable,
-    check_tol,
-    friendly_arguments,
-    is_concrete,
-    prepare_inputs,
-    sanitize,
-    solve,
-)
-
-_THETA = ("x", "z", *FIELDS)
+from ._solve import check_cable, check_tol, friendly_arguments, solve
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,11 +80,11 @@ class LengthSolution:
         return self.status == Status.OK
 
 
-def _tension_fn(theta: dict[str, jax.Array], opts: LengthOptions) -> Callable:
-    material = Cable(**{k: theta[k] for k in FIELDS})
+def _tension_fn(end: EndInputs, opts: LengthOptions) -> Callable:
+    """``T(L)``, the tension magnitude at the ``(x, z)`` end (a solve of (15.8))."""
 
     def tension(L):
-        return solve(theta["x"], theta["z"], L, material, options=opts.solve).T
+        return solve(end.x, end.z, L, end.cable, options=opts.solve).T
 
     return tension
 
@@ -111,38 +102,36 @@ def _derivs(tension, L, order: int):
     return T, T_L, T_LL
 
 
-def _length_loop(theta, T_want, opts: LengthOptions):
+def _length_loop(end: EndInputs, opts: LengthOptions):
     if opts.branch == "slack":
-        return _slack_loop(theta, T_want, opts)
-    tension = _tension_fn(theta, opts)
+        return _slack_loop(end, opts)
+    tension = _tension_fn(end, opts)
+    T_want = end.T
     dtype = T_want.dtype
     tol = opts.tol if opts.tol is not None else default_tol(dtype)
-    w = theta["mu"] * theta["g"]
-    EA = theta["E"] * theta["A"]
-    chord = jnp.hypot(theta["x"], theta["z"])
+    w, EA, chord = end.w, end.EA, end.chord
     # Shallow elastic catenary: the stretched length L0 (1 + T_mean / EA), with the mean
     # tension about T - w z / 2 (tension grows by w per metre of height), exceeds the chord
     # by the parabolic sag excess w^2 x^2 chord / (24 T^2).
-    T_mean = jnp.maximum(T_want - 0.5 * w * theta["z"], 0.5 * T_want)
-    sag = (w * theta["x"] / T_want) ** 2 / 24.0
+    T_mean = jnp.maximum(T_want - 0.5 * w * end.z, 0.5 * T_want)
+    sag = (w * end.x / T_want) ** 2 / 24.0
     s0 = (EA + T_mean) / (chord * EA * (1.0 + sag))
 
     ulp = float(np.finfo(dtype).eps)
 
-    def evaluate(s, params, order):
-        theta, T_want = params
+    def evaluate(s, end, order):
         L = 1.0 / s
-        T, T_L = _derivs(_tension_fn(theta, opts), L, 1)
-        g = T - T_want
+        T, T_L = _derivs(_tension_fn(end, opts), L, 1)
+        g = T - end.T
         # T is known to ~ulp (T + L |dT/dL|): a steep taut cable amplifies the rounding of L.
-        noise = ulp * (T_want + L * jnp.abs(T_L))
+        noise = ulp * (end.T + L * jnp.abs(T_L))
         # Above the root: too short (T too high) and on the taut branch (T falls with L).
         return Evaluation(g, -L * L * T_L, (g > 0) & (T_L < 0), jnp.abs(g) <= 8.0 * noise)
 
     s, iterations, done = bracketed_root(
         evaluate,
         s0,
-        (theta, T_want),
+        end,
         tol=tol,
         max_iter=opts.max_iter,
         policy=NESTED,
@@ -162,22 +151,22 @@ def _length_loop(theta, T_want, opts: LengthOptions):
     return L, iterations, status.astype(jnp.int8)
 
 
-def _slack_loop(theta, T_want, opts: LengthOptions):
+def _slack_loop(end: EndInputs, opts: LengthOptions):
     """The slack branch ``L >= L*``, where T grows with L: bracketed Newton in L from
     ``L* max(T / T_min, 1.01)`` (T grows roughly in proportion to L there), with L* and
     T_min from ``_min_loop``."""
-    tension = _tension_fn(theta, opts)
+    tension = _tension_fn(end, opts)
+    T_want = end.T
     dtype = T_want.dtype
     tol = opts.tol if opts.tol is not None else default_tol(dtype)
-    L_star, _, min_status = _min_loop(theta, dataclasses.replace(opts, tol=None))
+    L_star, _, min_status = _min_loop(end, dataclasses.replace(opts, tol=None))
     T_min = tension(L_star)
     ulp = float(np.finfo(dtype).eps)
 
-    def evaluate(L, params, order):
-        theta, T_want = params
-        T, T_L = _derivs(_tension_fn(theta, opts), L, 1)
-        g = T - T_want
-        noise = ulp * (T_want + L * jnp.abs(T_L))
+    def evaluate(L, end, order):
+        T, T_L = _derivs(_tension_fn(end, opts), L, 1)
+        g = T - end.T
+        noise = ulp * (end.T + L * jnp.abs(T_L))
         # Above the root: too long (T too high) and on the slack branch (T grows with L).
         return Evaluation(g, T_L, (g > 0) & (T_L > 0), jnp.abs(g) <= 8.0 * noise)
 
@@ -185,7 +174,7 @@ def _slack_loop(theta, T_want, opts: LengthOptions):
     L, iterations, done = bracketed_root(
         evaluate,
         jnp.where(jnp.isfinite(L0), L0, 1.0),
-        (theta, T_want),
+        end,
         tol=tol,
         max_iter=opts.max_iter,
         policy=NESTED,
@@ -198,17 +187,17 @@ def _slack_loop(theta, T_want, opts: LengthOptions):
     return L, iterations, status.astype(jnp.int8)
 
 
-def _min_loop(theta, opts: LengthOptions):
+def _min_loop(end: EndInputs, opts: LengthOptions):
     # T is flat at its minimum: a relative error d in L* costs only ~d^2 in T_min, while
     # dT/dL there is known to a few ulp of T/L only, so aim for sqrt(eps) in L*.
-    tol = opts.tol if opts.tol is not None else float(np.sqrt(np.finfo(theta["x"].dtype).eps))
+    tol = opts.tol if opts.tol is not None else float(np.sqrt(np.finfo(end.x.dtype).eps))
     # L* of an inextensible cable with ends at one height (see min_tension); the loop
     # brackets from there.
-    s0 = 1.0 / (1.2577 * jnp.hypot(theta["x"], theta["z"]))
+    s0 = 1.0 / (1.2577 * end.chord)
 
-    def evaluate(s, theta, order):
+    def evaluate(s, end, order):
         L = 1.0 / s
-        _, T_L, T_LL = _derivs(_tension_fn(theta, opts), L, 2)
+        _, T_L, T_LL = _derivs(_tension_fn(end, opts), L, 2)
         L2 = L * L
         g = -L2 * T_L  # dT/ds, zero at the minimum, > 0 on the taut branch
         g_s = L2 * L * (2.0 * T_L + L * T_LL)
@@ -219,7 +208,7 @@ def _min_loop(theta, opts: LengthOptions):
     s, iterations, done = bracketed_root(
         evaluate,
         s0,
-        theta,
+        end,
         tol=tol,
         max_iter=opts.max_iter,
         policy=STATIONARY,
@@ -228,26 +217,26 @@ def _min_loop(theta, opts: LengthOptions):
     return 1.0 / s, iterations, status
 
 
-def _length_residual(L, theta, opts):
-    return _tension_fn(theta, opts)(L) - theta["T"]
+def _length_residual(L, end: EndInputs, opts):
+    return _tension_fn(end, opts)(L) - end.T
 
 
 # Compiled (opts static): the loop's closures are rebuilt on every call, so an eager
 # while_loop would be traced and compiled again each time.
 @partial(jax.jit, static_argnums=(1,))
 @implicit_root(_length_residual)
-def _length_root(theta, opts):
-    return _length_loop({k: theta[k] for k in _THETA}, theta["T"], opts)
+def _length_root(end: EndInputs, opts):
+    return _length_loop(end, opts)
 
 
-def _min_residual(L, theta, opts):
-    return _derivs(_tension_fn(theta, opts), L, 1)[1]
+def _min_residual(L, end: EndInputs, opts):
+    return _derivs(_tension_fn(end, opts), L, 1)[1]
 
 
 @partial(jax.jit, static_argnums=(1,))
 @implicit_root(_min_residual)
-def _min_root(theta, opts):
-    return _min_loop(theta, opts)
+def _min_root(end: EndInputs, opts):
+    return _min_loop(end, opts)
 
 
 def _options(tol, max_iter, solve_options, branch: str = "taut") -> LengthOptions:
@@ -324,13 +313,11 @@ def min_tension(
     """
     opts = _options(tol, max_iter, solve_options)
     check_cable("min_tension", cable)
-    arrays, valid = prepare_inputs(
-        "min_tension", x=x, z=z, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
-    )
-    theta = sanitize(arrays, valid)
-    L_star, iterations, status = _min_root(theta, opts)
+    inputs = EndInputs.prepare("min_tension", x, z, cable)
+    valid, end = inputs.valid, inputs.sanitized()
+    L_star, iterations, status = _min_root(end, opts)
     good = valid & (status == Status.OK)
-    T_min = _tension_fn(theta, opts)(jnp.where(good, L_star, 1.0))
+    T_min = _tension_fn(end, opts)(jnp.where(good, L_star, 1.0))
     T_min, L_star = jnp.where(good, T_min, jnp.nan), jnp.where(good, L_star, jnp.nan)
     if not return_info:
         return T_min, L_star
@@ -410,31 +397,21 @@ def length_for_tension(
     """
     opts = _options(tol, max_iter, solve_options, branch)
     check_cable("length_for_tension", cable)
-    arrays, valid = prepare_inputs(
-        "length_for_tension", x=x, z=z, T=T, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
-    )
-    if is_concrete(T) and not bool(np.all(np.asarray(T) > 0)):
-        raise ValueError(f"length_for_tension: T must be > 0, got {T!r}")
-    valid &= arrays["T"] > 0
-    theta = sanitize(arrays, valid)
-    L, iterations, status = _length_root(theta, opts)
+    inputs = EndInputs.prepare("length_for_tension", x, z, cable, T)
+    valid, end = inputs.valid, inputs.sanitized()
+    L, iterations, status = _length_root(end, opts)
     status = jnp.where(valid, status, Status.INVALID_INPUT).astype(jnp.int8)
     out_of_range = valid & (status == Status.OUT_OF_RANGE)
-    concrete = all(is_concrete(a) for a in arrays.values())
+    concrete = all(is_concrete(a) for a in jax.tree.leaves(inputs))
     if concrete and bool(jnp.any(out_of_range)):
         index = tuple(int(i) for i in np.argwhere(np.asarray(out_of_range))[0])
-        lane = {k: a[index] for k, a in theta.items()}
-        T_min, _ = min_tension(
-            lane["x"],
-            lane["z"],
-            Cable(**{k: lane[k] for k in FIELDS}),
-            options=opts.solve,
-        )
+        lane = end.lane(index)
+        T_min, _ = min_tension(lane.x, lane.z, lane.cable, options=opts.solve)
         where = f" at index {index}" if index else ""
         raise ValueError(
             f"length_for_tension: T must exceed the minimum end tension T_min = "
             f"{float(T_min):.6g} N for this geometry; got T = "
-            f"{float(lane['T']):.6g} N{where}"
+            f"{float(lane.T):.6g} N{where}"
         )
     ok = status == Status.OK
     L_out = jnp.where(ok, L, jnp.nan)
@@ -442,7 +419,7 @@ def length_for_tension(
         return L_out
     # The tension at the found length (a harmless stand-in length elsewhere, so that an
     # eager call never reaches solve's own input checks).
-    T_found = _tension_fn(theta, opts)(jnp.where(ok, L, 1.0))
+    T_found = _tension_fn(end, opts)(jnp.where(ok, L, 1.0))
     return LengthSolution(
         L=L_out,
         T=jnp.where(ok, T_found, jnp.nan),

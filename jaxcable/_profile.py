@@ -20,9 +20,11 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from ._cable import Cable, is_dry
+from ._inputs import CableInputs, TensionInputs
 from ._model import arc_position, asinh_diff, sinh_minus_x
-from ._solution import Solution
-from ._solve import check_cable, prepare_inputs, sanitize, solve
+from ._seabed import Seabed, SeabedSolution, line_points
+from ._solution import Solution, Status
+from ._solve import check_cable, solve
 
 # ---------------------------------------------------------------------------------------
 # Cancellation-free building blocks (shared by profile, strained length and cable_state).
@@ -72,30 +74,11 @@ def _tension_integral(Fx, Fz, L, w):
 # ---------------------------------------------------------------------------------------
 
 
-def _prepare(caller, Fx, Fz, L, cable, s):
-    """Broadcast and check ``(Fx, Fz, L, material, s)``; eager errors, traced NaN lanes."""
+def _prepare(caller: str, Fx, Fz, L, cable, s) -> TensionInputs:
+    """The checked inputs of ``profile`` and ``tension_along`` (eager errors, traced NaN
+    lanes)."""
     check_cable(caller, cable)
-    arrays, valid = prepare_inputs(
-        caller, Fx=Fx, Fz=Fz, L=L, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g, s=s
-    )
-    concrete = not any(isinstance(v, jax.core.Tracer) for v in (Fx, L, s))
-    if concrete:
-        Fx_h = np.asarray(arrays["Fx"])
-        if not (Fx_h > 0).all():
-            raise ValueError(
-                f"{caller}: Fx must be > 0 (15.2); got {Fx_h[~(Fx_h > 0)].ravel()[0]!r}"
-            )
-        s_h, L_h = np.asarray(arrays["s"]), np.asarray(arrays["L"])
-        out = ~((s_h >= 0) & (s_h <= L_h))
-        if out.any():
-            raise ValueError(
-                f"{caller}: s must lie in [0, L]; got s = {s_h[out].ravel()[0]!r} "
-                f"with L = {L_h[out].ravel()[0]!r}"
-            )
-    a = arrays
-    valid = valid & (a["Fx"] > 0) & (a["s"] >= 0) & (a["s"] <= a["L"])
-    a = sanitize(arrays, valid)  # stand-ins Fx = Fz = L = s = 1 form a valid cable
-    return a, valid, a["mu"] * a["g"], a["E"] * a["A"]
+    return TensionInputs.prepare(caller, Fx, Fz, L, cable, s)
 
 
 def profile(
@@ -145,9 +128,10 @@ def profile(
         from ._seabed import seabed_profile
 
         return seabed_profile(Fx, Fz, L, cable, s, seabed)
-    a, valid, w, EA = _prepare("profile", Fx, Fz, L, cable, s)
-    x_s, z_s, _ = arc_position(a["Fx"], a["Fz"], a["L"], w, EA, a["s"])
-    return jnp.where(valid, x_s, jnp.nan), jnp.where(valid, z_s, jnp.nan)
+    inputs = _prepare("profile", Fx, Fz, L, cable, s)
+    a = inputs.sanitized()  # stand-ins Fx = Fz = L = s = 1 form a valid cable
+    x_s, z_s, _ = arc_position(a.Fx, a.Fz, a.L, a.w, a.EA, a.s)
+    return jnp.where(inputs.valid, x_s, jnp.nan), jnp.where(inputs.valid, z_s, jnp.nan)
 
 
 def tension_along(
@@ -176,9 +160,10 @@ def tension_along(
         from ._seabed import seabed_tension_along
 
         return seabed_tension_along(Fx, Fz, L, cable, s, seabed)
-    a, valid, w, _ = _prepare("tension_along", Fx, Fz, L, cable, s)
-    T = jnp.hypot(a["Fx"], a["Fz"] - w * (a["L"] - a["s"]))
-    return jnp.where(valid, T, jnp.nan)
+    inputs = _prepare("tension_along", Fx, Fz, L, cable, s)
+    a = inputs.sanitized()
+    T = jnp.hypot(a.Fx, a.Fz - a.w * (a.L - a.s))
+    return jnp.where(inputs.valid, T, jnp.nan)
 
 
 # ---------------------------------------------------------------------------------------
@@ -217,6 +202,17 @@ class CableState:
         strained_length: the stretched length ``integral_0^L (1 + T(s)/EA) ds``, m.
         T_max, T_max_s: largest tension along the cable and its ``s`` (the end with the
             larger ``|V|``, since ``T(s)`` is convex).
+        laid_length, touchdown: with a seabed (``cable_state(..., seabed=)``), the
+            unstrained length resting on the seabed (m) and whether the line touches it;
+            ``None`` without a seabed.
+
+    With a seabed the O end is the anchor: ``Fx_O, Fz_O`` and ``T_O`` are the anchor's
+    tension (friction reduces ``Fx_O``, down to 0, eq. (M3) of docs/mooring.md), the
+    lowest point of a touching line is its touchdown point (``s = L - Fz/w``, where it
+    leaves the seabed toward the ``(x, z)`` end; the whole laid part is as low), and
+    ``T_max`` is the larger end tension (the laid part carries at most ``Fx``). For a
+    buoyant line (net weight ``w < 0``) "below" means along the net weight: ``sag`` is
+    its largest distance above the chord, and the lowest point is its lower end.
 
     Examples:
         >>> import jaxcable
@@ -246,10 +242,18 @@ class CableState:
     strained_length: jax.Array
     T_max: jax.Array
     T_max_s: jax.Array
+    laid_length: jax.Array | None = None
+    touchdown: jax.Array | None = None
 
 
 def cable_state(
-    x: ArrayLike, z: ArrayLike, L: ArrayLike, cable: Cable, **solve_options: Any
+    x: ArrayLike,
+    z: ArrayLike,
+    L: ArrayLike,
+    cable: Cable,
+    *,
+    seabed: Seabed | None = None,
+    **solve_options: Any,
 ) -> CableState:
     """Solve the cable and read off its shape and loads in one call (a pytree of arrays).
 
@@ -274,6 +278,10 @@ def cable_state(
     Raises:
         ValueError: as ``jaxcable.solve``.
 
+    Arguments (mooring lines):
+        seabed: ``None`` (default) or a ``jaxcable.Seabed`` through the O end, as for
+            ``jaxcable.solve``; a ``Cable`` in a fluid is solved with its net weight (M1).
+
     Examples:
         The README's cable: the O end carries the larger tension, the lowest point is
         1.80 m below the (x, z) end, the cable hangs up to 2.57 m below its chord and is
@@ -288,14 +296,24 @@ def cable_state(
         lowest point (2.8777, -3.8029) m, sag 2.5705 m
         >>> print(f"stretched length {st.strained_length:.5f} m")
         stretched length 8.00001 m
+
+        A chain anchored on the seabed, with friction: 41.43 m lie on the seabed, the
+        anchor keeps 2375.7 N of the 22699.4 N horizontal tension:
+
+        >>> chain = jaxcable.Cable(mu=100.0, E=1e9, A=1e-2)
+        >>> st = jaxcable.cable_state(80.0, 40.0, 100.0, chain, seabed=jaxcable.Seabed(0.5))
+        >>> print(f"laid {st.laid_length:.2f} m, anchor {st.T_O:.1f} N, Fx {st.Fx:.1f} N")
+        laid 41.43 m, anchor 2375.7 N, Fx 22699.4 N
+        >>> print(f"touchdown at x = {st.lowest_x:.2f} m, s = {st.lowest_s:.2f} m")
+        touchdown at x = 41.44 m, s = 41.43 m
     """
+    if seabed is not None or not is_dry(cable):  # mooring lines: docs/mooring.md
+        return _mooring_state(x, z, L, cable, seabed, solve_options)
     sol = solve(x, z, L, cable, **solve_options)
-    arrays, valid = prepare_inputs(
-        "cable_state", x=x, z=z, L=L, mu=cable.mu, E=cable.E, A=cable.A, g=cable.g
-    )
-    a = sanitize(arrays, valid)
-    x, z, L = a["x"], a["z"], a["L"]
-    w, EA = a["mu"] * a["g"], a["E"] * a["A"]
+    inputs = CableInputs.prepare("cable_state", x, z, L, cable)
+    valid, a = inputs.valid, inputs.sanitized()
+    x, z, L = a.x, a.z, a.L
+    w, EA = a.w, a.cable.E * a.cable.A
     eps = 0.5 * w * L / EA
     # Double where: harmless stand-ins (a valid cable) where solve returned NaN.
     Fx = jnp.where(valid, sol.Fx, 1.0)
@@ -348,4 +366,136 @@ def cable_state(
         strained_length=out(strained),
         T_max=out(jnp.where(end_max, T_end, T_O)),
         T_max_s=out(jnp.where(end_max, L, 0.0)),
+    )
+
+
+def _stretch_integral(H, V_top, length, w):
+    """``integral T ds`` over a suspended stretch of unstrained ``length`` whose vertical
+    tension rises (by ``w > 0`` per metre) to ``V_top`` at its upper end, N m; also for
+    ``H = 0`` (a vertical stretch, ``T = |V|``) and ``length = 0``."""
+    ok = (H > 0) & (length > 0)
+    regular = _tension_integral(
+        jnp.where(ok, H, 1.0), jnp.where(ok, V_top, 1.0), jnp.where(ok, length, 1.0), w
+    )
+    V_bot = V_top - w * length
+    vertical = (V_top * jnp.abs(V_top) - V_bot * jnp.abs(V_bot)) / (2.0 * w)
+    return jnp.where(ok, regular, jnp.where(length > 0, vertical, 0.0))
+
+
+def _mooring_state(x, z, L, cable, seabed, solve_options) -> CableState:
+    """``cable_state`` of a mooring line: a seabed, or a cable in a fluid (docs/mooring.md).
+
+    The parts of the line from O: a stretch hanging to the seabed (length ``s_A``, none
+    with the anchor on it), the laid part (``L_B``), the stretch rising to the end; a
+    suspended line is one stretch. Worked in the mirror frame of a buoyant line (section
+    5), where the net weight ``|w|`` points down.
+    """
+    sol = solve(x, z, L, cable, seabed=seabed, **solve_options)
+    inputs = CableInputs.prepare("cable_state", x, z, L, cable)
+    shape, dtype = inputs.x.shape, inputs.x.dtype
+    on_floor = seabed is not None
+    sea = Seabed() if seabed is None else seabed
+    rho = 0.0 if cable.rho_fluid is None else cable.rho_fluid
+    area = cable.A if cable.A_displaced is None else cable.A_displaced
+    c = inputs.cable
+
+    def full(value):
+        return jnp.broadcast_to(jnp.asarray(value, dtype), shape)
+
+    w_net = (c.mu - full(rho) * full(area)) * c.g
+    valid = inputs.valid & (sol.status != Status.INVALID_INPUT)
+    if isinstance(sol, SeabedSolution):
+        Fx_O, laid, touch = sol.Fx_O, sol.laid_length, sol.touchdown
+    else:
+        Fx_O, laid, touch = sol.Fx, jnp.zeros(shape, dtype), jnp.zeros(shape, bool)
+
+    def ok(value, stand_in):
+        return jnp.where(valid, value, stand_in)
+
+    # Double where: a valid stand-in line (suspended, hanging) where the solve gave NaN.
+    x_, z_, L_ = ok(inputs.x, 1.0), ok(inputs.z, 0.0), ok(inputs.L, 1.0)
+    w = ok(w_net, 1.0)
+    EA = ok(c.E * c.A, 1.0)
+    friction, depth = ok(full(sea.friction), 0.0), ok(full(sea.depth), 0.0)
+    H, Fz, Fz_O = ok(sol.Fx, 1.0), ok(sol.Fz, 0.5 * w * L_), ok(sol.Fz_O, -0.5 * w * L_)
+    HO, laid, touch = ok(Fx_O, H), ok(laid, 0.0), touch & valid
+    sign = jnp.where(w < 0, -1.0, 1.0).astype(dtype)
+    wa, zm, VB, VO = jnp.abs(w), sign * z_, sign * Fz, sign * Fz_O
+
+    # A slack line (H = 0 on the seabed) hangs vertically from O down to the seabed and
+    # from the end down to it; its laid part reaches (x, -depth), the excess folded there.
+    slack = touch & (H == 0)
+
+    def at(s, on_laid_start=False):
+        xs, zs, _ = line_points(x_, z_, L_, w, EA, friction, depth, H, Fz, s, on_floor)
+        fold = 0.0 if on_laid_start else x_
+        return jnp.where(slack, fold, xs), jnp.where(slack, 0.0 - depth, zs)
+
+    # Unstrained arc lengths of the parts: V rises by |w| per metre from 0 on the seabed.
+    s_B = jnp.where(touch, L_ - VB / wa, L_)  # where the line leaves the seabed toward B
+    s_A = jnp.where(touch, s_B - laid, L_)  # end of the part hanging from O
+    V_A = jnp.where(touch, 0.0, VB)  # vertical tension at s_A
+    # Lowest point: V = 0 (the touchdown point on a touching line), else the lower end.
+    s_free = L_ - VB / wa
+    interior = (w > 0) & (s_free > 0) & (s_free < L_)
+    lower_end = jnp.where((w > 0) & (s_free <= 0) | (w < 0) & (z_ >= 0), 0.0, L_)
+    s_low = jnp.where(interior, s_free, lower_end)
+    x_low, z_low = at(s_low)
+    # Largest distance from the chord, along the weight: on each hanging part at the
+    # tangent parallel to the chord, V/H = zm/x, or at an end of the (straight) laid part.
+    slope = H * zm / x_
+    arcs = (
+        jnp.clip((slope - (V_A - wa * s_A)) / wa, 0.0, s_A),
+        jnp.clip(s_B + slope / wa, s_B, L_),
+        s_A,
+        s_B,
+    )
+    points = [at(s, on_laid_start=i in (0, 2)) for i, s in enumerate(arcs)]
+    candidates = jnp.stack(arcs)
+    xs, zs = jnp.stack([p[0] for p in points]), jnp.stack([p[1] for p in points])
+    distance = (xs * zm[None] - sign[None] * zs * x_[None]) / jnp.hypot(x_, z_)[None]
+    best = jnp.argmax(distance, axis=0)
+
+    def pick(values):
+        return jnp.take_along_axis(values, best[None], axis=0)[0]
+
+    # Stretched length: the hanging parts (closed form) and the laid part (M3).
+    cw = jnp.where(depth > 0, 0.0, friction) * wa
+    absorbed = cw * laid > H
+    loaded = jnp.where(absorbed, H / jnp.where(absorbed, cw, 1.0), laid)
+    laid_integral = loaded * (H - 0.5 * cw * loaded)
+    integral = (
+        _stretch_integral(H, V_A, s_A, wa)
+        + laid_integral
+        + jnp.where(touch, _stretch_integral(H, VB, L_ - s_B, wa), 0.0)
+    )
+    T_end, T_O = jnp.hypot(H, Fz), jnp.hypot(HO, Fz_O)
+    end_max = T_end >= T_O
+
+    def out(value):
+        return jnp.where(valid, value, jnp.nan)
+
+    return CableState(
+        solution=sol,
+        Fx=sol.Fx,
+        Fz=sol.Fz,
+        Fx_O=Fx_O,
+        Fz_O=sol.Fz_O,
+        T_end=out(T_end),
+        T_O=out(T_O),
+        angle_end=out(jnp.arctan2(Fz, H)),
+        angle_O=out(jnp.arctan2(Fz_O, HO)),
+        lowest_s=out(s_low),
+        lowest_x=out(x_low),
+        lowest_z=out(z_low),
+        lowest_interior=valid & interior,
+        sag=out(pick(distance)),
+        sag_s=out(pick(candidates)),
+        sag_x=out(pick(xs)),
+        sag_z=out(pick(zs)),
+        strained_length=out(L_ + integral / EA),
+        T_max=out(jnp.where(end_max, T_end, T_O)),
+        T_max_s=out(jnp.where(end_max, L_, 0.0)),
+        laid_length=out(laid) if on_floor else None,
+        touchdown=touch if on_floor else None,
     )

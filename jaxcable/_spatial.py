@@ -16,9 +16,11 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike
 
-from ._cable import FIELDS, Cable
+from ._cable import Cable, is_dry
+from ._inputs import CableInputs, SpatialInputs
+from ._seabed import Seabed, SeabedSolution
 from ._solution import Solution, Status
-from ._solve import check_cable, is_concrete, prepare_inputs, sanitize, solve
+from ._solve import check_cable, solve
 
 
 def _vertical_floor(L: jax.Array) -> jax.Array:
@@ -36,73 +38,35 @@ def _vertical_floor(L: jax.Array) -> jax.Array:
     return L * eps**1.5
 
 
-def _components(name: str, value, caller: str) -> dict[str, Any]:
-    """Split a ``(..., 3)`` point into named components for ``prepare_inputs``; Python
-    sequences stay Python scalars so they do not fix the dtype (weak typing)."""
-    if isinstance(value, (tuple, list)):
-        parts = list(value)
-        if len(parts) != 3:
-            raise ValueError(f"{caller}: {name} must have 3 components, got {len(parts)}")
-        return {f"{name}[{i}]": parts[i] for i in range(3)}
-    if not isinstance(value, np.ndarray):
-        value = jnp.asarray(value)
-    if value.shape[-1:] != (3,):
-        raise ValueError(
-            f"{caller}: {name} must have a last axis of length 3, got shape {value.shape}"
-        )
-    return {f"{name}[{i}]": value[..., i] for i in range(3)}
-
-
-def _inputs_3d(caller: str, P, B, L, cable: Cable, up):
-    """Broadcast P, B, up (..., 3), L and the material to one leading shape; check eager values.
-
-    Returns ``(P, B, L, cable, up, valid)``: sanitised (harmless) values in invalid lanes,
-    ``up`` normalised, and ``valid`` the mask of lanes whose inputs obey the rules of
-    ``prepare_inputs`` (finite; L and material > 0) and have a non-zero ``up``.
-    """
-    check_cable(caller, cable)
-    named: dict[str, Any] = {}
-    for name, value in (("P", P), ("B", B), ("up", up)):
-        named.update(_components(name, value, caller))
-    named["L"] = L
-    named.update({k: getattr(cable, k) for k in FIELDS})
-    arrays, valid = prepare_inputs(caller, **named)
-    up_raw = jnp.stack([arrays[f"up[{i}]"] for i in range(3)], axis=-1)
-    up_norm = jnp.linalg.norm(up_raw, axis=-1)
-    if is_concrete(up_norm) and not bool(jnp.all(up_norm > 0)):
-        raise ValueError(f"{caller}: up must be a non-zero vector")
-    valid &= up_norm > 0
-    a = sanitize(arrays, valid)
-
-    def point(name):
-        return jnp.stack([a[f"{name}[{i}]"] for i in range(3)], axis=-1)
-
-    u = point("up")
-    u = u / jnp.linalg.norm(u, axis=-1, keepdims=True)  # sanitised lanes hold (1, 1, 1)
-    material = Cable(**{k: a[k] for k in FIELDS})
-    return point("P"), point("B"), a["L"], material, u, valid
-
-
-def _forces(P, B, L, cable: Cable, u, solve_options):
-    """Core of ``cable_forces_3d`` on broadcast, valid inputs."""
-    d = B - P
-    z = jnp.sum(d * u, axis=-1)
-    d_h = d - z[..., None] * u
+def _forces(inputs: SpatialInputs, solve_options, seabed=None):
+    """Core of ``cable_forces_3d`` on prepared (sanitised) inputs: ``(f_on_B, f_on_P,
+    solution)``, the planar solve (with ``seabed``, the mooring line's) in the plane."""
+    d_h, z, u = inputs.d_h, inputs.z, inputs.up
     x2 = jnp.sum(d_h * d_h, axis=-1)
-    floor = _vertical_floor(L)
+    floor = _vertical_floor(inputs.L)
     # Safe norm ("double where"): |d_h| has no derivative at d_h = 0, and the planar solve
     # needs x > 0, so below the floor it gets the floor and x itself is held at 0.
     offset = x2 > floor * floor
     x = jnp.where(offset, jnp.sqrt(jnp.where(offset, x2, 1.0)), 0.0)
     x_solve = jnp.where(offset, x, floor)
-    sol = solve(x_solve, z, L, cable, **solve_options)
+    if seabed is None:
+        sol = solve(x_solve, z, inputs.L, inputs.cable, **solve_options)
+        Fx_O = sol.Fx
+    else:
+        sol = solve(x_solve, z, inputs.L, inputs.cable, seabed=seabed, **solve_options)
+        Fx_O = sol.Fx_O
     # Fx = w x / (2 (eps + psi)) is proportional to x, so Fx/x is finite at every offset and
     # the horizontal force Fx e = (Fx/x) d_h needs no unit vector e (undefined at x = 0).
     k_h = sol.Fx / x_solve
     horizontal = k_h[..., None] * d_h
     f_on_B = -(horizontal + sol.Fz[..., None] * u)
-    f_on_P = horizontal + sol.Fz_O[..., None] * u
-    return f_on_B, f_on_P, dataclasses.replace(sol, Fx=k_h * x)
+    if seabed is None:
+        f_on_P = horizontal + sol.Fz_O[..., None] * u
+        return f_on_B, f_on_P, dataclasses.replace(sol, Fx=k_h * x)
+    # The anchor's horizontal force is what friction leaves of Fx (M3).
+    k_o = Fx_O / x_solve
+    f_on_P = k_o[..., None] * d_h + sol.Fz_O[..., None] * u
+    return f_on_B, f_on_P, dataclasses.replace(sol, Fx=k_h * x, Fx_O=k_o * x)
 
 
 def cable_forces_3d(
@@ -111,8 +75,10 @@ def cable_forces_3d(
     L: ArrayLike,
     cable: Cable,
     up: ArrayLike = (0.0, 0.0, 1.0),
+    *,
+    seabed: Seabed | None = None,
     **solve_options: Any,
-) -> tuple[jax.Array, jax.Array, Solution]:
+) -> tuple[jax.Array, jax.Array, Solution | SeabedSolution]:
     """Forces of a sagging cable between an exit point P and an attachment point B in 3-D.
 
     The cable hangs in the vertical plane through P and B (section 8 of docs/theory.md).
@@ -131,20 +97,33 @@ def cable_forces_3d(
         cable: ``Cable``; its fields broadcast against the leading axes.
         up: direction against gravity, shape ``(3,)`` or ``(..., 3)``; any non-zero
             vector, normalised here. Default ``(0, 0, 1)``.
+        seabed: ``None`` (the default: a suspended cable), or a ``jaxcable.Seabed``: P is
+            the anchor, the seabed the horizontal plane ``seabed.depth`` below P (normal
+            ``up``), and the line may rest on it (docs/mooring.md). The line lies in the
+            vertical plane through P and B as before; ``e`` is the horizontal
+            anchor-to-fairlead direction, the laid part runs along it, and the planar
+            solve is ``solve(x, z, L, cable, seabed=seabed)``. Then
+            ``f_on_P = Fx_O e + Fz_O up`` (the anchor's share, (M3)), and
+            ``f_on_B + f_on_P = -w L up + (seabed reaction and friction)``.
         **solve_options: passed to ``jaxcable.solve`` (``method``, ``basis``, ``tol``,
             ``max_iter``, ``algorithm``).
 
     Returns:
         ``(f_on_B, f_on_P, solution)``: the forces the cable exerts on B and on P in world
         coordinates (N, shape ``(..., 3)``), and the planar ``Solution`` (``Fx`` the
-        horizontal tension, ``Fz`` the vertical tension at B, ``Fz_O`` at P). Lanes with
-        invalid traced input (non-finite coordinates, L or a material field <= 0) hold NaN
-        with ``status == Status.INVALID_INPUT``. Works under ``jit``, ``vmap`` and every
-        autodiff transform (through the ``custom_jvp`` of ``jaxcable.solve``).
+        horizontal tension, ``Fz`` the vertical tension at B, ``Fz_O`` at P); with a
+        seabed the ``SeabedSolution`` (also ``Fx_O``, ``laid_length``, ``touchdown``).
+        Lanes with invalid traced input (non-finite coordinates, L or a material field
+        <= 0) hold NaN with ``status == Status.INVALID_INPUT``. Works under ``jit``,
+        ``vmap`` and every autodiff transform (through the ``custom_jvp`` of
+        ``jaxcable.solve``, or of the seabed root). A ``Cable`` in a fluid
+        (``rho_fluid``) is solved with its net weight (M1).
 
     Raises:
         ValueError: (eager calls) for a coordinate that is not finite, ``L`` or a material
-            field that is not > 0, a zero ``up``, or a last axis that is not 3 long.
+            field that is not > 0, a zero ``up``, a last axis that is not 3 long, or (with
+            a seabed) B below the seabed (``z`` below ``-seabed.depth``) or a negative
+            friction or depth.
 
     Note:
         Vertical limit. As ``x -> 0`` the planar solution has ``Fx = w x / (2 (eps + psi))``
@@ -173,20 +152,43 @@ def cable_forces_3d(
         [-0.6876 -0.9169 -2.2704] Fx = 1.1461 N
         >>> print(np.asarray(f_on_B + f_on_P, float).round(4), f"w L = {steel.w * 8.0:.4f} N")
         [ 0.      0.     -6.1999] w L = 6.1999 N
+
+        A chain anchored on the seabed at P, its fairlead B 80 m away horizontally and
+        40 m up: 41.4 m of it lie on the seabed toward B, and friction leaves the anchor
+        a part of the horizontal tension:
+
+        >>> chain = jaxcable.Cable(mu=100.0, E=1e9, A=1e-2)
+        >>> sea = jaxcable.Seabed(friction=0.5)
+        >>> B = jnp.array([48.0, 64.0, 40.0])
+        >>> f_on_B, f_on_P, sol = jaxcable.cable_forces_3d(P, B, 100.0, chain, seabed=sea)
+        >>> print(np.asarray(f_on_B, float).round(1), f"laid {float(sol.laid_length):.2f} m")
+        [-13540.1 -18053.5 -57363.1] laid 41.43 m
+        >>> print(np.asarray(f_on_P, float).round(1))
+        [1425.4 1900.6    0. ]
     """
-    P, B, L, cable, u, valid = _inputs_3d("cable_forces_3d", P, B, L, cable, up)
-    f_on_B, f_on_P, sol = _forces(P, B, L, cable, u, solve_options)
+    check_cable("cable_forces_3d", cable)
+    inputs = SpatialInputs.prepare("cable_forces_3d", P, B, L, cable, up)
+    f_on_B, f_on_P, sol = _forces(inputs, solve_options, seabed)
+    valid = inputs.valid
 
     def out(value):
         mask = valid if value.ndim == valid.ndim else valid[..., None]
         return jnp.where(mask, value, jnp.nan)
 
     status = jnp.where(valid, sol.status, Status.INVALID_INPUT).astype(jnp.int8)
-    sol = Solution(
-        **{k: out(getattr(sol, k)) for k in ("Fx", "Fz", "Fz_O", "psi", "chi")},
-        iterations=sol.iterations,
-        status=status,
-    )
+    if isinstance(sol, SeabedSolution):
+        sol = SeabedSolution(
+            **{k: out(getattr(sol, k)) for k in ("Fx", "Fz", "Fx_O", "Fz_O", "laid_length")},
+            touchdown=sol.touchdown & valid,
+            iterations=sol.iterations,
+            status=status,
+        )
+    else:
+        sol = Solution(
+            **{k: out(getattr(sol, k)) for k in ("Fx", "Fz", "Fz_O", "psi", "chi")},
+            iterations=sol.iterations,
+            status=status,
+        )
     return out(f_on_B), out(f_on_P), sol
 
 
@@ -200,7 +202,13 @@ def _jvp_columns(fun, primal: jax.Array, tangents: jax.Array) -> jax.Array:
 
 
 def stiffness(
-    x: ArrayLike, z: ArrayLike, L: ArrayLike, cable: Cable, **solve_options: Any
+    x: ArrayLike,
+    z: ArrayLike,
+    L: ArrayLike,
+    cable: Cable,
+    *,
+    seabed: Seabed | None = None,
+    **solve_options: Any,
 ) -> jax.Array:
     """Stiffness of the ``(x, z)`` end of a planar cable: ``d(Fx, Fz) / d(x, z)``, N/m.
 
@@ -209,14 +217,20 @@ def stiffness(
     and ``L`` held fixed. The force on the end support is ``-F``, so ``K`` is minus the
     derivative of that force: a restoring stiffness, positive on the diagonal for a
     stable cable. This is MoorPy's ``info["stiffnessB"]`` of ``Catenary.catenary``
-    (derivatives of its end-B tensions ``HF, VF`` with respect to ``XF, ZF``), for a line
+    (derivatives of its end-B tensions ``HF, VF`` with respect to ``XF, ZF``), with or
     without seabed contact.
 
     Computed exactly (to rounding) by forward-mode autodiff through the implicit-function
-    ``custom_jvp`` of ``jaxcable.solve``: one solve, two tangent directions.
+    ``custom_jvp`` of ``jaxcable.solve``: one solve, two tangent directions. With a seabed
+    it is the derivative of the root (M5) of docs/mooring.md through the same
+    implicit-function rule, the seabed (and the anchor on it) held fixed while the
+    ``(x, z)`` end moves; at the touchdown switch and the friction kink the forces are
+    continuous and ``K`` is one-sided (the side the solve is on).
 
     Arguments:
         x, z, L, cable: as for ``jaxcable.solve`` (broadcasting).
+        seabed: ``None`` (no seabed) or a ``jaxcable.Seabed`` through the O end, as for
+            ``jaxcable.solve``.
         **solve_options: passed to ``jaxcable.solve``.
 
     Returns:
@@ -236,19 +250,33 @@ def stiffness(
         >>> print(np.asarray(K, float).round(4))
         [[ 0.5123 -0.0472]
          [-0.0472  0.4226]]
+
+        A chain with 41.4 m of its 100 m on the seabed: the horizontal stiffness is far
+        larger than the vertical one's coupling suggests, and ``K`` is not symmetric with
+        friction:
+
+        >>> chain = jaxcable.Cable(mu=100.0, E=1e9, A=1e-2)
+        >>> K = jaxcable.stiffness(80.0, 40.0, 100.0, chain, seabed=jaxcable.Seabed())
+        >>> print(np.asarray(K, float).round(1))
+        [[ 4035.5  1838.1]
+         [ 1838.1  1960.6]]
     """
     check_cable("stiffness", cable)
-    arrays, valid = prepare_inputs(
-        "stiffness", x=x, z=z, L=L, **{k: getattr(cable, k) for k in FIELDS}
-    )
-    a = sanitize(arrays, valid)
-    material = Cable(**{k: a[k] for k in FIELDS})
+    inputs = CableInputs.prepare("stiffness", x, z, L, cable)
+    valid, a = inputs.valid, inputs.sanitized()
+    if seabed is not None or not is_dry(cable):  # mooring lines: docs/mooring.md
+        # The eager solve checks the mooring rules (z above the seabed, friction >= 0).
+        sol = solve(x, z, L, cable, seabed=seabed, **solve_options)
+        valid = valid & (sol.status != Status.INVALID_INPUT)
+        material = cable
+    else:
+        material = a.cable
 
     def forces(q):
-        sol = solve(q[0], q[1], a["L"], material, **solve_options)
+        sol = solve(q[0], q[1], a.L, material, seabed=seabed, **solve_options)
         return jnp.stack([sol.Fx, sol.Fz])
 
-    q = jnp.stack([a["x"], a["z"]])
+    q = jnp.stack([a.x, a.z])
     eye = jnp.eye(2, dtype=q.dtype).reshape((2, 2) + (1,) * q[0].ndim)
     cols = _jvp_columns(forces, q, jnp.broadcast_to(eye, (2,) + q.shape))  # [j, i, ...]
     K = jnp.moveaxis(cols, (0, 1), (-1, -2))
@@ -261,6 +289,8 @@ def stiffness_3d(
     L: ArrayLike,
     cable: Cable,
     up: ArrayLike = (0.0, 0.0, 1.0),
+    *,
+    seabed: Seabed | None = None,
     **solve_options: Any,
 ) -> jax.Array:
     """Derivative of the force on the attachment point with respect to its position, N/m.
@@ -274,9 +304,12 @@ def stiffness_3d(
 
     (the last term: a sideways displacement turns the cable's plane). ``J`` is symmetric
     for a conservative cable, and negative semi-definite where the cable end is stable.
+    With a seabed (P the anchor on or above it, the seabed held fixed) ``K`` is the
+    planar ``stiffness(..., seabed=)`` and ``Fx`` the horizontal tension at B; friction
+    makes ``J`` unsymmetric.
 
     Arguments:
-        P, B, L, cable, up, **solve_options: as for ``cable_forces_3d``.
+        P, B, L, cable, up, seabed, **solve_options: as for ``cable_forces_3d``.
 
     Returns:
         Array of shape ``(..., 3, 3)``; NaN for lanes with invalid traced input. Finite
@@ -297,10 +330,16 @@ def stiffness_3d(
          [-0.1359 -0.4104  0.0378]
          [ 0.0283  0.0378 -0.4226]]
     """
-    P, B, L, cable, u, valid = _inputs_3d("stiffness_3d", P, B, L, cable, up)
+    check_cable("stiffness_3d", cable)
+    inputs = SpatialInputs.prepare("stiffness_3d", P, B, L, cable, up)
+    valid, B = inputs.valid, inputs.B
+    if seabed is not None or not is_dry(cable):
+        # The eager forces check the mooring rules (B above the seabed, friction >= 0).
+        sol = _forces(inputs, solve_options, seabed)[2]
+        valid = valid & (sol.status != Status.INVALID_INPUT)
 
     def force(b):
-        return _forces(P, b, L, cable, u, solve_options)[0]
+        return _forces(dataclasses.replace(inputs, B=b), solve_options, seabed)[0]
 
     eye = jnp.eye(3, dtype=B.dtype).reshape((3,) + (1,) * (B.ndim - 1) + (3,))
     cols = _jvp_columns(force, B, jnp.broadcast_to(eye, (3,) + B.shape))  # [j, ..., i]
