@@ -16,7 +16,6 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jax.typing import ArrayLike
 
 from ._cable import Cable, is_dry
@@ -420,7 +419,7 @@ def _mooring_state(x, z, L, cable, seabed, solve_options) -> CableState:
     H, Fz, Fz_O = ok(sol.Fx, 1.0), ok(sol.Fz, 0.5 * w * L_), ok(sol.Fz_O, -0.5 * w * L_)
     HO, laid, touch = ok(Fx_O, H), ok(laid, 0.0), touch & valid
     sign = jnp.where(w < 0, -1.0, 1.0).astype(dtype)
-    wa, zm, VB, VO = jnp.abs(w), sign * z_, sign * Fz, sign * Fz_O
+    wa, zm, VB = jnp.abs(w), sign * z_, sign * Fz
 
     # A slack line (H = 0 on the seabed) hangs vertically from O down to the seabed and
     # from the end down to it; its laid part reaches (x, -depth), the excess folded there.

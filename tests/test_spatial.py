@@ -296,3 +296,119 @@ def test_invalid_input():
     assert [jaxcable.status_word(c) for c in np.asarray(sol.status)] == ["ok", "invalid_input"]
     J = stiffness_3d(np.zeros((2, 3)), B, np.array([2.0, 2.0]), STEEL)
     assert np.all(np.isfinite(np.asarray(J[0]))) and np.all(np.isnan(np.asarray(J[1])))
+
+
+# ---------------------------------------------------------------------------------------
+# Mooring lines: seabed= (docs/mooring.md)
+# ---------------------------------------------------------------------------------------
+
+CHAIN = Cable(mu=100.0, E=1e9, A=1e-2)  # w = 981 N/m, EA = 1e7 N
+# Touching lines: friction with anchor tension left, friction without friction, a seabed
+# below the anchor (the line rests on it between raised ends).
+SEA_X = np.array([80.0, 95.0, 70.0])
+SEA_Z = np.array([40.0, 20.0, 30.0])
+SEA = jaxcable.Seabed(friction=np.array([0.5, 0.0, 0.0]), depth=np.array([0.0, 0.0, 10.0]))
+
+
+def _seabed_forces(x, z):
+    sol = jaxcable.solve(x, z, 100.0, CHAIN, seabed=SEA)
+    return np.stack([np.asarray(sol.Fx), np.asarray(sol.Fz)], axis=-1)
+
+
+def test_stiffness_with_seabed_against_finite_differences():
+    sol = jaxcable.solve(SEA_X, SEA_Z, 100.0, CHAIN, seabed=SEA)
+    laid = np.asarray(sol.laid_length)
+    assert np.all((laid > 1.0) & (laid < 99.0))  # touching, away from the switches
+    K = np.asarray(jaxcable.stiffness(SEA_X, SEA_Z, 100.0, CHAIN, seabed=SEA))
+    h = 1e-3
+    for j, (dx, dz) in enumerate(((h, 0.0), (0.0, h))):
+        fd = (
+            8 * (_seabed_forces(SEA_X + dx, SEA_Z + dz) - _seabed_forces(SEA_X - dx, SEA_Z - dz))
+            - (
+                _seabed_forces(SEA_X + 2 * dx, SEA_Z + 2 * dz)
+                - _seabed_forces(SEA_X - 2 * dx, SEA_Z - 2 * dz)
+            )
+        ) / (12 * h)
+        scale = np.abs(K).max(axis=(1, 2))[:, None]
+        assert np.all(np.abs(K[:, :, j] - fd) <= 1e-7 * scale)
+    # Without friction the line is conservative: K is symmetric (a written rule).
+    assert abs(K[1, 0, 1] - K[1, 1, 0]) <= 1e-8 * np.abs(K[1]).max()
+    assert abs(K[0, 0, 1] - K[0, 1, 0]) > 1e-6 * np.abs(K[0]).max()  # friction: it is not
+
+
+def test_seabed_none_and_untouched_seabed_give_the_suspended_answer():
+    x, z, L = np.array([5.0, 3.0]), np.array([-2.0, 1.0]), np.array([8.0, 4.0])
+    K = np.asarray(stiffness(x, z, L, STEEL))
+    np.testing.assert_array_equal(np.asarray(jaxcable.stiffness(x, z, L, STEEL, seabed=None)), K)
+    # A seabed far below the cable is never touched: the suspended stiffness.
+    deep = jaxcable.Seabed(depth=1e3)
+    np.testing.assert_allclose(
+        np.asarray(jaxcable.stiffness(x, z, L, STEEL, seabed=deep)), K, rtol=1e-9
+    )
+
+
+def test_forces_continuous_across_touchdown():
+    # Anchor on the seabed: the line touches where the suspended line's anchor tension
+    # turns downward, Fz_O < 0 (docs/mooring.md, section 2). Find that x by bisection on
+    # the suspended solve alone.
+    z, L = 40.0, 100.0
+    lo, hi = 60.0, 99.0  # touching at lo, suspended at hi
+    assert jaxcable.solve(lo, z, L, CHAIN).Fz_O < 0 < jaxcable.solve(hi, z, L, CHAIN).Fz_O
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if jaxcable.solve(mid, z, L, CHAIN).Fz_O < 0 else (lo, mid)
+    x_switch = 0.5 * (lo + hi)
+    sea = jaxcable.Seabed(friction=0.3)
+    d = np.array([-1e-6, 1e-6])
+    P = np.zeros((2, 3))
+    B = np.stack([x_switch + d, np.zeros(2), np.full(2, z)], axis=-1)
+    f_B, f_P, sol = jaxcable.cable_forces_3d(P, B, L, CHAIN, seabed=sea)
+    assert bool(sol.touchdown[0]) and not bool(sol.touchdown[1])
+    K = np.asarray(jaxcable.stiffness(x_switch + d, z, L, CHAIN, seabed=sea))
+    # Continuous: the jump over 2e-6 m is what the (one-sided) stiffness predicts.
+    bound = 2e-6 * 1.5 * np.abs(K).max() + 1e-9 * np.abs(np.asarray(f_B)).max()
+    assert np.abs(np.asarray(f_B[0] - f_B[1])).max() <= bound
+    assert np.abs(np.asarray(f_P[0] - f_P[1])).max() <= bound
+    assert float(sol.laid_length[0]) < 1e-3
+
+
+def test_3d_seabed_line_is_the_rotated_planar_solve():
+    rng = np.random.default_rng(5)
+    n = SEA_X.shape[0]
+    up, e = random_frames(rng, n)
+    P = rng.uniform(-50.0, 50.0, size=(n, 3))
+    B = P + SEA_X[:, None] * e + SEA_Z[:, None] * up
+    f_B, f_P, sol = jaxcable.cable_forces_3d(P, B, 100.0, CHAIN, up * 3.0, seabed=SEA)
+    # Reference: the 2-D seabed solve, rotated into the plane (e, up).
+    ref = jaxcable.solve(SEA_X, SEA_Z, 100.0, CHAIN, seabed=SEA)
+    Fx, Fz, Fx_O, Fz_O = (
+        np.asarray(getattr(ref, k))[:, None] for k in ("Fx", "Fz", "Fx_O", "Fz_O")
+    )
+    scale = np.hypot(Fx, Fz)
+    assert np.all(np.abs(np.asarray(f_B) + Fx * e + Fz * up) <= 1e-9 * scale)
+    assert np.all(np.abs(np.asarray(f_P) - Fx_O * e - Fz_O * up) <= 1e-9 * scale)
+    np.testing.assert_allclose(np.asarray(sol.laid_length), np.asarray(ref.laid_length), rtol=1e-8)
+    # Stiffness in 3-D: central differences of the force on B.
+    J = np.asarray(jaxcable.stiffness_3d(P, B, 100.0, CHAIN, up, seabed=SEA))
+    h = 1e-4
+    for j in range(3):
+        step = np.zeros(3)
+        step[j] = h
+        plus = np.asarray(jaxcable.cable_forces_3d(P, B + step, 100.0, CHAIN, up, seabed=SEA)[0])
+        minus = np.asarray(jaxcable.cable_forces_3d(P, B - step, 100.0, CHAIN, up, seabed=SEA)[0])
+        fd = (plus - minus) / (2 * h)
+        assert np.all(np.abs(J[:, :, j] - fd) <= 1e-5 * np.abs(J).max())
+
+
+def test_3d_buoyant_line_uses_its_net_weight():
+    # A buoyant rope (net weight < 0) between two points: the rotated planar solve of the
+    # same cable (whose net weight solve takes from the fluid fields).
+    rope = Cable.submerged(mu=4.0, E=3e9, A=3e-3, A_displaced=4.2e-3)
+    e, up = np.array([0.6, 0.8, 0.0]), np.array([0.0, 0.0, 1.0])
+    P = np.array([1.0, 2.0, -30.0])
+    B = P + 30.0 * e + 10.0 * up
+    f_B, f_P, _ = jaxcable.cable_forces_3d(P, B, 40.0, rope)
+    ref = jaxcable.solve(30.0, 10.0, 40.0, rope)
+    np.testing.assert_allclose(np.asarray(f_B), -(ref.Fx * e + ref.Fz * up), rtol=1e-9)
+    # The supports carry the net weight, which pulls them up.
+    np.testing.assert_allclose(np.asarray(f_B + f_P), -float(rope.w) * 40.0 * up, atol=1e-6)
