@@ -440,6 +440,7 @@ def _mooring_state(x, z, L, cable, seabed, solve_options) -> CableState:
     lower_end = jnp.where((w > 0) & (s_free <= 0) | (w < 0) & (z_ >= 0), 0.0, L_)
     s_low = jnp.where(interior, s_free, lower_end)
     x_low, z_low = at(s_low)
+    z_low = jnp.where(touch, 0.0 - depth, z_low)  # on the seabed (not the rounded rise)
     # Largest distance from the chord, along the weight: on each hanging part at the
     # tangent parallel to the chord, V/H = zm/x, or at an end of the (straight) laid part.
     slope = H * zm / x_

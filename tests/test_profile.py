@@ -408,3 +408,74 @@ def test_plot_cable_artists():
     xd, zd = art["profile"][0].get_data()
     assert abs(xd[-1] - 9.0) < 1e-9 and abs(zd[-1] - 3.0) < 1e-9
     plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------
+# cable_state of mooring lines (seabed=, buoyant lines; docs/mooring.md)
+# ---------------------------------------------------------------------------------------
+
+CHAIN = Cable(mu=100.0, E=1e9, A=1e-2)  # w = 981 N/m, EA = 1e7 N
+MOOR_X = np.array([80.0, 95.0, 70.0, 50.0])
+MOOR_Z = np.array([40.0, 20.0, 30.0, 40.0])
+# Friction with anchor tension left; no friction; a seabed 10 m below the anchor; slack.
+MOOR_SEA = jaxcable.Seabed(friction=np.array([0.5, 0.0, 0.0, 0.0]), depth=np.array([0, 0, 10, 0.0]))
+
+
+def test_cable_state_with_seabed():
+    L, w, EA = 100.0, 981.0, 1e7
+    st_ = cable_state(MOOR_X, MOOR_Z, L, CHAIN, seabed=MOOR_SEA)
+    sol = jaxcable.solve(MOOR_X, MOOR_Z, L, CHAIN, seabed=MOOR_SEA)
+    laid = np.asarray(st_.laid_length)
+    np.testing.assert_array_equal(laid, np.asarray(sol.laid_length))
+    assert np.all(np.asarray(st_.touchdown)) and np.all(laid > 1.0)
+    np.testing.assert_array_equal(np.asarray(st_.T_O), np.hypot(sol.Fx_O, sol.Fz_O))
+    assert float(st_.T_O[0]) < float(sol.Fx[0])  # friction takes tension off the anchor
+    Fx, Fz = np.asarray(st_.Fx), np.asarray(st_.Fz)
+    # Touchdown point (written rule): V = 0 there, V grows by w per metre to Fz at the end.
+    np.testing.assert_allclose(np.asarray(st_.lowest_s), L - Fz / w, rtol=1e-12)
+    np.testing.assert_array_equal(np.asarray(st_.lowest_z), -np.asarray(MOOR_SEA.depth))
+    # Dense sampling of the touching, taut lines (0-2) along their profile and tension.
+    s = np.linspace(0.0, L, 40001)
+    xs, zs = profile(Fx[:3, None], Fz[:3, None], L, CHAIN, s[None, :], seabed=_lanes(3))
+    T = np.asarray(tension_along(Fx[:3, None], Fz[:3, None], L, CHAIN, s[None, :], _lanes(3)))
+    xs, zs = np.asarray(xs), np.asarray(zs)
+    np.testing.assert_allclose(xs[:, -1], MOOR_X[:3], rtol=1e-10)  # the profile ends at B
+    distance = (xs * MOOR_Z[:3, None] - zs * MOOR_X[:3, None]) / np.hypot(MOOR_X, MOOR_Z)[:3, None]
+    sag = np.asarray(st_.sag)[:3]
+    assert np.all(distance.max(axis=1) <= sag + 1e-9) and np.all(distance.max(axis=1) > sag - 1e-6)
+    strained = L + np.trapezoid(T, s, axis=1) / EA
+    np.testing.assert_allclose(np.asarray(st_.strained_length)[:3], strained, rtol=1e-11)
+    np.testing.assert_allclose(np.asarray(st_.T_max)[:3], T.max(axis=1), rtol=1e-12)
+    i = np.argmin(np.abs(s[None, :] - np.asarray(st_.lowest_s)[:3, None]), axis=1)
+    np.testing.assert_allclose(np.asarray(st_.lowest_x)[:3], xs[np.arange(3), i], atol=5e-3)
+    # The slack line (3) hangs vertically from the end onto the seabed (written rules).
+    assert float(Fx[3]) == 0.0
+    np.testing.assert_allclose(float(laid[3]), L - float(Fz[3]) / w, rtol=1e-12)
+    x3, z3 = MOOR_X[3], MOOR_Z[3]
+    assert (float(st_.lowest_x[3]), float(st_.lowest_z[3])) == (x3, 0.0)
+    np.testing.assert_allclose(float(st_.sag[3]), x3 * z3 / np.hypot(x3, z3), rtol=1e-12)
+    np.testing.assert_allclose(
+        float(st_.strained_length[3]), L + float(Fz[3]) ** 2 / (2 * w * EA), rtol=1e-12
+    )
+
+
+def _lanes(n):
+    return jaxcable.Seabed(
+        friction=np.asarray(MOOR_SEA.friction)[:n, None], depth=np.asarray(MOOR_SEA.depth)[:n, None]
+    )
+
+
+def test_cable_state_of_a_buoyant_line_is_the_mirrored_hanging_line():
+    rope = Cable.submerged(mu=4.0, E=3e9, A=3e-3, A_displaced=4.2e-3)  # w < 0
+    w = float(rope.w)
+    st_ = cable_state(30.0, 10.0, 40.0, rope)
+    # Mirror image (docs/mooring.md, section 5): a dry cable of weight |w|, z -> -z.
+    dry = cable_state(30.0, -10.0, 40.0, Cable(mu=-w, E=float(rope.EA), A=1.0, g=1.0))
+    assert st_.laid_length is None and dry.laid_length is None
+    for k, sign in (("Fx", 1), ("Fz", -1), ("Fz_O", -1), ("T_max", 1), ("sag", 1)):
+        np.testing.assert_allclose(
+            float(getattr(st_, k)), sign * float(getattr(dry, k)), rtol=1e-10
+        )
+    np.testing.assert_allclose(float(st_.strained_length), float(dry.strained_length), rtol=1e-14)
+    # Its lowest point is its lower end, O (the line bulges upward).
+    assert (float(st_.lowest_x), float(st_.lowest_z)) == (0.0, 0.0)
