@@ -304,7 +304,7 @@ def cable_state(
         >>> print(f"laid {st.laid_length:.2f} m, anchor {st.T_O:.1f} N, Fx {st.Fx:.1f} N")
         laid 41.43 m, anchor 2375.7 N, Fx 22699.4 N
         >>> print(f"touchdown at x = {st.lowest_x:.2f} m, s = {st.lowest_s:.2f} m")
-        touchdown at x = 41.44 m, s = 41.43 m
+        touchdown at x = 41.49 m, s = 41.43 m
     """
     if seabed is not None or not is_dry(cable):  # mooring lines: docs/mooring.md
         return _mooring_state(x, z, L, cable, seabed, solve_options)

@@ -103,7 +103,7 @@ def cable_forces_3d(
             vertical plane through P and B as before; ``e`` is the horizontal
             anchor-to-fairlead direction, the laid part runs along it, and the planar
             solve is ``solve(x, z, L, cable, seabed=seabed)``. Then
-            ``f_on_P = Fx_O e + Fz_O up`` (the anchor's share, (M3)), and
+            ``f_on_P = Fx_O e + Fz_O up`` (M9), the anchor keeping ``Fx_O`` of (M3), and
             ``f_on_B + f_on_P = -w L up + (seabed reaction and friction)``.
         **solve_options: passed to ``jaxcable.solve`` (``method``, ``basis``, ``tol``,
             ``max_iter``, ``algorithm``).
@@ -162,7 +162,7 @@ def cable_forces_3d(
         >>> B = jnp.array([48.0, 64.0, 40.0])
         >>> f_on_B, f_on_P, sol = jaxcable.cable_forces_3d(P, B, 100.0, chain, seabed=sea)
         >>> print(np.asarray(f_on_B, float).round(1), f"laid {float(sol.laid_length):.2f} m")
-        [-13540.1 -18053.5 -57363.1] laid 41.43 m
+        [-13619.6 -18159.5 -57452.7] laid 41.43 m
         >>> print(np.asarray(f_on_P, float).round(1))
         [1425.4 1900.6    0. ]
     """
@@ -251,15 +251,15 @@ def stiffness(
         [[ 0.5123 -0.0472]
          [-0.0472  0.4226]]
 
-        A chain with 41.4 m of its 100 m on the seabed: the horizontal stiffness is far
-        larger than the vertical one's coupling suggests, and ``K`` is not symmetric with
-        friction:
+        A chain with 41.4 m of its 100 m on a seabed with friction 0.5: friction makes
+        ``K`` unsymmetric (the line is not conservative):
 
         >>> chain = jaxcable.Cable(mu=100.0, E=1e9, A=1e-2)
-        >>> K = jaxcable.stiffness(80.0, 40.0, 100.0, chain, seabed=jaxcable.Seabed())
+        >>> sea = jaxcable.Seabed(friction=0.5)
+        >>> K = jaxcable.stiffness(80.0, 40.0, 100.0, chain, seabed=sea)
         >>> print(np.asarray(K, float).round(1))
-        [[ 4035.5  1838.1]
-         [ 1838.1  1960.6]]
+        [[3141.5 2116.7]
+         [2123.5 2479.1]]
     """
     check_cable("stiffness", cable)
     inputs = CableInputs.prepare("stiffness", x, z, L, cable)
@@ -329,6 +329,18 @@ def stiffness_3d(
         [[-0.3311 -0.1359  0.0283]
          [-0.1359 -0.4104  0.0378]
          [ 0.0283  0.0378 -0.4226]]
+
+        The chain of the ``cable_forces_3d`` example, anchored on a seabed with friction
+        0.5: ``J[2, 2]`` is minus ``K_zz`` of ``stiffness(80, 40, 100, seabed=)``, and
+        friction makes ``J`` unsymmetric:
+
+        >>> chain = jaxcable.Cable(mu=100.0, E=1e9, A=1e-2)
+        >>> B = jnp.array([48.0, 64.0, 40.0])
+        >>> J = jaxcable.stiffness_3d(P, B, 100.0, chain, seabed=jaxcable.Seabed(friction=0.5))
+        >>> print(np.asarray(J, float).round(1))
+        [[-1312.5 -1371.7 -1270. ]
+         [-1371.7 -2112.7 -1693.4]
+         [-1274.1 -1698.8 -2479.1]]
     """
     check_cable("stiffness_3d", cable)
     inputs = SpatialInputs.prepare("stiffness_3d", P, B, L, cable, up)
