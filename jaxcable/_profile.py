@@ -259,7 +259,11 @@ def cable_state(
     Arguments:
         x, z, L: end position of the cable and unstrained length, m (as ``solve``;
             broadcast together with the ``Cable`` fields).
-        cable: ``jaxcable.Cable``.
+        cable: ``jaxcable.Cable``; a ``Cable`` in a fluid is solved with its net weight
+            (M1), which may be negative (a buoyant line).
+        seabed: ``None`` (default) or a ``jaxcable.Seabed`` through the O end (the
+            anchor), as for ``jaxcable.solve``: the state then has ``laid_length`` and
+            ``touchdown``, and ``T_O`` is the anchor tension (docs/mooring.md, section 8).
         **solve_options: passed to ``jaxcable.solve`` (``method``, ``basis``, ``tol``,
             ``max_iter``, ``algorithm``).
 
@@ -276,10 +280,6 @@ def cable_state(
 
     Raises:
         ValueError: as ``jaxcable.solve``.
-
-    Arguments (mooring lines):
-        seabed: ``None`` (default) or a ``jaxcable.Seabed`` through the O end, as for
-            ``jaxcable.solve``; a ``Cable`` in a fluid is solved with its net weight (M1).
 
     Examples:
         The README's cable: the O end carries the larger tension, the lowest point is

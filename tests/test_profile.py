@@ -479,3 +479,19 @@ def test_cable_state_of_a_buoyant_line_is_the_mirrored_hanging_line():
     np.testing.assert_allclose(float(st_.strained_length), float(dry.strained_length), rtol=1e-14)
     # Its lowest point is its lower end, O (the line bulges upward).
     assert (float(st_.lowest_x), float(st_.lowest_z)) == (0.0, 0.0)
+
+
+def test_cable_state_with_seabed_gradients_against_finite_differences():
+    sea = jaxcable.Seabed(friction=0.5)
+
+    def read(x):
+        st_ = cable_state(x, 40.0, 100.0, CHAIN, seabed=sea)
+        return jnp.stack([st_.T_O, st_.laid_length, st_.sag, st_.strained_length])
+
+    x0, h = 80.0, 1e-3
+    jac = np.asarray(jax.jacfwd(read)(x0))
+    fd = (
+        8 * (np.asarray(read(x0 + h)) - np.asarray(read(x0 - h)))
+        - (np.asarray(read(x0 + 2 * h)) - np.asarray(read(x0 - 2 * h)))
+    ) / (12 * h)
+    np.testing.assert_allclose(jac, fd, rtol=1e-6)
