@@ -475,12 +475,21 @@ _DISCRETE = ("touchdown", "iterations", "status")
 def _arc(H, V0, s, w, EA):
     """Position of a suspended stretch after unstrained length ``s`` from a point where the
     vertical tension is ``V0`` (horizontal ``H >= 0``; ``H = 0`` is a vertical part)."""
+    pos = H > 0
+    Hs = jnp.where(pos, H, 1.0)
+    return _arc_from(H, V0, jnp.arcsinh(V0 / Hs), jnp.hypot(H, V0), s, w, EA)
+
+
+def _arc_from(H, V0, asinh0, T0, s, w, EA):
+    """``_arc`` with the start's ``asinh(V0 / H)`` and tension ``T0`` given (computed once
+    per line, not once per point), eq. (M7)."""
     V = V0 + w * s
     pos = H > 0
     Hs = jnp.where(pos, H, 1.0)
-    dx = jnp.where(pos, (H / w) * (jnp.arcsinh(V / Hs) - jnp.arcsinh(V0 / Hs)), 0.0)
-    dz = (jnp.hypot(H, V) - jnp.hypot(H, V0)) / w
-    return dx + H * s / EA, dz + (V0 * s + 0.5 * w * s * s) / EA, jnp.hypot(H, V)
+    dx = jnp.where(pos, (H / w) * (jnp.arcsinh(V / Hs) - asinh0), 0.0)
+    T = jnp.hypot(H, V)
+    dz = (T - T0) / w
+    return dx + H * s / EA, dz + (V0 * s + 0.5 * w * s * s) / EA, T
 
 
 def line_points(x, z, L, w, EA, friction, depth, Fx, Fz, s, seabed=True):
@@ -521,9 +530,14 @@ def line_points(x, z, L, w, EA, friction, depth, Fx, Fz, s, seabed=True):
     laid = jnp.where(contact, jnp.maximum(L - (vA + VB) / wa, 0.0), 0.0)
     sB = sA + laid  # where the line leaves the seabed toward (x, z)
     V0 = jnp.where(contact, -vA, VO)
-    # Part hanging from O (the whole line when suspended).
-    x1, z1, T1 = _arc(H, V0, jnp.minimum(s, sA), wa, EA)
-    xA, _, _ = _arc(H, V0, sA, wa, EA)
+    # Each point lies on the part hanging from O (the whole line when suspended), on the
+    # laid part, or on the part rising from the seabed (vertical tension 0 at its start):
+    # one arc per point, from its part's start.
+    hanging = ~contact | (s < sA)
+    pos = H > 0
+    Hs = jnp.where(pos, H, 1.0)
+    asinh_O, T_O = jnp.arcsinh(V0 / Hs), jnp.hypot(H, V0)
+    xA, _, _ = _arc_from(H, V0, asinh_O, T_O, sA, wa, EA)
     # Laid part: tension falls from H at sB by c w per metre toward O, not below 0.
     c = jnp.where(depth > 0, 0.0, friction)
     t = jnp.clip(s - sA, 0.0, laid)
@@ -534,8 +548,17 @@ def line_points(x, z, L, w, EA, friction, depth, Fx, Fz, s, seabed=True):
     stretch = jnp.where(t > t0, (t - t0) * (H - cw * laid) + 0.5 * cw * (t * t - t0 * t0), 0.0)
     # Rising part, placed so that it ends exactly at (x, z).
     r = jnp.clip(s - sB, 0.0, L - sB)
-    x3, z3, T3 = _arc(H, jnp.zeros_like(H), r, wa, EA)
-    xE, zE, _ = _arc(H, jnp.zeros_like(H), L - sB, wa, EA)
+    zero = jnp.zeros_like(H)
+    xE, zE, _ = _arc_from(H, zero, zero, jnp.abs(H), L - sB, wa, EA)
+    xp, zp, Tp = _arc_from(
+        H,
+        jnp.where(hanging, V0, 0.0),
+        jnp.where(hanging, asinh_O, 0.0),
+        jnp.where(hanging, T_O, jnp.abs(H)),
+        jnp.where(hanging, jnp.minimum(s, sA), r),
+        wa,
+        EA,
+    )
     t_end = laid
     whole = jnp.where(
         t_end > t0, (t_end - t0) * (H - cw * laid) + 0.5 * cw * (t_end**2 - t0**2), 0.0
@@ -544,11 +567,10 @@ def line_points(x, z, L, w, EA, friction, depth, Fx, Fz, s, seabed=True):
     x_touch = xA + laid + whole / EA if x is None else x - xE
     # A slack laid part (H = 0) spans only up to below the end; the rest is folded there.
     x2 = jnp.minimum(xA + t + stretch / EA, x_touch)
-    hanging = ~contact | (s < sA)
-    xs = jnp.where(hanging, x1, jnp.where(s <= sB, x2, x_touch + x3))
-    rise = -depth + z3 if z is None else zs - zE + z3
-    zs_ = jnp.where(hanging, z1, jnp.where(s <= sB, 0.0 - depth, rise))
-    Ts = jnp.where(hanging, T1, jnp.where(s <= sB, tension, T3))
+    xs = jnp.where(hanging, xp, jnp.where(s <= sB, x2, x_touch + xp))
+    rise = -depth + zp if z is None else zs - zE + zp
+    zs_ = jnp.where(hanging, zp, jnp.where(s <= sB, 0.0 - depth, rise))
+    Ts = jnp.where(hanging, Tp, jnp.where(s <= sB, tension, Tp))
     return xs, sign * zs_, Ts
 
 

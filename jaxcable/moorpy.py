@@ -158,16 +158,26 @@ def _catenary(a, nNodes):
     seabed = jnp.maximum(-s["CB"], 0.0)
 
     def f(XF, ZF, d):
-        return _forces(XF, ZF, d, s)
+        forces, out = _forces(XF, ZF, d, s)
+        return forces, out
 
     ones, zeros = jnp.ones_like(s["XF"]), jnp.zeros_like(s["XF"])
     primal = (s["XF"], s["ZF"], seabed)
-    (forces, out), (d_x, _) = jax.jvp(f, primal, (ones, zeros, zeros))
-    _, (d_z, _) = jax.jvp(f, primal, (zeros, ones, zeros))
     # A rising with the seabed fixed: ZF falls and the seabed's depth below A grows.
     # With A on the seabed (CB >= 0) the seabed moves with A (A cannot lift off).
     fixed = (s["CB"] < 0).astype(ones.dtype)
-    _, (d_a, _) = jax.jvp(f, primal, (zeros, ones, -fixed))
+    # The three directions (x, z, A's motion) in one forward pass: one primal solve.
+    directions = (
+        jnp.stack([ones, zeros, zeros]),
+        jnp.stack([zeros, ones, ones]),
+        jnp.stack([zeros, zeros, -fixed]),
+    )
+
+    def push(dx, dz, dd):
+        return jax.jvp(f, primal, (dx, dz, dd), has_aux=True)
+
+    forces, tangents, out = jax.vmap(push, out_axes=(None, 0, None))(*directions)
+    d_x, d_z, d_a = (tuple(t[i] for t in tangents) for i in range(3))
     fAH, fAV, fBH, fBV = forces
 
     def matrix(d_first, d_second, i, j, sign):  # rows: forces i, j; columns: x, z motion
