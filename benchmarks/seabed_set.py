@@ -69,8 +69,8 @@ def run(args) -> str:
     s = lines(args.n, args.seed)
     arrays = {k: jnp.asarray(v) for k, v in s.items()}
     fn = jax.jit(lambda a: catenary(a["XF"], a["ZF"], a["L"], a["EA"], a["W"], CB=a["CB"]))
-    forces_only = jax.jit(
-        lambda a: catenary(a["XF"], a["ZF"], a["L"], a["EA"], a["W"], CB=a["CB"], nNodes=2)[:4]
+    two_nodes = jax.jit(
+        lambda a: catenary(a["XF"], a["ZF"], a["L"], a["EA"], a["W"], CB=a["CB"], nNodes=2)
     )
     import jaxcable
 
@@ -87,7 +87,7 @@ def run(args) -> str:
     t_native = _timing.median_time(lambda: native(arrays), args.repeats) / args.n
     HF_native = np.asarray(native(arrays).Fx)
     t_full = _timing.median_time(lambda: fn(arrays), args.repeats) / args.n
-    t_forces = _timing.median_time(lambda: forces_only(arrays), args.repeats) / args.n
+    t_forces = _timing.median_time(lambda: two_nodes(arrays), args.repeats) / args.n
     HF = np.asarray(out[4]["HF"])
     KB = np.asarray(out[4]["stiffnessB"])[:, 0, 0]
     status = np.asarray(out[4]["status"])
@@ -154,10 +154,10 @@ def run(args) -> str:
         ]
 
     rows.append(
-        summary(HF, KB, t_full, "jaxcable.moorpy.catenary, batched (forces, stiffness, 20 nodes)")
+        summary(HF, KB, t_full, "jaxcable.moorpy.catenary, batched (all outputs, 20 nodes)")
     )
     rows.append(
-        summary(HF, KB, t_forces, "jaxcable.moorpy.catenary, batched (forces, stiffness, 2 nodes)")
+        summary(HF, KB, t_forces, "jaxcable.moorpy.catenary, batched (all outputs, 2 nodes)")
     )
     rows.append(
         summary(HF_native, KB, t_native, "jaxcable.solve(..., seabed=), batched (forces only)")
