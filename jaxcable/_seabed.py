@@ -292,51 +292,209 @@ def _fluid(cable):
     )
 
 
-def _prepare(caller, x, z, L, cable, seabed, seabed_given=True):
-    """Inputs broadcast to one shape and dtype, the eager domain checks, and the mask of
-    valid lanes (traced inputs): the solve's rule, plus ``friction >= 0``, ``depth >= 0``,
-    the ``(x, z)`` end not below the seabed, and a net weight that is not zero."""
-    from ._solve import check_cable, prepare_inputs
-
-    check_cable(caller, cable)
-    _check_seabed(caller, seabed)
-    if not seabed_given:
-        seabed = Seabed(0.0, 0.0)
-    arrays, valid = prepare_inputs(
-        caller,
-        x=x,
-        z=z,
-        L=L,
-        mu=cable.mu,
-        E=cable.E,
-        A=cable.A,
-        g=cable.g,
-        **_fluid(cable),
-        friction=seabed.friction,
-        depth=seabed.depth,
-    )
-    a = arrays
-    w = (a["mu"] - a["rho_fluid"] * a["A_displaced"]) * a["g"]
-    rules = {
-        "friction": (a["friction"] >= 0, "must be >= 0"),
-        "depth": (a["depth"] >= 0, "must be >= 0"),
-        "z": (
-            a["z"] >= -a["depth"] if seabed_given else jnp.isfinite(a["z"]),
-            "must be >= -seabed.depth (the end above the seabed)",
-        ),
-        "rho_fluid": (w != 0, "must leave a net weight per length that is not zero"),
-    }
+def _raise_broken(caller, arrays, rules) -> None:
+    """``ValueError`` for the first eager rule broken: ``rules`` maps an input's name to
+    ``(ok, text)``; traced masks are skipped (they go into ``valid``)."""
     for name, (ok, text) in rules.items():
         if isinstance(ok, jax.core.Tracer):
             continue
         bad = ~np.asarray(ok)
         if bad.any():
             raise ValueError(
-                f"{caller}: {name} {text}; got {np.asarray(a[name])[bad].ravel()[0]!r}"
+                f"{caller}: {name} {text}; got {np.asarray(arrays[name])[bad].ravel()[0]!r}"
             )
-    for ok, _ in rules.values():
-        valid &= ok
-    return a, w, valid
+
+
+#: Values of a harmless valid line for invalid lanes (the first half of the "double
+#: where"): no NaN reaches a root or a derivative rule.
+_STAND_IN = dict(x=1.0, z=0.5, L=1.0, friction=0.0, depth=0.0)
+
+
+def _material(a) -> Cable:
+    return Cable(
+        mu=a["mu"],
+        E=a["E"],
+        A=a["A"],
+        g=a["g"],
+        rho_fluid=a["rho_fluid"],
+        A_displaced=a["A_displaced"],
+    )
+
+
+def _net(cable: Cable) -> jax.Array:
+    """Net weight per unit length in the fluid, eq. (M1), from array fields."""
+    return (cable.mu - cable.rho_fluid * cable.A_displaced) * cable.g
+
+
+def _cable_fields(cable: Cable) -> dict:
+    return dict(
+        mu=cable.mu,
+        E=cable.E,
+        A=cable.A,
+        g=cable.g,
+        rho_fluid=cable.rho_fluid,
+        A_displaced=cable.A_displaced,
+    )
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class MooringInputs:
+    """One mooring solve's inputs, broadcast to one shape and dtype (a pytree).
+
+    The seabed counterpart of ``jaxcable._inputs.CableInputs``: the input layer's domain
+    rule (``prepare_inputs``) plus the mooring rules of ``prepare``.
+
+    Attributes:
+        x, z: position of the ``(x, z)`` end (the fairlead), m, ``z`` up.
+        L: unstrained length, m.
+        cable: the material, every field an array (``rho_fluid = 0`` for a dry cable,
+            ``A_displaced = A`` when not given).
+        seabed: friction and depth, arrays.
+        w: net weight per unit length in the fluid, eq. (M1), N/m (may be < 0), rounded
+            once where the inputs are prepared (the rule ``w != 0`` checks that value).
+        valid: lanes that obey the rules.
+    """
+
+    x: jax.Array
+    z: jax.Array
+    L: jax.Array
+    cable: Cable
+    seabed: Seabed
+    w: jax.Array
+    valid: jax.Array
+
+    @classmethod
+    def prepare(cls, caller, x, z, L, cable, seabed, seabed_given=True) -> MooringInputs:
+        """Broadcast and check: the solve's domain rule (``prepare_inputs``), plus
+        ``friction >= 0``, ``depth >= 0``, the ``(x, z)`` end not below the seabed (with a
+        seabed) and a net weight that is not zero; ``ValueError`` for eager values that
+        break one, naming the argument."""
+        from ._solve import check_cable, prepare_inputs
+
+        check_cable(caller, cable)
+        _check_seabed(caller, seabed)
+        if not seabed_given:
+            seabed = Seabed(0.0, 0.0)
+        a, valid = prepare_inputs(
+            caller,
+            x=x,
+            z=z,
+            L=L,
+            mu=cable.mu,
+            E=cable.E,
+            A=cable.A,
+            g=cable.g,
+            **_fluid(cable),
+            friction=seabed.friction,
+            depth=seabed.depth,
+        )
+        material = _material(a)
+        sea = Seabed(a["friction"], a["depth"])
+        inputs = cls(a["x"], a["z"], a["L"], material, sea, _net(material), valid)
+        rules = {
+            "friction": (a["friction"] >= 0, "must be >= 0"),
+            "depth": (a["depth"] >= 0, "must be >= 0"),
+            "z": (
+                a["z"] >= -a["depth"] if seabed_given else jnp.isfinite(a["z"]),
+                "must be >= -seabed.depth (the end above the seabed)",
+            ),
+            "rho_fluid": (inputs.w != 0, "must leave a net weight per length that is not zero"),
+        }
+        _raise_broken(caller, a, rules)
+        for ok, _ in rules.values():
+            valid &= ok
+        return dataclasses.replace(inputs, valid=valid)
+
+    def sanitized(self) -> MooringInputs:
+        """Invalid lanes replaced by a harmless valid line (``_STAND_IN``, else 1)."""
+        a = dict(x=self.x, z=self.z, L=self.L, **_cable_fields(self.cable))
+        a.update(friction=self.seabed.friction, depth=self.seabed.depth)
+        s = {k: jnp.where(self.valid, v, _STAND_IN.get(k, 1.0)) for k, v in a.items()}
+        return MooringInputs(
+            s["x"],
+            s["z"],
+            s["L"],
+            _material(s),
+            Seabed(s["friction"], s["depth"]),
+            jnp.where(self.valid, self.w, 1.0),
+            self.valid,
+        )
+
+    @property
+    def EA(self) -> jax.Array:
+        """Axial stiffness, N."""
+        return self.cable.E * self.cable.A
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ProfileInputs:
+    """The inputs of a mooring line's shape and tension along it (a pytree): the tension
+    ``(Fx, Fz)`` at the ``(x, z)`` end, the line, the seabed and the arc lengths ``s``.
+
+    Invalid lanes (the input layer's rule, ``Fx < 0``, ``s`` outside ``[0, L]``, a zero
+    net weight, a negative friction or depth) are masked, not raised.
+    """
+
+    Fx: jax.Array
+    Fz: jax.Array
+    L: jax.Array
+    cable: Cable
+    seabed: Seabed
+    s: jax.Array
+    w: jax.Array  # net weight per length, eq. (M1), N/m (as in ``MooringInputs``)
+    valid: jax.Array
+
+    @classmethod
+    def prepare(cls, caller, Fx, Fz, L, cable, s, seabed) -> ProfileInputs:
+        """Broadcast and check (``prepare_inputs``), with the validity mask."""
+        from ._solve import check_cable, prepare_inputs
+
+        check_cable(caller, cable)
+        _check_seabed(caller, seabed)
+        a, valid = prepare_inputs(
+            caller,
+            Fx=Fx,
+            Fz=Fz,
+            L=L,
+            mu=cable.mu,
+            E=cable.E,
+            A=cable.A,
+            g=cable.g,
+            **_fluid(cable),
+            friction=seabed.friction,
+            depth=seabed.depth,
+            s=s,
+        )
+        material = _material(a)
+        sea = Seabed(a["friction"], a["depth"])
+        inputs = cls(a["Fx"], a["Fz"], a["L"], material, sea, a["s"], _net(material), valid)
+        valid &= (a["Fx"] >= 0) & (a["s"] >= 0) & (a["s"] <= a["L"]) & (inputs.w != 0)
+        valid &= (a["friction"] >= 0) & (a["depth"] >= 0)
+        return dataclasses.replace(inputs, valid=valid)
+
+    def sanitized(self) -> ProfileInputs:
+        """Invalid lanes replaced by a harmless valid line (1, no friction, no depth)."""
+        stand_in = dict(friction=0.0, depth=0.0)
+        a = dict(Fx=self.Fx, Fz=self.Fz, L=self.L, s=self.s, **_cable_fields(self.cable))
+        a.update(friction=self.seabed.friction, depth=self.seabed.depth)
+        b = {k: jnp.where(self.valid, v, stand_in.get(k, 1.0)) for k, v in a.items()}
+        return ProfileInputs(
+            b["Fx"],
+            b["Fz"],
+            b["L"],
+            _material(b),
+            Seabed(b["friction"], b["depth"]),
+            b["s"],
+            jnp.where(self.valid, self.w, 1.0),
+            self.valid,
+        )
+
+    @property
+    def EA(self) -> jax.Array:
+        """Axial stiffness, N."""
+        return self.cable.E * self.cable.A
 
 
 def solve_mooring(x, z, L, cable, seabed, method, basis, tol, max_iter, algorithm):
@@ -357,21 +515,21 @@ def _solve_wet(x, z, L, cable, options):
     mirror image (``z -> -z``, ``w -> -w``) of a hanging one. ``psi`` is the mirrored
     line's (> 0) and ``chi`` is negated with it, so ``Fz = Fx sinh(+-(chi + psi))``."""
 
-    a, w, valid = _prepare("solve", x, z, L, cable, Seabed(), seabed_given=False)
-    return _wet_arrays(a, w, valid, tuple(sorted(options.items())))
+    inputs = MooringInputs.prepare("solve", x, z, L, cable, Seabed(), seabed_given=False)
+    return _wet_arrays(inputs, tuple(sorted(options.items())))
 
 
-@partial(jax.jit, static_argnums=(3,))
-def _wet_arrays(a, w, valid, options):
+@partial(jax.jit, static_argnums=(1,))
+def _wet_arrays(inputs: MooringInputs, options):
     from ._solution import Solution
     from ._solve import solve
 
-    stand_in = dict(z=0.5)
-    s = {k: jnp.where(valid, v, stand_in.get(k, 1.0)) for k, v in a.items()}
-    w = jnp.where(valid, w, 1.0)
+    valid = inputs.valid
+    s = inputs.sanitized()
+    w = s.w
     sign = jnp.where(w < 0, -1.0, 1.0).astype(w.dtype)
-    dry = Cable(mu=jnp.abs(w), E=s["E"] * s["A"], A=1.0, g=1.0)
-    sol = solve(s["x"], sign * s["z"], s["L"], dry, **dict(options))
+    dry = Cable(mu=jnp.abs(w), E=s.EA, A=1.0, g=1.0)
+    sol = solve(s.x, sign * s.z, s.L, dry, **dict(options))
     nan = jnp.asarray(jnp.nan, w.dtype)
 
     def out(value):
@@ -435,28 +593,27 @@ def solve_seabed(
     check_tol(tol)
     if not (isinstance(max_iter, int) and max_iter >= 1):
         raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
-    a, w, valid = _prepare("solve", x, z, L, cable, seabed)
+    inputs = MooringInputs.prepare("solve", x, z, L, cable, seabed)
     options = None if _options is None else tuple(sorted(_options.items()))
-    return _solve_arrays(a, w, valid, tol, max_iter, options)
+    return _solve_arrays(inputs, tol, max_iter, options)
 
 
-@partial(jax.jit, static_argnums=(3, 4, 5))
-def _solve_arrays(a, w, valid, tol, max_iter, options) -> SeabedSolution:
-    stand_in = dict(x=1.0, z=0.5, L=1.0, friction=0.0, depth=0.0, E=1.0)
-    s = {k: jnp.where(valid, v, stand_in.get(k, 1.0)) for k, v in a.items()}
-    w = jnp.where(valid, w, 1.0)
+@partial(jax.jit, static_argnums=(1, 2, 3))
+def _solve_arrays(inputs: MooringInputs, tol, max_iter, options) -> SeabedSolution:
+    valid = inputs.valid
+    s = inputs.sanitized()
     out = line_forces(
-        s["x"],
-        s["z"],
-        s["L"],
-        w,
-        s["E"] * s["A"],
-        s["friction"],
-        s["depth"],
+        s.x,
+        s.z,
+        s.L,
+        s.w,
+        s.EA,
+        s.seabed.friction,
+        s.seabed.depth,
         tol=tol,
         max_iter=max_iter,
     )
-    nan = jnp.asarray(jnp.nan, a["x"].dtype)
+    nan = jnp.asarray(jnp.nan, inputs.x.dtype)
     fields = {k: jnp.where(valid, v, nan) for k, v in out.items() if k not in _DISCRETE}
     fields["touchdown"] = out["touchdown"] & valid
     fields["iterations"] = jnp.where(valid, out["iterations"], 0)
@@ -575,47 +732,24 @@ def line_points(x, z, L, w, EA, friction, depth, Fx, Fz, s, seabed=True):
 
 
 def _profile_inputs(caller, Fx, Fz, L, cable, s, seabed):
-    from ._solve import check_cable, prepare_inputs
-
-    check_cable(caller, cable)
     present = seabed is not None
     seabed = Seabed() if seabed is None else seabed
-    _check_seabed(caller, seabed)
-    a, valid = prepare_inputs(
-        caller,
-        Fx=Fx,
-        Fz=Fz,
-        L=L,
-        mu=cable.mu,
-        E=cable.E,
-        A=cable.A,
-        g=cable.g,
-        **_fluid(cable),
-        friction=seabed.friction,
-        depth=seabed.depth,
-        s=s,
-    )
-    w = (a["mu"] - a["rho_fluid"] * a["A_displaced"]) * a["g"]
-    valid &= (a["Fx"] >= 0) & (a["s"] >= 0) & (a["s"] <= a["L"]) & (w != 0)
-    valid &= (a["friction"] >= 0) & (a["depth"] >= 0)
-    b = {k: jnp.where(valid, v, 1.0) for k, v in a.items()}
-    b["friction"] = jnp.where(valid, a["friction"], 0.0)
-    b["depth"] = jnp.where(valid, a["depth"], 0.0)
-    w = jnp.where(valid, w, 1.0)
+    inputs = ProfileInputs.prepare(caller, Fx, Fz, L, cable, s, seabed)
+    b = inputs.sanitized()
     out = line_points(
         None,
         None,
-        b["L"],
-        w,
-        b["E"] * b["A"],
-        b["friction"],
-        b["depth"],
-        b["Fx"],
-        b["Fz"],
-        b["s"],
+        b.L,
+        b.w,
+        b.EA,
+        b.seabed.friction,
+        b.seabed.depth,
+        b.Fx,
+        b.Fz,
+        b.s,
         present,
     )
-    return tuple(jnp.where(valid, v, jnp.nan) for v in out)
+    return tuple(jnp.where(inputs.valid, v, jnp.nan) for v in out)
 
 
 def seabed_profile(Fx, Fz, L, cable, s, seabed):
