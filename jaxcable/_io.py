@@ -872,10 +872,11 @@ def _result_text(results: dict[str, np.ndarray]) -> list[list[str]]:
         elif results[name].dtype == np.float32:
             text[name] = results[name].astype(str).tolist()  # shortest float32 repr
         else:
-            text[name] = list(map(repr, results[name].astype(np.float64).tolist()))
+            # float.__repr__ is repr for floats, without the builtin's dispatch per value.
+            text[name] = list(map(float.__repr__, results[name].astype(np.float64).tolist()))
     columns = [text[name] for name in FLOAT_RESULTS]
-    columns.append(list(map(str, results["iterations"].tolist())))
-    columns.append(["true" if c else "false" for c in results["converged"].tolist()])
+    columns.append(list(map(int.__repr__, results["iterations"].tolist())))
+    columns.append(np.where(results["converged"], "true", "false").tolist())
     columns.append(list(results["status"]))
     return columns
 
@@ -999,10 +1000,10 @@ class CsvWriter:
         d = self._delimiter
         if chunk.text is not None and chunk.delimiter == d:
             # Rows read as plain text lines: the line is the row's CSV record as is.
-            text = [d.join(res) for res in zip(*_result_text(results), strict=True)]
-            self._stream.write(
-                "".join(f"{t}{d}{r}\n" for t, r in zip(chunk.text, text, strict=True))
-            )
+            # One join per row over the input line and the result cells, one for the chunk.
+            lines = map(d.join, zip(chunk.text, *_result_text(results), strict=True))
+            if chunk.text:
+                self._stream.write("\n".join(lines) + "\n")
             return
         if chunk.field_rows() is not None:
             rows: Any = chunk.rows

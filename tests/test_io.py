@@ -142,3 +142,71 @@ def test_well_formed_blocks_take_the_pyarrow_path(tmp_path, monkeypatch):
     assert chunk.problems[4] == ["z = 'abc' is not a number"]
     assert chunks[0].lines[:2] == [2, 3] and chunks[1].lines[-1] == 101
     np.testing.assert_array_equal(chunks[1].values["L"], np.full(36, 3.0))
+
+
+_SPECIAL = [
+    0.0,
+    -0.0,
+    1.0,
+    100.0,
+    1e15,
+    1e16,
+    1.5e17,
+    1e-4,
+    1e-5,
+    0.1,
+    2.5e-5,
+    5e-324,
+    1.7976931348623157e308,
+    float("inf"),
+    float("-inf"),
+    float("nan"),
+    12345.678,
+]
+
+
+@pytest.mark.parametrize("float_type", [np.float64, np.float32])
+def test_writer_text_is_the_shortest_repr_rule(tmp_path, float_type):
+    """Every result cell is written by the rule: the input line as read, then the floats
+    as the shortest text reading back to the same number of their dtype (Python's
+    ``repr`` of the float64, or of the float32 value's shortest decimal), iterations as
+    an int, ``true``/``false``, the status word; each row ends with one newline."""
+    rng = np.random.default_rng(3)
+    n = 200
+    values = np.concatenate(
+        [
+            _SPECIAL,
+            rng.standard_normal(n - len(_SPECIAL))
+            * 10.0 ** rng.uniform(-30, 30, n - len(_SPECIAL)),
+        ]
+    )
+    src = tmp_path / "in.csv"
+    src.write_bytes(b"x,z,L\n" + b"".join(b"%d,-1,%d\n" % (i + 1, i + 2) for i in range(n)))
+    reader = open_reader(str(src), "csv", chunk_size=64)
+    out = tmp_path / "out.csv"
+    writer = CsvWriter(str(out), reader.columns)
+    with np.errstate(over="ignore"):  # the largest values overflow to inf: cells too
+        cols = {k: (values * (j + 1)).astype(float_type) for j, k in enumerate(_io.FLOAT_RESULTS)}
+    expected = [b"x,z,L," + ",".join(_io.RESULTS).encode()]
+    start = 0
+    for chunk in reader:
+        sl = slice(start, start + chunk.size)
+        res = {k: v[sl] for k, v in cols.items()}
+        res["iterations"] = np.arange(chunk.size, dtype=np.int32) + start
+        res["converged"] = np.arange(chunk.size) % 3 == 0
+        res["status"] = np.array(["ok", "not_converged", "overflow"] * 64, object)[: chunk.size]
+        writer.write(chunk, res)
+        for i in range(chunk.size):
+            k = start + i
+            if float_type is np.float64:
+                cells = [repr(float(cols[c][k])) for c in _io.FLOAT_RESULTS]
+            else:  # the shortest decimal that rounds back to the float32 (numpy's repr)
+                cells = [str(np.float32(cols[c][k])) for c in _io.FLOAT_RESULTS]
+            line = f"{k + 1},-1,{k + 2}," + ",".join(cells)
+            line += f",{k},{'true' if i % 3 == 0 else 'false'},"
+            line += ["ok", "not_converged", "overflow"][i % 3]
+            expected.append(line.encode())
+        start += chunk.size
+    reader.close()
+    writer.close()
+    assert out.read_bytes() == b"\n".join(expected) + b"\n"
