@@ -39,6 +39,9 @@ POSITIVE = frozenset(("x", "L", "mu", "E", "A", "g"))
 _SMALLEST_NORMAL = 2.2250738585072014e-308  # np.finfo(np.float64).smallest_normal
 RESULTS = ("Fx", "Fz", "Fx_O", "Fz_O", "T_end", "T_O", "iterations", "converged", "status")
 FLOAT_RESULTS = RESULTS[:6]
+#: The result columns of mooring lines on a seabed (``jaxcable solve --seabed``): the laid
+#: length after the end tensions (``T_O`` is then the anchor tension).
+SEABED_RESULTS = (*FLOAT_RESULTS, "laid_length", *RESULTS[6:])
 FORMATS = ("csv", "parquet")
 _PARQUET_SUFFIXES = (".parquet", ".pq")
 
@@ -866,7 +869,8 @@ def _result_text(results: dict[str, np.ndarray]) -> list[list[str]]:
     """Result columns as text; floats in the shortest text that reads back to the same
     number of their dtype (``repr`` for float64)."""
     text = {}
-    for name in FLOAT_RESULTS:
+    floats = (*FLOAT_RESULTS, "laid_length") if "laid_length" in results else FLOAT_RESULTS
+    for name in floats:
         if name == "Fx_O" and results["Fx_O"] is results["Fx"]:
             text[name] = text["Fx"]  # the same numbers: format once
         elif results[name].dtype == np.float32:
@@ -874,7 +878,7 @@ def _result_text(results: dict[str, np.ndarray]) -> list[list[str]]:
         else:
             # float.__repr__ is repr for floats, without the builtin's dispatch per value.
             text[name] = list(map(float.__repr__, results[name].astype(np.float64).tolist()))
-    columns = [text[name] for name in FLOAT_RESULTS]
+    columns = [text[name] for name in floats]
     columns.append(list(map(int.__repr__, results["iterations"].tolist())))
     columns.append(np.where(results["converged"], "true", "false").tolist())
     columns.append(list(results["status"]))
@@ -979,7 +983,14 @@ class CsvWriter:
     reads back as it was.
     """
 
-    def __init__(self, path: str, columns: Sequence[str], *, delimiter: str = ","):
+    def __init__(
+        self,
+        path: str,
+        columns: Sequence[str],
+        *,
+        delimiter: str = ",",
+        results: Sequence[str] = RESULTS,
+    ):
         self._file: AtomicFile | None = None
         stream: Any
         if path == "-":
@@ -994,7 +1005,7 @@ class CsvWriter:
         self._width = len(columns) - 1  # delimiters in the input part of a plain line
         self._buffer = io.StringIO()
         self._quoting = csv.writer(self._buffer, delimiter=delimiter, lineterminator="\r\n")
-        stream.write(_csv_line(self._quoting, self._buffer, [*columns, *RESULTS]) + "\n")
+        stream.write(_csv_line(self._quoting, self._buffer, [*columns, *results]) + "\n")
 
     def write(self, chunk: Chunk, results: dict[str, np.ndarray]) -> None:
         d = self._delimiter
@@ -1063,18 +1074,16 @@ class ParquetWriter:
         *,
         float_type: str = "float64",
         schema: Any = None,
+        results: Sequence[str] = RESULTS,
     ):
         pa, pq = _pyarrow()
         self._pa, self._pq = pa, pq
         self._columns = list(columns)
         self._schema = schema
         float_ = pa.float32() if float_type == "float32" else pa.float64()
-        #: (name, Arrow type) of the result columns, in the order of RESULTS.
-        self._results = [(name, float_) for name in FLOAT_RESULTS] + [
-            ("iterations", pa.int32()),
-            ("converged", pa.bool_()),
-            ("status", pa.string()),
-        ]
+        #: (name, Arrow type) of the result columns, in the order of ``results``.
+        types = {"iterations": pa.int32(), "converged": pa.bool_(), "status": pa.string()}
+        self._results = [(name, types.get(name, float_)) for name in results]
         self._file: AtomicFile | None = None
         if path == "-":
             stream = getattr(sys.stdout, "buffer", None)
@@ -1101,7 +1110,7 @@ class ParquetWriter:
                     cells = [r[j] for r in chunk.field_rows()]
                     arrays.append(_utf8_column(pa, name, cells, chunk))
         arrays += [pa.array(results[name], type_) for name, type_ in self._results]
-        table = pa.Table.from_arrays(arrays, names=[*names, *RESULTS])
+        table = pa.Table.from_arrays(arrays, names=[*names, *(n for n, _ in self._results)])
         if self._writer is None:
             self._writer = self._pq.ParquetWriter(self._sink, table.schema)
         self._writer.write_table(table)
@@ -1190,12 +1199,14 @@ def open_writer(
     delimiter: str = ",",
     float_type: str = "float64",
     schema: Any = None,
+    results: Sequence[str] = RESULTS,
 ) -> CsvWriter | ParquetWriter:
-    """A writer of ``columns`` + ``RESULTS`` to ``path`` (``-`` is standard output);
-    ``schema`` is the Arrow schema of a Parquet input (types of the copied columns)."""
+    """A writer of ``columns`` + ``results`` (``RESULTS``, or ``SEABED_RESULTS``) to
+    ``path`` (``-`` is standard output); ``schema`` is the Arrow schema of a Parquet input
+    (types of the copied columns)."""
     if fmt == "parquet":
-        return ParquetWriter(path, columns, float_type=float_type, schema=schema)
-    return CsvWriter(path, columns, delimiter=delimiter)
+        return ParquetWriter(path, columns, float_type=float_type, schema=schema, results=results)
+    return CsvWriter(path, columns, delimiter=delimiter, results=results)
 
 
 # ---------------------------------------------------------------------------------------

@@ -38,6 +38,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._cable import Cable
+from ._seabed import Seabed
 from ._solve import solve
 
 #: Name of the batch axis of the meshes built here.
@@ -116,16 +117,19 @@ def padded(values: np.ndarray, width: int) -> np.ndarray:
 
 @lru_cache(maxsize=64)
 def kernel(mesh: Mesh, options: tuple, scalar: tuple[bool, ...], fields: tuple[str, ...]):
-    """The jitted, sharded solve of one chunk: inputs ``x, z, L, mu, E, A, g`` (each a
-    sharded 1-D array, or one replicated number where ``scalar`` says so), outputs the
+    """The jitted, sharded solve of one chunk: inputs ``x, z, L, mu, E, A, g`` and, for
+    mooring lines, ``friction, depth`` of a seabed (each a sharded 1-D array, or one
+    replicated number where ``scalar`` says so), outputs the
     ``fields`` of the ``Solution`` (attributes or properties such as ``T``), sharded.
     Cached on its arguments, so equal options and meshes share the compilation."""
     kwargs = dict(options)
     specs = tuple(PartitionSpec() if s else PartitionSpec(BATCH_AXIS) for s in scalar)
 
-    def local(x, z, L, mu, E, A, g):
+    def local(x, z, L, mu, E, A, g, *seabed):
         # One device's shard: its own while_loop, elementwise, no communication.
-        sol = solve(x, z, L, Cable(mu=mu, E=E, A=A, g=g), **kwargs)
+        # Two more inputs (friction, depth): mooring lines on a seabed (SeabedSolution).
+        extra = {"seabed": Seabed(*seabed)} if seabed else {}
+        sol = solve(x, z, L, Cable(mu=mu, E=E, A=A, g=g), **kwargs, **extra)
         return tuple(getattr(sol, f) for f in fields)
 
     # check_vma=False: the loop's fresh carries (e.g. zero iteration counts) are not

@@ -70,6 +70,7 @@ from ._io import (
     MATERIAL,
     POSITIVE,
     RESULTS,
+    SEABED_RESULTS,
     UsageError,
     broken_rule,
     defuse_chunk,
@@ -96,6 +97,8 @@ BASES = ("power", "acosh")
 _DEFAULT_CHUNK = 65536
 #: Solution fields the table kernel returns (T and T_O are properties, computed there).
 _TABLE_FIELDS = ("Fx", "Fz", "Fz_O", "T", "T_O", "iterations", "status")
+#: The same for mooring lines on a seabed (``SeabedSolution``: its own Fx_O, laid length).
+_SEABED_FIELDS = ("Fx", "Fz", "Fx_O", "Fz_O", "T", "T_O", "laid_length", "iterations", "status")
 _MAX_CHUNK = 1 << 24  # a chunk is held in memory several times over
 
 
@@ -199,6 +202,19 @@ def _material_flags(args: argparse.Namespace) -> dict[str, float | None]:
         if value is not None:
             _check_flag(name, value)
     return flags
+
+
+def _seabed_flags(args: argparse.Namespace) -> tuple[float, float] | None:
+    """``(friction, depth)`` of ``--seabed``/``--seabed-friction``/``--seabed-depth``
+    (0 where not given), checked (finite, >= 0); None without a seabed."""
+    friction, depth = args.seabed_friction, args.seabed_depth
+    if not (args.seabed or friction is not None or depth is not None):
+        return None
+    values = {"--seabed-friction": friction, "--seabed-depth": depth}
+    for flag, value in values.items():
+        if value is not None and not (math.isfinite(value) and value >= 0):
+            raise UsageError(f"{flag} must be finite and >= 0, got {value!r}")
+    return (friction or 0.0, depth or 0.0)
 
 
 def _steel_default(flags: dict[str, float | None]) -> dict[str, float]:
@@ -327,7 +343,12 @@ def _solve_one(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------------------
 
 
-def _check_columns(columns: list[str], name: str, material_flags: dict[str, float | None]):
+def _check_columns(
+    columns: list[str],
+    name: str,
+    material_flags: dict[str, float | None],
+    results: Sequence[str] = RESULTS,
+):
     """Usage errors for the header; returns the material values given by (checked) flags."""
     seen = set()
     for c in columns:
@@ -340,7 +361,7 @@ def _check_columns(columns: list[str], name: str, material_flags: dict[str, floa
             f"{name}: missing column{'s' if len(missing) > 1 else ''} "
             f"{', '.join(map(repr, missing))} (columns: {', '.join(columns) or 'none'})"
         )
-    clash = [c for c in RESULTS if c in seen]
+    clash = [c for c in results if c in seen]
     if clash:
         raise UsageError(
             f"{name}: column {clash[0]!r} is also an output column; rename it in the input"
@@ -444,11 +465,13 @@ def _solve_table(args: argparse.Namespace) -> int:
     out_fmt = format_for(out_path, args.output_format)
     _check_not_same_file(args.input, out_path)
     flags = _material_flags(args)
+    seabed = _seabed_flags(args)
+    names = RESULTS if seabed is None else SEABED_RESULTS
     chunk_size = args.chunk_size
     reader = open_reader(args.input, in_fmt, delimiter=args.delimiter, chunk_size=chunk_size)
     writer = progress = None
     try:
-        constants = _check_columns(reader.columns, reader.name, flags)
+        constants = _check_columns(reader.columns, reader.name, flags, names)
         dtype = _setup(args)
         from ._pipeline import Pipeline, batch_mesh
         from ._solution import Status
@@ -456,11 +479,13 @@ def _solve_table(args: argparse.Namespace) -> int:
         words_of = np.array([s.word for s in Status], dtype=object)  # indexed by code
         # Material given by flags goes in as one replicated number; columns as arrays.
         scalar = tuple(name in constants for name in INPUTS)
-        pipeline = Pipeline(
-            batch_mesh(), _solve_options(args), dtype, scalar, _TABLE_FIELDS, chunk_size
-        )
+        fields = _TABLE_FIELDS
+        if seabed is not None:  # friction and depth: one replicated number each
+            scalar, fields = (*scalar, True, True), _SEABED_FIELDS
+        pipeline = Pipeline(batch_mesh(), _solve_options(args), dtype, scalar, fields, chunk_size)
         with np.errstate(over="ignore", under="ignore"):  # float32: inf is invalid_input
             fixed = {name: np.asarray(value, dtype) for name, value in constants.items()}
+            sea = [] if seabed is None else [np.asarray(v, dtype) for v in seabed]
         # Read the first chunk and compile for it before the output file is made.
         chunks = iter(reader)
         first = next(chunks, None)
@@ -473,6 +498,7 @@ def _solve_table(args: argparse.Namespace) -> int:
             delimiter=args.delimiter,
             float_type=np.dtype(dtype).name,
             schema=getattr(reader, "schema", None),
+            results=names,
         )
         progress = _Progress(False if args.quiet else args.progress, reader)
         counts = np.zeros(len(Status), np.int64)  # rows per status code
@@ -489,15 +515,20 @@ def _solve_table(args: argparse.Namespace) -> int:
                 values = chunk.values[name]
                 with np.errstate(over="ignore", under="ignore"):  # float32: inf, reported
                     out.append(np.where(valid, values, np.nan).astype(dtype))
-            return out
+            return out + sea
 
-        def finish(chunk, Fx, Fz, Fz_O, T, T_O, iterations, status):
+        def finish(chunk, *outputs):
+            if seabed is None:
+                Fx, Fz, Fz_O, T, T_O, iterations, status = outputs
+                Fx_O, laid = Fx, None
+            else:
+                Fx, Fz, Fx_O, Fz_O, T, T_O, laid, iterations, status = outputs
             invalid = status == Status.INVALID_INPUT
             iterations = np.where(invalid, 0, iterations).astype(np.int32)
             results = {
                 "Fx": Fx,
                 "Fz": Fz,
-                "Fx_O": Fx,
+                "Fx_O": Fx_O,
                 "Fz_O": Fz_O,
                 "T_end": T,
                 "T_O": T_O,
@@ -505,10 +536,18 @@ def _solve_table(args: argparse.Namespace) -> int:
                 "converged": status == Status.OK,
                 "status": words_of[status.astype(np.intp)],
             }
+            if laid is not None:
+                results["laid_length"] = laid
             for i in np.flatnonzero(status != 0).tolist():
                 here = where(reader, chunk.lines[i])
                 if i in chunk.problems:
                     message = f"invalid row: {'; '.join(chunk.problems[i])}"
+                elif invalid[i] and seabed is not None and _below_seabed(chunk, i, seabed):
+                    bottom = 0.0 - seabed[1]
+                    message = (
+                        f"invalid row: z = {float(chunk.values['z'][i])!r} must be >= "
+                        f"{bottom!r} (the (x, z) end above the seabed)"
+                    )
                 elif invalid[i]:
                     message = f"invalid row: a value is out of the range of {dtype.__name__}"
                 elif status[i] == Status.OVERFLOW:
@@ -562,8 +601,15 @@ def _solve_table(args: argparse.Namespace) -> int:
     return 0 if counts[Status.OK] == total else 1
 
 
+def _below_seabed(chunk, i: int, seabed: tuple[float, float]) -> bool:
+    """True where row ``i``'s ``(x, z)`` end lies below the seabed (``z < -depth``)."""
+    return bool(chunk.values["z"][i] < -seabed[1])
+
+
 def _solve(args: argparse.Namespace) -> int:
     one = [f"--{n}" for n in GEOMETRY if getattr(args, n) is not None]
+    if args.input is None and _seabed_flags(args) is not None:
+        raise UsageError("--seabed options are for a table (--input); one line: jaxcable.solve")
     if args.input is None:
         if len(one) < 3:
             raise UsageError("give --x, --z and --L for one cable, or --input FILE for a table")
@@ -877,6 +923,24 @@ def build_parser() -> argparse.ArgumentParser:
         solve,
         "one cable: default the chapter's steel cable (mu 0.079 kg/m, E 100 GPa,\n"
         "A 1.2566e-5 m^2); a table: columns or these options (required)",
+    )
+    sea = solve.add_argument_group(
+        "seabed (mooring lines, a table)",
+        "a horizontal seabed --seabed-depth below the O end (the anchor), with friction;\n"
+        "adds the column laid_length (T_O is then the anchor tension)",
+    )
+    sea.add_argument("--seabed", action="store_true", help="a seabed through the O end")
+    sea.add_argument(
+        "--seabed-friction",
+        type=float,
+        metavar="CB",
+        help="friction coefficient of the seabed, >= 0 (default 0; implies --seabed)",
+    )
+    sea.add_argument(
+        "--seabed-depth",
+        type=float,
+        metavar="M",
+        help="depth of the seabed below the O end, m, >= 0 (default 0; implies --seabed)",
     )
     _add_solver_options(solve)
     solve.set_defaults(func=_solve)

@@ -668,3 +668,66 @@ def test_profile_writes_an_image(tmp_path, capsys):
     )
     assert rc == 0 and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert f"wrote {out}" in text and "T_end" in text
+
+
+SEABED_RESULTS = (*RESULTS[:6], "laid_length", *RESULTS[6:])
+
+
+def test_table_with_a_seabed_is_solve_with_seabed_bit_for_bit(tmp_path, capsys):
+    """``--seabed-friction``/``--seabed-depth``: every row is ``jaxcable.solve(...,
+    seabed=Seabed(friction, depth))`` of that row, bit for bit (repr round trip), with the
+    laid length and the anchor tension; a row whose end is below the seabed is
+    invalid_input with its line number, the others go on."""
+    rows = [(80.0, 40.0, 100.0), (50.0, 40.0, 100.0), (99.0, 40.0, 100.0), (90.0, -5.0, 100.0)]
+    rows += [(60.0 + 3 * i, 10.0 + i, 100.0) for i in range(8)]
+    path = tmp_path / "lines.csv"
+    path.write_text(
+        "x,z,L,id\n" + "".join(f"{x!r},{z!r},{L!r},r{i}\n" for i, (x, z, L) in enumerate(rows))
+    )
+    flags = ["--mu", "100", "--E", "1e9", "--A", "1e-2", "--g", "1", "--no-cache", "-q"]
+    for friction, depth in ((0.5, 0.0), (0.0, 3.0)):
+        argv = ["solve", "-i", str(path), *flags, "--seabed-friction", repr(friction)]
+        argv += ["--seabed-depth", repr(depth)]
+        rc, out, err = run(argv, capsys)
+        assert rc == 1
+        table = read_table(out)
+        assert list(table[0]) == ["x", "z", "L", "id", *SEABED_RESULTS]
+        x, z, L = (np.array(c) for c in zip(*rows, strict=True))
+        for i, row in enumerate(table):
+            if z[i] < -depth:
+                assert row["status"] == "invalid_input" and row["Fx"] == "nan"
+                assert f"lines.csv:{i + 2}: invalid row: z = -5.0 must be >= " in err
+                continue
+            one = jc.solve(
+                x[i],
+                z[i],
+                L[i],
+                jc.Cable(mu=100.0, E=1e9, A=1e-2, g=1.0),
+                seabed=jc.Seabed(friction=friction, depth=depth),
+            )
+            expected = {
+                "Fx": one.Fx,
+                "Fz": one.Fz,
+                "Fx_O": one.Fx_O,
+                "Fz_O": one.Fz_O,
+                "T_end": one.T,
+                "T_O": one.T_O,
+                "laid_length": one.laid_length,
+            }
+            for name, value in expected.items():
+                assert row[name] == repr(float(value)), (i, name)
+            assert row["status"] == "ok" and row["converged"] == "true"
+            assert int(row["iterations"]) == int(one.iterations)
+        assert float(table[1]["laid_length"]) > 0  # the slack line rests on the seabed
+
+
+def test_seabed_flags_are_checked(tmp_path, capsys):
+    path = tmp_path / "c.csv"
+    path.write_text("x,z,L\n80,40,100\n")
+    flags = ["--mu", "100", "--E", "1e9", "--A", "1e-2"]
+    rc, _, err = run(["solve", "-i", str(path), *flags, "--seabed-friction", "-1"], capsys)
+    assert rc == 2 and "--seabed-friction must be finite and >= 0, got -1.0" in err
+    rc, _, err = run(["solve", "-i", str(path), *flags, "--seabed-depth", "nan"], capsys)
+    assert rc == 2 and "--seabed-depth must be finite and >= 0" in err
+    rc, _, err = run(["solve", "--x", "8", "--z", "1", "--L", "9", "--seabed"], capsys)
+    assert rc == 2 and "--seabed options are for a table" in err
