@@ -158,8 +158,7 @@ def _catenary(a, nNodes):
     seabed = jnp.maximum(-s["CB"], 0.0)
 
     def f(XF, ZF, d):
-        forces, out = _forces(XF, ZF, d, s)
-        return forces, out
+        return _forces(XF, ZF, d, s)  # (forces, other outputs): the latter as aux
 
     ones, zeros = jnp.ones_like(s["XF"]), jnp.zeros_like(s["XF"])
     primal = (s["XF"], s["ZF"], seabed)
