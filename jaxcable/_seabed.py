@@ -207,9 +207,11 @@ def seabed_root(theta, opts: SeabedOptions):
 def low_point_drop(h, v_o, e):
     """Depth (over ``L``) of the lowest point of a suspended line below its O end, for
     horizontal tension ``h`` and vertical tension ``v_o < 0`` at O (over ``w L``)."""
-    q = v_o / h
+    pos = h > 0
+    hs = jnp.where(pos, h, 1.0)  # a slack line (h = 0) hangs straight down: drop |v_o|
+    q = v_o / hs
     u = q * q / (jnp.sqrt(1.0 + q * q) + 1.0)
-    return h * u + 0.5 * e * v_o * v_o
+    return jnp.where(pos, hs * u, jnp.abs(v_o)) + 0.5 * e * v_o * v_o
 
 
 def line_forces(x, z, L, w, EA, friction, depth, *, tol=None, max_iter=60, options=None):

@@ -302,3 +302,34 @@ def test_profile_and_tension_along_a_laid_line():
     zero_at = max(LB - H / (c * w), 0.0)
     integral = mp.quad(lambda t: max(H - c * w * (LB - t), 0), [0, zero_at, 10.0])
     np.testing.assert_allclose(float(xs[1]), 10.0 + float(integral) / EA, rtol=1e-13)
+
+
+@pytest.mark.parametrize("depth", [0.0, 20.0])
+def test_profile_of_a_slack_line_rests_on_the_seabed(depth):
+    """A slack line (H = 0) from its forces: it lies on the seabed, then rises vertically to
+    B. (The contact test once took 0/0 for H = 0 and drew the line as a suspended fold.)"""
+    L, w, EA = 100.0, 981.0, 1e7
+    line, sea = cable(w, EA), jaxcable.Seabed(friction=0.5, depth=depth)
+    VB = 0.6 * w * L  # 60 m hang above the seabed
+    s = jnp.array([0.0, 30.0, 40.0 - depth, 70.0, L])
+    _, zs = jaxcable.profile(0.0, VB, L, line, s, seabed=sea)
+    T = jaxcable.tension_along(0.0, VB, L, line, s, seabed=sea)
+    # The written rule: a vertical piece falls from O onto the seabed (its weight vA, its
+    # stretched length the depth), the laid part carries no tension, the rising piece of
+    # unstrained length r = s - sB carries w r and is stretched to r + w r^2 / (2 EA).
+    vA = float(mp.findroot(lambda v: v / w + v**2 / (2 * EA * w) - depth, w * depth))
+    sA, sB = vA / w, L - VB / w
+    want_z, want_T = [], []
+    for si in map(float, s):
+        if si <= sA:
+            want_z.append(-(si + w * (sA**2 - (sA - si) ** 2) / (2 * EA) - 0.0))
+            want_T.append(vA - w * si)
+        elif si <= sB:
+            want_z.append(-depth)
+            want_T.append(0.0)
+        else:
+            r = si - sB
+            want_z.append(-depth + r + w * r * r / (2 * EA))
+            want_T.append(w * r)
+    np.testing.assert_allclose(np.asarray(zs), want_z, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(T), want_T, rtol=1e-12, atol=1e-6)
