@@ -4,9 +4,12 @@ For each program (``jaxcable.solve`` on a scalar, on 8 cables, on arrays of seve
 in float32, its Jacobian, ``cable_state`` and ``length_for_tension``), the CPU seconds of
 tracing + lowering and of XLA's compilation, and the size of the optimised program
 (instructions and fusions, a proxy for what LLVM compiles). The persistent compilation
-cache is off, so every program is compiled here. CPU seconds (``time.process_time``) rather
-than wall time, so that other load on the machine matters less; the anchor timed in the
-same run is ``jnp.sin`` on one array (the smallest program XLA compiles).
+cache is off, so every program is compiled here. Then eager calls (no ``jit`` of the
+caller's: the scalar, 37 and 1,000 cables, padded to the size buckets 16, 64 and 1,024),
+the CPU seconds of their first call, compilation included. CPU seconds
+(``time.process_time``) rather than wall time, so that other load on the machine matters
+less; the anchor timed in the same run is ``jnp.sin`` on one array (the smallest program
+XLA compiles).
 
     python benchmarks/compile.py
     python benchmarks/compile.py --quick
@@ -72,6 +75,25 @@ def _programs(quick: bool):
     return programs
 
 
+def _eager_calls():
+    import numpy as np
+
+    import jaxcable as jc
+
+    steel = jc.Cable(mu=0.079, E=100e9, A=1.2566e-5)
+    return {
+        "solve, scalar (bucket of 16)": (5.0,),
+        "solve, 37 cables (bucket of 64)": (np.linspace(4.0, 6.0, 37),),
+        "solve, 1,000 cables (bucket of 1,024)": (np.linspace(4.0, 6.0, 1000),),
+    }, lambda x: jc.solve(x, -2.0, 8.0, steel).Fx.block_until_ready()
+
+
+def _first_call(fn, args):
+    c0 = time.process_time()
+    fn(*args)
+    return time.process_time() - c0
+
+
 def _measure(fn, args):
     import jax
 
@@ -104,6 +126,11 @@ def main(argv=None) -> str:
         lower, comp, instructions, fusions = _measure(fn, args)
         rows.append((name, lower, comp, instructions, fusions))
         print(f"{name}: lower {lower:.2f} CPU-s, compile {comp:.2f} CPU-s", flush=True)
+    calls, eager = _eager_calls()
+    first = []
+    for name, args in calls.items():
+        first.append((name, _first_call(eager, args)))
+        print(f"eager {name}: first call {first[-1][1]:.2f} CPU-s", flush=True)
     lines = [
         "# Compile time per program",
         "",
@@ -121,6 +148,16 @@ def main(argv=None) -> str:
         lines.append(
             f"| {name} | {lower:.2f} | {comp:.2f} | {ratio:.0f}x | {instructions} | {fusions} |"
         )
+    lines += [
+        "",
+        "Eager calls (`jaxcable.solve` on NumPy input, padded to a size bucket): the first "
+        "call's CPU seconds, tracing and compilation included.",
+        "",
+        "| eager call | first call (CPU-s) | / anchor |",
+        "| --- | ---: | ---: |",
+    ]
+    for name, seconds in first:
+        lines.append(f"| {name} | {seconds:.2f} | {seconds / (anchor[0] + anchor[1]):.0f}x |")
     text = "\n".join(lines) + "\n"
     path = _common.output_path(a, "compile.md")
     os.makedirs(os.path.dirname(path), exist_ok=True)

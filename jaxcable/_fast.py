@@ -19,6 +19,9 @@ vector code; the solve's hot paths therefore use, when ``fast`` is on (the defau
   too (``Kernels.narrow``).
 * ``new_frozen``: a frozen dataclass built by filling its ``__dict__`` (host side; every
   jitted call returning a ``Solution`` builds one).
+* ``lean_jit``: programs for small eager calls built with XLA's older elementwise emitters
+  on CPU (``LEAN_COMPILER_OPTIONS``), which compile each fused kernel with far less work
+  and give the same bits; large batches keep the default emitters, whose code runs faster.
 
 ``PLAIN`` (``fast=False``) is the same computation in plain ``jax.numpy``: no barrier, no
 stored values, ``jnp.log``/``jnp.log1p``, the guess in the input's dtype. Its answers agree
@@ -31,6 +34,7 @@ Subnormal arguments count as zero, as everywhere in XLA on CPU, which flushes th
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -164,6 +168,46 @@ def new_frozen(cls, fields):
 
 def _identity(*values):
     return values if len(values) > 1 else values[0]
+
+
+#: XLA options of the programs ``lean_jit`` builds on CPU: the elementwise emitters that
+#: preceded the MLIR fusion emitters. Every fused kernel is a separate compilation, and the
+#: older emitters do much less work per kernel; their arithmetic is the same (the same bits,
+#: tested against the default emitters), their vector code slower for large arrays.
+LEAN_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
+@functools.cache
+def _lean_options(backend: str) -> tuple:
+    """``LEAN_COMPILER_OPTIONS`` as items where ``backend`` is CPU and this XLA knows them,
+    else empty (checked once per backend with a trivial program)."""
+    if backend != "cpu":
+        return ()
+    try:
+        jax.jit(jnp.negative, compiler_options=LEAN_COMPILER_OPTIONS).lower(1.0).compile()
+    except Exception:  # an XLA without the option: the default emitters
+        return ()
+    return tuple(sorted(LEAN_COMPILER_OPTIONS.items()))
+
+
+def lean_jit(fn, **jit_kwargs):
+    """``jax.jit(fn, **jit_kwargs)``, whose programs are built with
+    ``LEAN_COMPILER_OPTIONS`` on the CPU backend (where XLA knows them): for small eager
+    calls, whose time is mostly compilation. Under an outer ``jit`` (a tracer) it is
+    ``fn`` inlined into that program, as any ``jax.jit``."""
+    default = jax.jit(fn, **jit_kwargs)
+    lean = {}
+
+    @functools.wraps(fn)
+    def call(*args, **kwargs):
+        options = _lean_options(jax.default_backend())
+        if not options:
+            return default(*args, **kwargs)
+        if options not in lean:
+            lean[options] = jax.jit(fn, **jit_kwargs, compiler_options=dict(options))
+        return lean[options](*args, **kwargs)
+
+    return call
 
 
 @dataclasses.dataclass(frozen=True)

@@ -20,8 +20,9 @@ import numpy as np
 GROUP = 16
 #: Lanes of the second straight-line update are gathered ``1/SECOND_GROUP`` at a time.
 SECOND_GROUP = 8
-#: Arrays shorter than this iterate all their lanes together (regrouping costs more).
-GROUP_MIN = 64
+#: Arrays shorter than this iterate all their lanes together: regrouping costs more (in
+#: compile time too) than it saves there. Chunks of a batch (over 1024 lanes) are regrouped.
+GROUP_MIN = 1025
 
 
 def groupable(y: jax.Array) -> bool:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import functools
 import inspect
-from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -12,7 +11,7 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from ._cable import Cable, is_dry
-from ._fast import Kernels, kernels
+from ._fast import Kernels, kernels, lean_jit
 from ._inputs import DTYPES as DTYPES
 from ._inputs import POSITIVE as POSITIVE
 from ._inputs import CableInputs
@@ -241,11 +240,15 @@ def solve(
             x, z, L, cable, seabed, opts.method, opts.basis, opts.tol, opts.max_iter, opts.algorithm
         )
     check_cable("solve", cable)
-    return in_buckets(solve_inputs, CableInputs.prepare("solve", x, z, L, cable), opts)
+    inputs = CableInputs.prepare("solve", x, z, L, cable)
+    return in_buckets(solve_inputs, inputs, opts, small=solve_inputs_small)
 
 
 #: Sizes up to the in-graph chunk that eager calls are padded to (then multiples of it).
 BUCKETS = (16, 64, 256, 1024, CHUNK)
+#: Eager calls padded to at most this many lanes run the ``small`` kernel of ``in_buckets``
+#: (``solve_inputs_small``): their time is mostly compilation.
+SMALL = 256
 
 
 def bucket_size(n: int) -> int:
@@ -261,13 +264,15 @@ def bucket_size(n: int) -> int:
     return -(-rows // step) * step * CHUNK
 
 
-def in_buckets(kernel, inputs: CableInputs, opts):
+def in_buckets(kernel, inputs: CableInputs, opts, small=None):
     """``kernel(inputs, opts)`` for an eager call, its lanes padded to ``bucket_size`` by
     repeating the last cable (the padding rule of the batch pipeline) and cut back.
 
     Each cable's bits do not depend on the other lanes of the call (tests/test_lanes.py), so
     the answer is the unpadded one. Traced calls (``jit``, ``vmap``, ``grad``) have static
-    shapes and call ``kernel`` as they are.
+    shapes and call ``kernel`` as they are. ``small``, if given, is the same function
+    compiled for calls padded to at most ``SMALL`` lanes (``_fast.lean_jit``: the same
+    bits, less compilation).
     """
     leaves = jax.tree.leaves(inputs)
     if not all(is_concrete(leaf) for leaf in leaves):
@@ -275,6 +280,8 @@ def in_buckets(kernel, inputs: CableInputs, opts):
     shape = inputs.x.shape
     n = inputs.x.size
     size = bucket_size(n)
+    if small is not None and 0 < size <= SMALL:
+        kernel = small
     if n == 0 or (size == n and len(shape) == 1):
         return kernel(inputs, opts)
     # On the host: padding and cutting in JAX would compile two programs per length.
@@ -283,8 +290,7 @@ def in_buckets(kernel, inputs: CableInputs, opts):
     return jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[:n].reshape(shape)), out)
 
 
-@partial(jax.jit, static_argnums=(1,))
-def solve_inputs(inputs: CableInputs, opts: Options) -> Solution:
+def _solve_inputs(inputs: CableInputs, opts: Options) -> Solution:
     """``solve`` of prepared inputs (``CableInputs.prepare``) and ``Options``: the input
     layer's cable through the psi problem (``_psi.root_psi``) to its forces."""
     # Always compiled, so eager calls, jit, vmap and the CLI give the same bits (XLA's
@@ -320,6 +326,12 @@ def solve_inputs(inputs: CableInputs, opts: Options) -> Solution:
         iterations=iterations,
         status=status,
     )
+
+
+#: ``solve`` of prepared inputs (``_solve_inputs``), compiled.
+solve_inputs = jax.jit(_solve_inputs, static_argnums=(1,))
+#: The same for small eager calls (``in_buckets``): built with ``_fast.lean_jit``.
+solve_inputs_small = lean_jit(_solve_inputs, static_argnums=(1,))
 
 
 def _chi(psi, x_m, z_m, eps, ops: Kernels):

@@ -156,3 +156,15 @@ def test_fast_path_agrees_with_the_plain_path_to_a_few_ulp(dtype):
         # chi = atanh(v) is ill-conditioned in psi where |v| -> 1 (near-vertical cables):
         # there the few ulp by which the two roots differ grow.
         assert ulps.max() <= (32 if name == "chi" else 8), (name, ulps.max())
+
+
+def test_lean_compiler_options_only_where_xla_runs_on_cpu():
+    """Small eager calls are compiled with the older CPU emitters (the same bits: the
+    size-bucket test of tests/test_solve.py compares them with a default-compiled call);
+    other backends keep their defaults, and so does an XLA that lacks the option."""
+    assert _fast._lean_options("gpu") == ()
+    assert _fast._lean_options("tpu") == ()
+    options = dict(_fast._lean_options("cpu"))
+    assert options in ({}, _fast.LEAN_COMPILER_OPTIONS)
+    negate = _fast.lean_jit(jnp.negative)
+    assert float(negate(2.0)) == -2.0

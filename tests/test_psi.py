@@ -297,7 +297,7 @@ def test_regrouped_iteration_matches_iteration_in_place(method, max_iter):
     """Pending lanes of an array are gathered into groups for the while_loop; a vmap over
     scalars iterates them in place. Both give the same roots, counts and statuses,
     including lanes stopped by max_iter (non-convergence stays data)."""
-    sets = jaxcable.testsets.regime_sets(64, seed=3)
+    sets = jaxcable.testsets.regime_sets(160, seed=3)
     fields = ("x", "z", "L", "mu", "E", "A", "g")
     stacked = {k: np.concatenate([getattr(t, k) for t in sets.values()]) for k in fields}
     s = jaxcable.testsets.CableSet("mixed", *(stacked[k] for k in fields))

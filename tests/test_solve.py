@@ -258,8 +258,10 @@ def test_chapter_algorithm_non_convergence_is_data():
 
 
 def test_eager_calls_are_padded_to_a_few_sizes_with_unchanged_bits():
-    """Eager calls of different lengths share a compiled program (size buckets), and each
-    cable's answer is the bits of a jitted call on the unpadded array."""
+    """Eager calls of different lengths share a compiled program (size buckets; the small
+    ones built by ``_fast.lean_jit`` with the older CPU emitters, the jitted call below
+    with the default ones), and each cable's answer is the bits of a jitted call on the
+    unpadded array."""
     from jaxcable import _solve
 
     # The written rule: buckets up to the chunk, then multiples of it with <= 25 % padding.
