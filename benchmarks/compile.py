@@ -12,7 +12,7 @@ less; the anchor timed in the same run is ``jnp.sin`` on one array (the smallest
 XLA compiles).
 
     python benchmarks/compile.py
-    python benchmarks/compile.py --quick
+    python benchmarks/compile.py --quick --repeats 3   # medians of 3 compilations each
 
 Writes ``out/benchmarks/compile.md`` (git-ignored; ``--out FILE`` elsewhere,
 ``--update-results`` the committed ``benchmarks/results/compile.md``).
@@ -88,15 +88,27 @@ def _eager_calls():
     }, lambda x: jc.solve(x, -2.0, 8.0, steel).Fx.block_until_ready()
 
 
-def _first_call(fn, args):
-    c0 = time.process_time()
-    fn(*args)
-    return time.process_time() - c0
-
-
-def _measure(fn, args):
+def _first_call(fn, args, repeats=1):
     import jax
 
+    times = []
+    for _ in range(repeats):
+        jax.clear_caches()  # compiled again each time
+        c0 = time.process_time()
+        fn(*args)
+        times.append(time.process_time() - c0)
+    return sorted(times)[len(times) // 2]
+
+
+def _measure(fn, args, repeats=1):
+    runs = sorted((_measure_once(fn, args) for _ in range(repeats)), key=lambda r: r[0] + r[1])
+    return runs[len(runs) // 2]
+
+
+def _measure_once(fn, args):
+    import jax
+
+    jax.clear_caches()  # compiled again each time
     c0 = time.process_time()
     lowered = jax.jit(fn).lower(*args)
     c1 = time.process_time()
@@ -111,6 +123,7 @@ def _measure(fn, args):
 def main(argv=None) -> str:
     p = argparse.ArgumentParser(description="Compile time per program (CPU seconds)")
     p.add_argument("--quick", action="store_true", help="four programs only")
+    p.add_argument("--repeats", type=int, default=1, help="compilations per program (median)")
     _common.add_output_options(p, "compile.md")
     a = p.parse_args(argv)
     os.environ.pop("JAX_COMPILATION_CACHE_DIR", None)
@@ -123,21 +136,23 @@ def main(argv=None) -> str:
     anchor = _measure(jnp.sin, (jnp.ones(1000),))
     rows = []
     for name, (fn, args) in _programs(a.quick).items():
-        lower, comp, instructions, fusions = _measure(fn, args)
+        lower, comp, instructions, fusions = _measure(fn, args, a.repeats)
         rows.append((name, lower, comp, instructions, fusions))
         print(f"{name}: lower {lower:.2f} CPU-s, compile {comp:.2f} CPU-s", flush=True)
     calls, eager = _eager_calls()
     first = []
     for name, args in calls.items():
-        first.append((name, _first_call(eager, args)))
+        first.append((name, _first_call(eager, args, a.repeats)))
         print(f"eager {name}: first call {first[-1][1]:.2f} CPU-s", flush=True)
     lines = [
         "# Compile time per program",
         "",
-        f"`python benchmarks/compile.py{' --quick' if a.quick else ''}` on "
+        f"`python benchmarks/compile.py{' --quick' if a.quick else ''}"
+        f"{f' --repeats {a.repeats}' if a.repeats > 1 else ''}` on "
         f"{platform.processor() or platform.machine()}, JAX {jax.__version__}, "
         f"{jax.default_backend()} backend. CPU seconds; the anchor, `jnp.sin` on 1,000 "
-        f"numbers, compiled in {anchor[0] + anchor[1]:.2f} CPU-s in the same run.",
+        f"numbers, compiled in {anchor[0] + anchor[1]:.2f} CPU-s in the same run"
+        f"{f'; medians of {a.repeats} compilations' if a.repeats > 1 else ''}.",
         "",
         "| program | trace + lower (CPU-s) | XLA compile (CPU-s) | total / anchor "
         "| instructions | fusions |",

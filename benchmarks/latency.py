@@ -187,9 +187,9 @@ def main(argv=None) -> str:
         for n in (rows_big // 4, rows_big):
             path = os.path.join(work, f"big{n}.csv")
             write_csv(path, n, seed=2)
-            argv = [PY, "-m", "jaxcable.cli", "solve", "-i", path, *steel[:-1], "-o", os.devnull]
-            run_peak(argv, cli_env)  # compiles the widths of this file
-            wall, rss, err = run_peak(argv, cli_env)
+            command = [PY, "-m", "jaxcable.cli", "solve", "-i", path, *steel[:-1], "-o", os.devnull]
+            run_peak(command, cli_env)  # compiles the widths of this file
+            wall, rss, err = run_peak(command, cli_env)
             rate = float(err.split("s, ")[1].split(" rows/s")[0].replace(",", ""))
             big[n] = {"wall_s": wall, "rows_per_s_wall": n / wall, "rows_per_s": rate, "rss": rss}
             os.unlink(path)
