@@ -248,7 +248,7 @@ def _one_state(values: dict[str, float], options, dtype) -> dict[str, Any]:
     out = {
         f.name: getattr(state, f.name).item()
         for f in dataclasses.fields(state)
-        if f.name != "solution"
+        if f.name != "solution" and getattr(state, f.name) is not None  # seabed-only fields
     }
     sol = state.solution
     out["iterations"] = int(sol.iterations)
