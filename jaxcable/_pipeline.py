@@ -153,6 +153,13 @@ class Pipeline:
             whole batch (replicated, not padded).
         fields: the ``Solution`` fields returned, in order.
         chunk_size: most rows per compiled call.
+        program: optional kernel builder for streams that are not ``solve``'s:
+            ``program(mesh, scalar)`` returns the jitted, sharded function of one chunk
+            (inputs in the order of ``scalar``, outputs one array per field, sharded along
+            their first axis). It must be hashable by value (e.g. the result of an
+            ``lru_cache``'d factory): compiled programs are cached on it. Replicated inputs
+            of such a program may be arrays of any shape (a robot's fields); default
+            ``None``, ``kernel(mesh, options, scalar, fields)``.
 
     Attributes:
         compile_seconds: wall time spent compiling so far.
@@ -166,6 +173,7 @@ class Pipeline:
         scalar: tuple[bool, ...],
         fields: tuple[str, ...],
         chunk_size: int,
+        program: Callable[[Mesh, tuple[bool, ...]], Callable] | None = None,
     ):
         if not (isinstance(chunk_size, int) and chunk_size >= 1):
             raise ValueError(f"chunk_size must be a positive int, got {chunk_size!r}")
@@ -176,15 +184,26 @@ class Pipeline:
         self.chunk_size = chunk_size
         self.n_dev = mesh.devices.size
         self._key = (mesh, options, scalar, fields)
+        self._program = program
         self.compile_seconds = 0.0
 
-    def _executable(self, width: int) -> Callable:
-        key = (*self._key, width, self.dtype)
+    def _build(self) -> Callable:
+        if self._program is None:
+            return kernel(*self._key)
+        return self._program(self.mesh, self.scalar)
+
+    def _executable(self, width: int, shapes: tuple | None = None) -> Callable:
+        # shapes: the replicated inputs' shapes (numbers, shape (), unless a program says).
+        shapes = tuple(() for s in self.scalar if s) if shapes is None else shapes
+        key = (*self._key, self._program, shapes, width, self.dtype)
         fn = _EXECUTABLES.get(key)
         if fn is None:
             start = time.perf_counter()
-            specs = [jax.ShapeDtypeStruct(() if s else (width,), self.dtype) for s in self.scalar]
-            fn = kernel(*self._key).lower(*specs).compile()
+            rep = iter(shapes)
+            specs = [
+                jax.ShapeDtypeStruct(next(rep) if s else (width,), self.dtype) for s in self.scalar
+            ]
+            fn = self._build().lower(*specs).compile()
             self.compile_seconds += time.perf_counter() - start
             if len(_EXECUTABLES) >= _MAX_EXECUTABLES:
                 _EXECUTABLES.pop(next(iter(_EXECUTABLES)))
@@ -202,7 +221,8 @@ class Pipeline:
             np.asarray(c, self.dtype) if s else padded(np.asarray(c, self.dtype), width)
             for c, s in zip(columns, self.scalar, strict=True)
         ]
-        return rows, self._executable(width)(*args)
+        shapes = tuple(a.shape for a, s in zip(args, self.scalar, strict=True) if s)
+        return rows, self._executable(width, shapes)(*args)
 
     def chunks(self, columns: Sequence[np.ndarray], n: int) -> Iterator[list[np.ndarray]]:
         """``columns`` (1-D arrays of ``n`` rows, or numbers where ``scalar``) cut into

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from jaxcable import Cable, cdpr
+from jaxcable import Cable, Status, cdpr
 
 # Module-level jitted functions, shared by all tests (both example robots have 8 cables,
 # so they share every compilation).
@@ -156,6 +156,7 @@ def test_reduced_calibration_recovers_parameters():
     T = jax.vmap(lambda p, L: cdpr.cable_tensions(true, p, L))(poses, cmd)
     fit, hist = cdpr.calibrate(nominal, poses, cmd, measured_tensions=T, steps=60)
     assert float(hist.loss[-1]) < 1e-8 * float(hist.initial_loss)
+    assert int(hist.status) == Status.OK and bool(hist.converged)
     # Noise-free data fitted exactly: no residual left, so no parameter uncertainty.
     assert set(hist.parameter_std) == {"anchors", "length_offsets", "EA", "mu"}
     assert hist.parameter_std["anchors"].shape == (8, 3)
@@ -248,3 +249,17 @@ def test_parameter_std_is_the_least_squares_covariance():
     scales = {"anchors": 0.01, "length_offsets": 0.02, "mu": _LOG_SCALE}
     for k in theta:
         np.testing.assert_allclose(std[k], scales[k] * expected[k], rtol=1e-10)
+
+
+def test_calibration_status_follows_the_written_rule():
+    """``CalibrationHistory.status``: OK when the last round's loss changed by at most
+    sqrt(eps) of itself over its last window of steps, NOT_CONVERGED while it still
+    decreases, OVERFLOW for a loss that is not finite (the rule of the docstring)."""
+    from jaxcable.cdpr._calibration import fit_status
+
+    eps = float(np.finfo(np.float64).eps)
+    settled = np.array([10.0, 1.0, 0.5, 0.5 * (1 + 0.5 * np.sqrt(eps)), 0.5])
+    moving = np.array([10.0, 1.0, 0.5, 0.5, 0.5 * (1 - 4 * np.sqrt(eps))])
+    assert int(fit_status(jnp.asarray(settled), 2)) == Status.OK
+    assert int(fit_status(jnp.asarray(moving), 2)) == Status.NOT_CONVERGED
+    assert int(fit_status(jnp.asarray([1.0, np.nan]), 1)) == Status.OVERFLOW

@@ -115,11 +115,15 @@ def test_lengths_derivative_matches_finite_differences():
         return cdpr.inverse_kinetostatics(r, p, T_MIN, T_MAX).lengths
 
     J_pose, J_mass = jax.jit(jax.jacfwd(lengths, argnums=(0, 1)))(pose, robot.mass)
+    # Reverse mode through the same implicit rule: the gradient of a weighted sum.
+    w = jnp.arange(1.0, 9.0)
+    grad = jax.jit(jax.grad(lambda p: w @ lengths(p, robot.mass)))(pose)
     f = jax.jit(lengths)
     for i, h in ((0, 1e-4), (2, 1e-4), (5, 1e-5)):
         e = jnp.zeros(6).at[i].set(h)
         fd = (f(pose + e, robot.mass) - f(pose - e, robot.mass)) / (2 * h)
         np.testing.assert_allclose(np.asarray(J_pose[:, i]), np.asarray(fd), rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(float(grad[i]), float(w @ fd), rtol=1e-5, atol=1e-6)
     h = 1e-3
     fd = (f(pose, robot.mass + h) - f(pose, robot.mass - h)) / (2 * h)
     np.testing.assert_allclose(np.asarray(J_mass), np.asarray(fd), rtol=1e-5, atol=1e-10)

@@ -90,11 +90,13 @@ def test_pulley_derivatives_match_finite_differences():
     r = jnp.array([0.1, 0.25, 0.05, 0.3])
     b = jnp.asarray(B)
     J_r, J_b = jax.jacfwd(fz, argnums=(0, 1))(r, b)
+    grad_r = jax.grad(lambda r: jnp.sum(fz(r, b)))(r)  # reverse mode, the same rule
     h = 1e-6
     for i in range(4):
         e = jnp.zeros(4).at[i].set(h)
         fd = (fz(r + e, b) - fz(r - e, b)) / (2 * h)
         np.testing.assert_allclose(np.asarray(J_r[:, i]), np.asarray(fd), rtol=1e-5, atol=1e-3)
+        np.testing.assert_allclose(float(grad_r[i]), float(jnp.sum(fd)), rtol=1e-5, atol=1e-3)
     e = jnp.zeros_like(b).at[1, 0].set(h)
     fd = (fz(r, b + e) - fz(r, b - e)) / (2 * h)
     np.testing.assert_allclose(np.asarray(J_b[:, 1, 0]), np.asarray(fd), rtol=1e-5, atol=1e-3)

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 from jax.typing import ArrayLike
 
+from .._solution import Status
 from ._equilibrium import jacobian_and_value, scales, wrench_scale
 from ._robot import (
     CableRobot,
@@ -51,6 +52,11 @@ class CalibrationHistory:
             ``s^2 (J^T J)^-1`` over all residual rows (prior rows included) with
             ``s^2 = sum(r^2) / (rows - parameters)``: what the data and the prior
             determine; a large value marks a combination the poses barely see.
+        status: ``jaxcable.Status`` code (int8) of the fit: ``OK`` where the last round's
+            loss is finite and changed by at most ``sqrt(eps)`` of itself over its last
+            ``max(1, steps // 10)`` steps (the optimiser has settled), ``NOT_CONVERGED``
+            where it was still decreasing (give more ``steps``), ``OVERFLOW`` where the
+            final loss is not finite. ``converged`` is ``status == OK``.
 
     Examples:
         See ``calibrate``, which returns one.
@@ -60,6 +66,33 @@ class CalibrationHistory:
     grad_norm: jax.Array
     initial_loss: jax.Array
     parameter_std: dict[str, jax.Array]
+    status: jax.Array | None = None
+
+    @property
+    def converged(self) -> jax.Array:
+        """True where the fit settled (``status == Status.OK``)."""
+        return self.status == Status.OK
+
+
+def fit_status(loss: jax.Array, window: int) -> jax.Array:
+    """``Status`` of a fit from its loss history (see ``CalibrationHistory.status``).
+
+    Examples:
+        >>> import jax.numpy as jnp
+        >>> from jaxcable import Status
+        >>> from jaxcable.cdpr._calibration import fit_status
+        >>> int(fit_status(jnp.array([3.0, 2.0, 1.0, 1.0, 1.0]), 2)) == Status.OK
+        True
+        >>> int(fit_status(jnp.array([3.0, 2.0, 1.0]), 1)) == Status.NOT_CONVERGED
+        True
+    """
+    loss = jnp.asarray(loss)
+    last = loss[-1]
+    before = loss[max(loss.shape[0] - 1 - window, 0)]
+    rtol = jnp.sqrt(jnp.finfo(loss.dtype).eps)
+    settled = jnp.abs(before - last) <= rtol * jnp.abs(last)
+    status = jnp.where(settled, Status.OK, Status.NOT_CONVERGED)
+    return jnp.where(jnp.isfinite(last), status, Status.OVERFLOW).astype(jnp.int8)
 
 
 def calibration_residuals(
@@ -324,6 +357,7 @@ def _run(
         grad_norm=rounds.grad_norm.reshape(-1),
         initial_loss=rounds.initial_loss[0],
         parameter_std=std,
+        status=fit_status(rounds.loss[-1], max(1, steps // 10)),
     )
     return _unpack(theta, guess, anchor_scale, offset_scale), history
 
@@ -544,7 +578,7 @@ def calibrate(
     Returns:
         ``(robot_fitted, history)`` with ``CalibrationHistory`` (loss per step, all
         rounds one after another: the loss jumps where the weights change; and the
-        standard deviations of the fitted parameters).
+        standard deviations of the fitted parameters, and the fit's ``status``).
 
     Raises:
         ValueError: for an unknown parameter name or cable model.
@@ -569,8 +603,8 @@ def calibrate(
         ... )
         >>> print(jnp.round(1e3 * fitted.length_offsets, 4))  # mm
         [2. 2. 2. 2. 2. 2. 2. 2.]
-        >>> bool(history.loss[-1] < history.initial_loss)
-        True
+        >>> bool(history.loss[-1] < history.initial_loss), bool(history.converged)
+        (True, True)
     """
     check_cable_model(cable_model)
     unknown = [p for p in params if p not in _ALL_PARAMS]

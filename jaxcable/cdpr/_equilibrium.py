@@ -1,16 +1,15 @@
 """Forward kinetostatics: the platform pose where the wrench vanishes, and its stiffness.
 
-``equilibrium`` runs a damped Newton iteration on the 6-D wrench inside one
+``equilibrium`` runs the damped Newton loop of ``_newton`` on the 6-D wrench inside one
 ``lax.while_loop``; its derivative comes from the implicit function theorem on
-``W(pose; robot, lengths) = 0`` through a ``custom_jvp`` whose rule calls ``equilibrium``
-again for the primal (as ``jaxcable.solve`` does for eq. (15.8)), so autodiff never sees the
-loop and ``jvp``, ``grad``, ``jacfwd``, ``jacrev`` and higher orders all work.
+``W(pose; robot, lengths) = 0`` through the package's one rule, ``_implicit.implicit_root``
+with ``dense_solve``, so autodiff never sees the loop and ``jvp``, ``grad``, ``jacfwd``,
+``jacrev`` and higher orders all work.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -20,6 +19,7 @@ from jax.typing import ArrayLike, DTypeLike
 from .._implicit import dense_solve, implicit_root
 from .._options import check_tol
 from .._solution import Status
+from ._newton import damped_newton
 from ._robot import (
     CableRobot,
     check_cable_model,
@@ -30,7 +30,6 @@ from ._robot import (
     wrench_at,
 )
 
-_HALVINGS = 12  # line-search trials: step lengths 1, 1/2, ..., 1/2048
 _MAX_ROTATION_STEP = 0.5  # rad, cap on one Newton step's rotation
 _MAX_TRANSLATION_STEP = 0.25  # fraction of the anchor spread, cap on one step's translation
 
@@ -139,74 +138,30 @@ def _jacobian_and_value(fun, x):
     return jax.jacfwd(both, has_aux=True)(x)
 
 
-class _State(NamedTuple):
-    pose: jax.Array  # accepted iterate
-    r: jax.Array  # scaled residual there
-    norm: jax.Array  # its norm
-    step: jax.Array  # capped Newton step from pose
-    alpha: jax.Array  # current step length on the line
-    steps: jax.Array  # accepted Newton steps (int32)
-    stalled: jax.Array  # line search exhausted, or a non-finite step
-
-
 def _newton(cable_model, tol, max_steps, robot, lengths, pose0):
-    """Damped Newton on the scaled wrench, one model evaluation per loop pass.
-
-    Each pass evaluates the residual and its Jacobian (forward mode) at the trial point
-    ``pose + alpha step``. If the residual norm dropped (Armijo, c = 1e-4) the trial is
-    accepted and the next Newton step, capped at 0.5 rad and a quarter of the anchor
-    spread, is taken from it with ``alpha = 1``; otherwise ``alpha`` is halved, at most
-    ``_HALVINGS - 1`` times. The first pass evaluates ``pose0`` (norm starts at inf). A
-    single evaluation site keeps the compiled loop small.
-    """
+    """Damped Newton on the scaled wrench (``_newton.damped_newton``), the Jacobian by
+    forward mode from the same evaluation; each step capped at 0.5 rad and a quarter of the
+    anchor spread; at most ``max_steps`` accepted steps."""
 
     def res(p):
         return scaled_wrench(robot, p, lengths, cable_model=cable_model)
 
+    def evaluate(p):
+        J, r = _jacobian_and_value(res, p)
+        return r, J, None
+
     spread = _anchor_spread(robot)
-    dtype = pose0.dtype
-    min_alpha = 0.5 ** (_HALVINGS - 1)
 
-    def cond(s):
-        return (s.norm > tol) & (s.steps < max_steps) & ~s.stalled
-
-    def body(s):
-        trial = s.pose + s.alpha * s.step
-        J, r = _jacobian_and_value(res, trial)
-        norm = jnp.sqrt(r @ r)
-        norm = jnp.where(jnp.isfinite(norm), norm, jnp.inf)
-        accept = norm <= (1.0 - 1e-4 * s.alpha) * s.norm
-        step = -jnp.linalg.solve(J, r)
-        finite = jnp.all(jnp.isfinite(step))
-        step = jnp.where(finite, step, 0.0)
+    def cap(step):
         t_norm = jnp.sqrt(step[:3] @ step[:3])
         r_norm = jnp.sqrt(step[3:] @ step[3:])
-        cap = jnp.minimum(
+        return jnp.minimum(
             jnp.minimum(1.0, _MAX_TRANSLATION_STEP * spread / jnp.maximum(t_norm, 1e-300)),
             _MAX_ROTATION_STEP / jnp.maximum(r_norm, 1e-300),
         )
-        first = jnp.isinf(s.norm)
-        return _State(
-            pose=jnp.where(accept, trial, s.pose),
-            r=jnp.where(accept, r, s.r),
-            norm=jnp.where(accept, norm, s.norm),
-            step=jnp.where(accept, step * cap, s.step),
-            alpha=jnp.where(accept, 1.0, 0.5 * s.alpha).astype(dtype),
-            steps=s.steps + (accept & ~first).astype(jnp.int32),
-            stalled=(~accept & (s.alpha <= min_alpha)) | (accept & ~finite),
-        )
 
-    init = _State(
-        pose=pose0,
-        r=jnp.zeros_like(pose0),
-        norm=jnp.asarray(jnp.inf, dtype),
-        step=jnp.zeros_like(pose0),
-        alpha=jnp.asarray(1.0, dtype),
-        steps=jnp.zeros((), jnp.int32),
-        stalled=jnp.zeros((), bool),
-    )
-    s = jax.lax.while_loop(cond, body, init)
-    return s.pose, s.norm, s.steps
+    s = damped_newton(evaluate, pose0, tol=tol, max_count=max_steps, count="steps", cap=cap)
+    return s.z, s.norm, s.steps
 
 
 def _pose_residual(pose, theta, opts):

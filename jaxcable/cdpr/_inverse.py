@@ -14,25 +14,26 @@ six multipliers: among the distributions that balance the wrench with the direct
 solution, ``t`` is the one closest to ``t_ref`` in the Euclidean norm (``t - t_ref`` has no
 component in the null space of ``A``). For weightless cables ``A`` is the chord matrix and
 ``t`` is the closed form of ``tension_distribution``, which is also the first guess.
-The ``m + 6`` equations in ``(l, lambda)`` are solved by damped Newton; the derivative comes
-from the implicit function theorem through a ``custom_jvp`` (as ``equilibrium`` does).
+The ``m + 6`` equations in ``(l, lambda)`` are solved by the damped Newton loop of ``_newton``
+(``equilibrium``'s); the derivative comes from the implicit function theorem through the
+package's one rule, ``_implicit.implicit_root`` with ``dense_solve``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from functools import partial
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike
 
+from .._implicit import dense_solve, implicit_root
 from .._inputs import is_concrete
 from .._options import check_tol
 from .._solution import Status
 from ._equilibrium import default_equilibrium_tol, wrench_scale
+from ._newton import damped_newton
 from ._robot import (
     UP,
     CableRobot,
@@ -45,7 +46,6 @@ from ._robot import (
     rotation_matrix,
 )
 
-_HALVINGS = 12  # line-search trials: step lengths 1, 1/2, ..., 1/2048
 _MAX_LENGTH_STEP = 0.1  # cap on one Newton step's change of a length, fraction of the chord
 
 
@@ -60,13 +60,15 @@ class InverseSolution:
         tensions: (m,) tension magnitudes at the platform attachment points, N.
         margin: ``min_i min(t_i - t_min_i, t_max_i - t_i)``, N: how far the distribution
             lies inside the tension limits (negative outside; from the last iterate where
-            the status is ``NOT_CONVERGED``).
-        status: ``jaxcable.Status`` code (int8): ``OK``; ``OUT_OF_RANGE`` (the equations are
-            solved but a tension leaves ``[t_min, t_max]``: no distribution closest to the
-            reference within the limits); ``NOT_CONVERGED`` (``max_steps`` reached, a line
-            search that cannot decrease the residual, or a singular structure matrix; in
-            practice a pose whose closest distribution would need a cable slacker than any
-            length gives, far below ``t_min``).
+            the status is ``NOT_CONVERGED``; for a pose decided because a cable would have
+            to push, the margin of the asked-for tensions ``reference + A^T lambda``).
+        status: ``jaxcable.Status`` code (int8): ``OK``; ``OUT_OF_RANGE`` (infeasible for
+            the criterion: the equations are solved but a tension leaves ``[t_min, t_max]``,
+            or the iteration reached an iterate where the closest distribution with that
+            iterate's end directions asks a cable for a tension <= 0, which no cable can
+            give: the pose is decided there, without further steps); ``NOT_CONVERGED``
+            (``max_steps`` reached, a line search that cannot decrease the residual, or a
+            singular structure matrix, with every asked-for tension positive).
         residual: final norm of the scaled residual (wrench over ``m g`` and the criterion
             over the tension scale).
         iterations: accepted Newton steps (int32).
@@ -174,8 +176,9 @@ def _residual(cable_model, robot, pose, external, t_ref, t_scale, z):
 
 
 def _residual_and_jacobian(cable_model, robot, pose, external, t_ref, t_scale, z):
-    """``_residual`` and its Jacobian in ``z``, from one forward-mode pass: cable ``i``'s
-    force depends on its own length only, so a tangent of ones gives every ``df_i/dl_i``."""
+    """``_residual``, its Jacobian in ``z`` and the wanted tensions ``t_ref + A^T lambda``,
+    from one forward-mode pass: cable ``i``'s force depends on its own length only, so a
+    tangent of ones gives every ``df_i/dl_i``."""
     m = robot.num_cables
     lengths, lam = z[:m], z[m:]
 
@@ -192,92 +195,48 @@ def _residual_and_jacobian(cable_model, robot, pose, external, t_ref, t_scale, z
     dA_lam = du @ lam[:3] + jnp.cross(arm, du) @ lam[3:]
     J_rl = jnp.diag((dt - dA_lam) / t_scale)
     J = jnp.block([[J_wl, jnp.zeros((6, 6), z.dtype)], [J_rl, -A.T / t_scale]])
-    return r, J
-
-
-class _State(NamedTuple):
-    z: jax.Array  # accepted iterate (lengths, multipliers)
-    norm: jax.Array  # residual norm there
-    step: jax.Array  # capped Newton step from z
-    alpha: jax.Array  # current step length on the line
-    steps: jax.Array  # accepted Newton steps (int32)
-    passes: jax.Array  # model evaluations (int32)
-    stalled: jax.Array  # line search exhausted, or a non-finite step
+    return r, J, t_ref + A.T @ lam
 
 
 def _newton(cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, z0):
-    """Damped Newton on the scaled residual (the loop of ``equilibrium``'s solver): each pass
-    evaluates the residual and its Jacobian (forward mode) at ``z + alpha step``, accepts
-    it if the norm dropped (Armijo, c = 1e-4) and halves ``alpha`` otherwise. A step changes
-    no length by more than a tenth of its chord. At most ``max_steps`` passes (evaluations),
-    so a batch under ``vmap`` costs a bounded number of them."""
+    """Damped Newton on the scaled residual (``_newton.damped_newton``, the loop of
+    ``equilibrium``'s solver) with the one-tangent Jacobian of ``_residual_and_jacobian``. A
+    step changes no length by more than a tenth of its chord. At most ``max_steps`` passes
+    (evaluations), so a batch under ``vmap`` costs a bounded number of them. A lane stops
+    early (``stopped``) at an accepted iterate where the closest distribution with that
+    iterate's end directions, ``t_ref + A^T lambda``, asks a cable for a tension <= 0: a
+    cable cannot push, and its pose is outside the workspace of the criterion."""
     m = robot.num_cables
-    dtype = z0.dtype
-    min_alpha = 0.5 ** (_HALVINGS - 1)
     d = jnp.asarray(robot.anchors) - _world_attachments(robot, pose[:3], rotation_matrix(pose[3:]))
     chord = jnp.sqrt(jnp.sum(d * d, axis=-1))
 
-    def cond(s):
-        return (s.norm > tol) & (s.passes < max_steps) & ~s.stalled
+    def evaluate(z):
+        return _residual_and_jacobian(cable_model, robot, pose, external, t_ref, t_scale, z)
 
-    def body(s):
-        trial = s.z + s.alpha * s.step
-        r, J = _residual_and_jacobian(cable_model, robot, pose, external, t_ref, t_scale, trial)
-        norm = jnp.sqrt(r @ r)
-        norm = jnp.where(jnp.isfinite(norm), norm, jnp.inf)
-        accept = norm <= (1.0 - 1e-4 * s.alpha) * s.norm
-        step = -jnp.linalg.solve(J, r)
-        finite = jnp.all(jnp.isfinite(step))
-        step = jnp.where(finite, step, 0.0)
+    def cap(step):
         biggest = jnp.max(jnp.abs(step[:m]) / chord)
-        cap = jnp.minimum(1.0, _MAX_LENGTH_STEP / jnp.maximum(biggest, 1e-300))
-        first = jnp.isinf(s.norm)
-        return _State(
-            z=jnp.where(accept, trial, s.z),
-            norm=jnp.where(accept, norm, s.norm),
-            step=jnp.where(accept, step * cap, s.step),
-            alpha=jnp.where(accept, 1.0, 0.5 * s.alpha).astype(dtype),
-            steps=s.steps + (accept & ~first).astype(jnp.int32),
-            passes=s.passes + 1,
-            stalled=(~accept & (s.alpha <= min_alpha)) | (accept & ~finite),
-        )
+        return jnp.minimum(1.0, _MAX_LENGTH_STEP / jnp.maximum(biggest, 1e-300))
 
-    init = _State(
-        z=z0,
-        norm=jnp.asarray(jnp.inf, dtype),
-        step=jnp.zeros_like(z0),
-        alpha=jnp.asarray(1.0, dtype),
-        steps=jnp.zeros((), jnp.int32),
-        passes=jnp.zeros((), jnp.int32),
-        stalled=jnp.zeros((), bool),
-    )
-    s = jax.lax.while_loop(cond, body, init)
+    s = damped_newton(evaluate, z0, tol=tol, max_count=max_steps, count="passes", cap=cap)
     return s.z, s.norm, s.steps
 
 
-@partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _lengths_residual(z, theta, opts):
+    """The residual whose zero ``_lengths_root`` finds; ``z0`` only picks the branch."""
+    robot, pose, external, t_ref, t_scale, _ = theta
+    cable_model, _, _ = opts
+    return _residual(cable_model, robot, pose, external, t_ref, t_scale, z)
+
+
+# The shared implicit rule with a dense solve: dz = -(dF/dz)^{-1} (dF/dtheta . dtheta).
+@implicit_root(_lengths_residual, dense_solve)
+def _lengths_root(theta, opts):
+    cable_model, tol, max_steps = opts
+    return _newton(cable_model, tol, max_steps, *theta)
+
+
 def _solve_lengths(cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, z0):
-    return _newton(cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, z0)
-
-
-@_solve_lengths.defjvp
-def _solve_lengths_jvp(cable_model, tol, max_steps, primals, tangents):
-    # Implicit function theorem on F(z; theta) = 0: dz = -(dF/dz)^{-1} (dF/dtheta . dtheta).
-    robot, pose, external, t_ref, t_scale, z0 = primals
-    d_theta = tangents[:5]  # z0 only picks the solution: zero tangent
-    z, norm, steps = _solve_lengths(
-        cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, z0
-    )
-
-    def F(theta, z):
-        return _residual(cable_model, *theta, z)
-
-    theta = (robot, pose, external, t_ref, t_scale)
-    _, dF = jax.jvp(lambda th: F(th, z), (theta,), (d_theta,))
-    _, J = _residual_and_jacobian(cable_model, *theta, z)
-    dz = -jnp.linalg.solve(J, dF)
-    zero_steps = np.zeros(np.shape(steps), dtype=jax.dtypes.float0)
-    return (z, norm, steps), (dz, jnp.zeros_like(norm), zero_steps)
+    return _lengths_root((robot, pose, external, t_ref, t_scale, z0), (cable_model, tol, max_steps))
 
 
 def check_limits(robot, t_min, t_max):
@@ -406,8 +365,10 @@ def inverse_kinetostatics(
         lengths = EA * chord / (EA + t0) - offsets
         W, _ = _wrench_and_forces(robot, p, R, lengths, cable_model)
         norm = jnp.linalg.norm((W + external) * wrench_scale(robot))
-        solved = jnp.all(jnp.isfinite(t0)) & (jnp.min(t0) > 0)
-        tensions, steps = t0, jnp.zeros((), jnp.int32)
+        # A tension <= 0 (a cable pushing) is outside any t_min >= 0: OUT_OF_RANGE below.
+        solved = jnp.all(jnp.isfinite(t0))
+        tensions, steps, pushes = t0, jnp.zeros((), jnp.int32), jnp.min(t0) <= 0
+        margin = jnp.min(jnp.minimum(tensions - t_min, t_max - tensions))
     else:
         arm = B - jnp.broadcast_to(p, B.shape)
         t1, lam0 = _parabolic_distribution(robot, B, d, chord, arm, w_ext, t_ref, t0)
@@ -422,9 +383,17 @@ def inverse_kinetostatics(
         _, f = _wrench_and_forces(robot, p, R, lengths, cable_model)
         tensions = _magnitudes(f)
         solved = norm <= tol
-    margin = jnp.min(jnp.minimum(tensions - t_min, t_max - tensions))
+        margin = jnp.min(jnp.minimum(tensions - t_min, t_max - tensions))
+        # Unsolved lanes: the distribution the criterion asks for at the last iterate.
+        u = f / jnp.where(tensions > 0, tensions, 1.0)[:, None]
+        wanted = t_ref + _structure(u, arm).T @ z[m:]
+        wanted_margin = jnp.min(jnp.minimum(wanted - t_min, t_max - wanted))
+        margin = jnp.where(solved, margin, jnp.minimum(wanted_margin, margin))
+        pushes = ~solved & (jnp.min(wanted) <= 0)
     status = jnp.where(
-        solved, jnp.where(margin >= 0, Status.OK, Status.OUT_OF_RANGE), Status.NOT_CONVERGED
+        solved,
+        jnp.where(margin >= 0, Status.OK, Status.OUT_OF_RANGE),
+        jnp.where(pushes, Status.OUT_OF_RANGE, Status.NOT_CONVERGED),
     ).astype(jnp.int8)
     return InverseSolution(
         lengths=lengths,

@@ -14,13 +14,13 @@ on the wheel, unstrained free length) solve
     (f_C . (C - M)) / (r |f_C|) = 0,     L_free + r beta EA / (EA + |f_C|) - L = 0,
 
 by Newton, vectorised over the cables, from the straight-cable tangent point (Pott's pulley
-kinematics); derivatives by the implicit function theorem (a ``custom_jvp``).
+kinematics); derivatives by the implicit function theorem (the package's one rule,
+``_implicit.implicit_root`` with ``dense_solve``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -28,6 +28,7 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from .._cable import FIELDS, Cable
+from .._implicit import dense_solve, implicit_root
 from .._inputs import is_concrete
 from .._spatial import cable_forces_3d
 
@@ -180,20 +181,24 @@ def _newton(theta, y0, up, tol):
     return y, jnp.max(jnp.abs(R), axis=-1) <= 10 * tol
 
 
-@partial(jax.custom_jvp, nondiff_argnums=(2, 3))
+def _flat_residual(y_flat, theta, tol):
+    """``_residual`` on the flattened unknowns ``(phi_0, L_free_0, phi_1, ...)``; the last
+    entry of ``theta``, the start, only picks the branch."""
+    *cables, up, _ = theta
+    return _residual(y_flat.reshape(-1, 2), tuple(cables), up).reshape(-1)
+
+
+# The shared implicit rule: dy = -(dR/dy)^{-1} (dR/dtheta . dtheta), dR/dy block diagonal.
+@implicit_root(_flat_residual, dense_solve)
+def _root(theta, tol):
+    *cables, up, y0 = theta
+    y, ok = _newton(tuple(cables), y0, up, tol)
+    return y.reshape(-1), ok
+
+
 def _solve(theta, y0, up, tol):
-    return _newton(theta, y0, up, tol)
-
-
-@_solve.defjvp
-def _solve_jvp(up, tol, primals, tangents):
-    theta, y0 = primals
-    d_theta, _ = tangents
-    y, ok = _solve(theta, y0, up, tol)
-    _, J = _columns(y, theta, up)
-    _, dR = jax.jvp(lambda th: _residual(y, th, up), (theta,), (d_theta,))
-    dy = -_solve2(J, dR)
-    return (y, ok), (dy, np.zeros(np.shape(ok), jax.dtypes.float0))
+    y, ok = _root((*theta, up, y0), tol)
+    return y.reshape(-1, 2), ok
 
 
 def pulley_geometry(

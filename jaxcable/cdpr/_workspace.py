@@ -4,19 +4,22 @@ A pose is feasible for a wrench when ``inverse_kinetostatics`` finds the exact (
 tension distribution closest to the reference and it lies within ``[t_min, t_max]``; it is
 feasible for a wrench set when it is feasible for every wrench of the set. The straight-cable
 verdict at the same pose uses the closed form with chord directions (Pott's closed-form
-tension distribution). Poses are processed in chunks of one compiled shape, so millions of
-poses run in bounded memory.
+tension distribution). Poses stream through the package's host pipeline (``_pipeline``), so
+millions of poses run in bounded memory.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from functools import lru_cache, partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jax.typing import ArrayLike
 
+from .._pipeline import BATCH_AXIS, Pipeline, batch_mesh, check_mesh
 from .._solution import Status
 from ._inverse import check_limits, inverse_kinetostatics, straight_tensions
 from ._robot import CableRobot, rotation_matrix
@@ -31,14 +34,17 @@ class Workspace:
             for every wrench of the set (``status == OK``).
         margin: N, the smallest ``min(t - t_min, t_max - t)`` over cables and wrenches
             (negative outside the limits; see ``InverseSolution.margin``).
-        status: ``jaxcable.Status`` (int8): ``OK``, ``OUT_OF_RANGE`` (solved, some
-            tension outside the limits for some wrench) or ``NOT_CONVERGED`` (for some
-            wrench the equations were not solved; such a pose is not feasible).
+        status: ``jaxcable.Status`` (int8): ``OK`` (feasible), ``OUT_OF_RANGE``
+            (infeasible: for some wrench the closest distribution leaves the limits, or
+            asks a cable to push; see ``InverseSolution.status``) or ``NOT_CONVERGED``
+            (for some wrench the equations were not solved within ``max_steps``, with every
+            asked-for tension positive: undecided, and not counted feasible).
         feasible_straight: the same verdict for straight massless cables (closed form with
             chord directions, tensions at the same limits).
         margin_straight: N, the straight-cable margin.
         max_tension: N, the largest sagging-cable tension over cables and wrenches (a
             tension map; from the last iterate where not converged).
+        iterations: the most accepted Newton steps of the pose's inverse solves.
     """
 
     feasible: np.ndarray
@@ -47,6 +53,7 @@ class Workspace:
     feasible_straight: np.ndarray
     margin_straight: np.ndarray
     max_tension: np.ndarray
+    iterations: np.ndarray
 
 
 def _one_pose(robot, pose, wrenches, t_min, t_max, t_ref, max_steps):
@@ -58,29 +65,71 @@ def _one_pose(robot, pose, wrenches, t_min, t_max, t_ref, max_steps):
         t_s = straight_tensions(robot, p, R, w, t_ref)[0]
         m_s = jnp.min(jnp.minimum(t_s - t_min, t_max - t_s))
         m_s = jnp.where(jnp.isfinite(m_s), m_s, -jnp.inf)
-        return sol.margin, sol.status, m_s, jnp.max(sol.tensions)
+        return sol.margin, sol.status, m_s, jnp.max(sol.tensions), sol.iterations
 
-    margin, status, m_s, t_max = jax.vmap(per_wrench)(wrenches)
+    margin, status, m_s, t_max, steps = jax.vmap(per_wrench)(wrenches)
     worst = jnp.where(
         jnp.any(status == Status.NOT_CONVERGED),
         Status.NOT_CONVERGED,
         jnp.where(jnp.any(status == Status.OUT_OF_RANGE), Status.OUT_OF_RANGE, Status.OK),
     ).astype(jnp.int8)
-    return jnp.min(margin), worst, jnp.min(m_s), jnp.max(t_max)
+    return jnp.min(margin), worst, jnp.min(m_s), jnp.max(t_max), jnp.max(steps)
 
 
-def _chunk_fn(max_steps):
-    """The compiled per-chunk function for ``max_steps`` (cached in ``_CHUNK_FNS``)."""
+#: Per-pose outputs of the workspace kernel, in order.
+_FIELDS = ("margin", "status", "margin_straight", "max_tension", "iterations")
 
-    def run(robot, poses, wrenches, t_min, t_max, t_ref):
-        return jax.vmap(lambda p: _one_pose(robot, p, wrenches, t_min, t_max, t_ref, max_steps))(
-            poses
+
+@lru_cache(maxsize=16)
+def _program(treedef, max_steps: int):
+    """The pipeline's kernel builder for a robot of structure ``treedef`` (hashable by
+    value through the cache: equal arguments give the same builder, hence one compilation
+    per chunk width). Inputs: the robot's leaves, the wrench set and the three tension
+    vectors (replicated), then the six pose columns (sharded)."""
+
+    def build(mesh, scalar):
+        n_rep = sum(scalar)
+
+        def local(*args):
+            *leaves, wrenches, lo, hi, ref = args[:n_rep]
+            robot = jax.tree_util.tree_unflatten(treedef, leaves)
+            poses = jnp.stack(args[n_rep:], axis=-1)
+            one = partial(
+                _one_pose,
+                robot,
+                wrenches=wrenches,
+                t_min=lo,
+                t_max=hi,
+                t_ref=ref,
+                max_steps=max_steps,
+            )
+            return jax.vmap(one)(poses)
+
+        specs = tuple(PartitionSpec() if s else PartitionSpec(BATCH_AXIS) for s in scalar)
+        sharded = jax.shard_map(
+            local, mesh=mesh, in_specs=specs, out_specs=PartitionSpec(BATCH_AXIS), check_vma=False
         )
+        return jax.jit(sharded, in_shardings=tuple(NamedSharding(mesh, p) for p in specs))
 
-    return jax.jit(run)
+    return build
 
 
-_CHUNK_FNS: dict = {}
+def _stream(mesh, treedef, max_steps, replicated, poses, chunk, dtype):
+    """The workspace kernel over ``poses`` through the host pipeline: a dict of NumPy arrays
+    by ``_FIELDS``."""
+    scalar = (True,) * len(replicated) + (False,) * 6
+    pipeline = Pipeline(
+        mesh, (), dtype, scalar, _FIELDS, chunk, program=_program(treedef, max_steps)
+    )
+    columns = [*replicated, *(np.ascontiguousarray(poses[:, j]) for j in range(6))]
+    out = {f: [] for f in _FIELDS}
+    for _, *values in pipeline.run((None, c) for c in pipeline.chunks(columns, len(poses))):
+        for f, v in zip(_FIELDS, values, strict=True):
+            out[f].append(v)
+    empty = {"status": np.int8, "iterations": np.int32}
+    return {
+        f: np.concatenate(v) if v else np.zeros((0,), empty.get(f, dtype)) for f, v in out.items()
+    }
 
 
 def wrench_feasible_workspace(
@@ -91,8 +140,10 @@ def wrench_feasible_workspace(
     *,
     wrenches: ArrayLike | None = None,
     reference: ArrayLike | None = None,
-    chunk: int = 4096,
+    chunk: int = 2048,
     max_steps: int = 10,
+    first_steps: int = 5,
+    mesh: Mesh | None = None,
 ) -> Workspace:
     """Static (wrench-) feasibility of many poses with sagging cables, and with straight ones.
 
@@ -104,17 +155,31 @@ def wrench_feasible_workspace(
     closed-form criterion: a pose it rejects may hold another, less centred, feasible
     distribution.
 
+    Poses stream from host memory through the package's one host pipeline
+    (``jaxcable._pipeline``): chunks of at most ``chunk`` poses, the last one padded by
+    repeating its last pose, sharded over ``mesh``'s devices, the next chunk launched
+    before the previous one's results are copied back. A pose's verdict does not depend on
+    the chunk around it.
+
     Arguments:
         robot: the ``CableRobot``.
         poses: (n, 6) poses (position m, rotation vector rad); any n (millions: they are
-            processed ``chunk`` at a time, the last chunk padded, one compilation).
+            processed ``chunk`` at a time, a handful of compiled widths).
         t_min, t_max: (m,) or scalar tension limits at the platform, N.
         wrenches: (k, 6) wrench set, force (N) and moment about the platform origin (N m),
             all of which must be feasible; default one zero wrench (gravity only).
         reference: (m,) or scalar reference tensions (default ``(t_min + t_max) / 2``).
-        chunk: poses per compiled call.
+        chunk: most poses per compiled call.
         max_steps: most model evaluations of each inverse solve (see
             ``inverse_kinetostatics``); a pose whose solve needs more is not feasible.
+        first_steps: evaluations of the first pass over all poses. A pose it leaves
+            ``NOT_CONVERGED`` is solved again from the start with ``max_steps`` in a second
+            pass over those poses only (a batch waits for its slowest pose, so the few slow
+            ones no longer set the pace of all). A pose the first pass leaves unsolved with
+            a cable asked to push is decided ``OUT_OF_RANGE`` there (see
+            ``InverseSolution.status``).
+        mesh: 1-D ``"batch"`` mesh of this process's devices (default all of them,
+            ``jaxcable._pipeline.batch_mesh()``).
 
     Returns:
         ``Workspace`` of NumPy arrays, one entry per pose.
@@ -125,15 +190,21 @@ def wrench_feasible_workspace(
 
         >>> import jax; jax.config.update("jax_enable_x64", True)
         >>> import numpy as np
+        >>> import jaxcable
         >>> from jaxcable import cdpr
         >>> robot = cdpr.examples.building_robot()
         >>> poses = np.array([[0, 0, 8, 0, 0, 0], [5, 3, 6, 0, 0, 0], [16, 12, 6, 0, 0, 0.0]])
         >>> ws = cdpr.wrench_feasible_workspace(robot, poses, 200.0, 5000.0, chunk=4)
         >>> ws.feasible, ws.feasible_straight
         (array([ True,  True, False]), array([ True,  True, False]))
+        >>> [jaxcable.Status(int(s)).word for s in ws.status]
+        ['ok', 'ok', 'out_of_range']
     """
     if not (isinstance(chunk, int) and chunk >= 1):
         raise ValueError(f"wrench_feasible_workspace: chunk must be a positive int, got {chunk!r}")
+    for name, value in (("max_steps", max_steps), ("first_steps", first_steps)):
+        if not (isinstance(value, int) and value >= 1):
+            raise ValueError(f"{name} must be a positive int, got {value!r}")
     check_limits(robot, t_min, t_max)
     poses = np.asarray(poses, dtype=np.result_type(float, np.asarray(robot.anchors).dtype))
     if poses.ndim != 2 or poses.shape[1] != 6:
@@ -143,37 +214,37 @@ def wrench_feasible_workspace(
     dtype = poses.dtype
     if wrenches is None:
         wrenches = np.zeros((1, 6), dtype)
-    wrenches = jnp.asarray(wrenches, dtype)
+    wrenches = np.asarray(wrenches, dtype)
     if wrenches.ndim != 2 or wrenches.shape[1] != 6:
         raise ValueError(
             f"wrench_feasible_workspace: wrenches must have shape (k, 6), got {wrenches.shape}"
         )
     m = robot.num_cables
-    lo = jnp.broadcast_to(jnp.asarray(t_min, dtype), (m,))
-    hi = jnp.broadcast_to(jnp.asarray(t_max, dtype), (m,))
-    ref = (
-        0.5 * (lo + hi)
-        if reference is None
-        else jnp.broadcast_to(jnp.asarray(reference, dtype), (m,))
-    )
-    fn = _CHUNK_FNS.setdefault(max_steps, _chunk_fn(max_steps))
-    n = len(poses)
-    size = min(chunk, max(n, 1))
-    rows = -(-n // size)
-    padded = np.empty((rows * size, 6), dtype)
-    padded[:n] = poses
-    padded[n:] = poses[0] if n else 0.0
-    out = [[], [], [], []]
-    for k in range(rows):
-        res = fn(robot, jnp.asarray(padded[k * size : (k + 1) * size]), wrenches, lo, hi, ref)
-        for acc, a in zip(out, res, strict=True):
-            acc.append(a)
-    margin, status, m_s, t_top = (np.concatenate([np.asarray(a) for a in acc])[:n] for acc in out)
+    lo = np.broadcast_to(np.asarray(t_min, dtype), (m,))
+    hi = np.broadcast_to(np.asarray(t_max, dtype), (m,))
+    if reference is None:
+        ref = 0.5 * (lo + hi)
+    else:
+        ref = np.broadcast_to(np.asarray(reference, dtype), (m,))
+    if mesh is None:
+        mesh = batch_mesh()
+    check_mesh("wrench_feasible_workspace", mesh)
+    leaves, treedef = jax.tree_util.tree_flatten(robot)
+    replicated = [np.asarray(v, dtype) for v in (*leaves, wrenches, lo, hi, ref)]
+    first = min(first_steps, max_steps)
+    res = _stream(mesh, treedef, first, replicated, poses, chunk, dtype)
+    again = np.nonzero(res["status"] == Status.NOT_CONVERGED)[0]
+    if first < max_steps and again.size:
+        redo = _stream(mesh, treedef, max_steps, replicated, poses[again], chunk, dtype)
+        for f in _FIELDS:
+            res[f][again] = redo[f]
+    status = res["status"].astype(np.int8)
     return Workspace(
         feasible=status == Status.OK,
-        margin=margin,
+        margin=res["margin"],
         status=status,
-        feasible_straight=m_s >= 0,
-        margin_straight=m_s,
-        max_tension=t_top,
+        feasible_straight=res["margin_straight"] >= 0,
+        margin_straight=res["margin_straight"],
+        max_tension=res["max_tension"],
+        iterations=res["iterations"].astype(np.int32),
     )
