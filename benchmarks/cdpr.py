@@ -9,8 +9,9 @@ then timed; median of interleaved rounds, so the three share the machine's drift
 * the forward ``equilibrium`` from a start 1 cm off, for the lengths the inverse returned.
 
 Then ``wrench_feasible_workspace`` over ``--poses`` random poses in a box around the
-robot's workspace: time per pose, extrapolated to 1e6 poses, and the feasible fractions with
-sag and with straight cables.
+robot's workspace, in one pass of ten evaluations per pose (the baseline) and in the default
+two passes: time per pose, extrapolated to 1e6 poses, and the fractions of feasible,
+infeasible and not converged poses, with the straight-cable verdict beside them.
 
     python benchmarks/cdpr.py                      # one core, about 3 minutes (compilation)
     python benchmarks/cdpr.py --poses 4096 --quick # smoke test
@@ -106,26 +107,34 @@ def main(argv=None) -> str:
     poses[:, 1] = rng.uniform(-10.0, 10.0, n)
     poses[:, 2] = rng.uniform(2.0, 16.0, n)
     chunk = min(a.chunk, n)
-    t0 = time.perf_counter()
-    cdpr.wrench_feasible_workspace(robot, poses[:chunk], t_min, t_max, chunk=chunk)
-    first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    ws = cdpr.wrench_feasible_workspace(robot, poses, t_min, t_max, chunk=chunk)
-    sweep = time.perf_counter() - t0
-    per_pose = sweep / n
-    counts = np.bincount(ws.status, minlength=4)
-    ws_rows = [
-        [
-            f"{n}",
-            _timing.fmt_time(sweep),
-            _timing.fmt_time(per_pose),
-            f"{per_pose * 1e6:.0f} s",
-            f"{ws.feasible.mean():.3f}",
-            f"{ws.feasible_straight.mean():.3f}",
-            f"{int((ws.feasible != ws.feasible_straight).sum())}",
-            f"{counts[1]}",
-        ]
-    ]
+    # Baseline in the same run: one pass of max_steps evaluations for every pose (the
+    # earlier behaviour), against the default two passes (first_steps, then the rest).
+    variants = {"one pass (first_steps=10)": dict(first_steps=10), "two passes (default)": {}}
+    ws_rows, sweeps = [], {}
+    for name, kw in variants.items():
+        t0 = time.perf_counter()
+        cdpr.wrench_feasible_workspace(robot, poses[:chunk], t_min, t_max, chunk=chunk, **kw)
+        first = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        ws = cdpr.wrench_feasible_workspace(robot, poses, t_min, t_max, chunk=chunk, **kw)
+        sweep = sweeps[name] = time.perf_counter() - t0
+        per_pose = sweep / n
+        counts = np.bincount(ws.status, minlength=4) / n
+        ws_rows.append(
+            [
+                name,
+                _timing.fmt_time(sweep),
+                _timing.fmt_time(per_pose),
+                f"{per_pose * 1e6:.0f} s",
+                f"{sweeps[next(iter(variants))] / sweep:.2f}x",
+                f"{counts[0]:.3f}",
+                f"{counts[3]:.3f}",
+                f"{counts[1]:.4f}",
+                f"{ws.feasible_straight.mean():.3f}",
+                f"{int((ws.feasible != ws.feasible_straight).sum())}",
+                f"{first:.0f} s",
+            ]
+        )
     text = "\n\n".join(
         [
             "# Cable robots: inverse kinetostatics and workspace",
@@ -137,19 +146,26 @@ def main(argv=None) -> str:
             "the same run (target: the exact inverse <= 10x).",
             _timing.markdown_table(["call", "time", "ratio", "note"], rows),
             "## Workspace sweep",
-            f"`wrench_feasible_workspace`, tension limits [{t_min:g}, {t_max:g}] N, gravity "
-            f"only, chunks of {chunk} poses; the first (compiling) call of one chunk took "
-            f"{first:.1f} s and is excluded. 'Not converged' poses count as infeasible.",
+            f"`wrench_feasible_workspace` on {n} random poses, tension limits "
+            f"[{t_min:g}, {t_max:g}] N, gravity only, chunks of {chunk} poses; the first "
+            "(compiling) call on one chunk is excluded and listed last. Fractions of the poses "
+            "by status: feasible (OK), infeasible (OUT_OF_RANGE: the closest distribution "
+            "leaves the limits or asks a cable to push), not converged; then the straight-cable "
+            "feasible fraction and the poses whose sag and straight verdicts differ. The speed "
+            "ratio is to the one-pass sweep of the same run.",
             _timing.markdown_table(
                 [
-                    "poses",
+                    "sweep",
                     "time",
                     "per pose",
                     "1e6 poses (extrapolated)",
-                    "feasible, sag",
+                    "speed-up",
+                    "feasible",
+                    "infeasible",
+                    "not converged",
                     "feasible, straight",
                     "verdicts that differ",
-                    "not converged",
+                    "first call",
                 ],
                 ws_rows,
             ),

@@ -33,6 +33,7 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 
+from jaxcable import Status as cdpr_status  # noqa: E402
 from jaxcable import cdpr  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -86,7 +87,10 @@ def main(argv=None):
         "figures": ["cdpr_ws_slices.png", "cdpr_ws_tensions.png"],
         "limits_N": [T_MIN, T_MAX],
     }
-    print(f"{'slice':<12}{'poses':>8}{'feasible sag':>14}{'straight':>10}{'differ':>8}")
+    print(
+        f"{'slice':<12}{'poses':>8}{'feasible sag':>14}{'straight':>10}{'differ':>8}"
+        f"{'infeasible':>12}{'not conv.':>10}"
+    )
     for name, r in results.items():
         ws = r["ws"]
         numbers[name] = {
@@ -94,12 +98,14 @@ def main(argv=None):
             "feasible_sag": float(ws.feasible.mean()),
             "feasible_straight": float(ws.feasible_straight.mean()),
             "differ": int((ws.feasible != ws.feasible_straight).sum()),
-            "not_converged": int((ws.status == 1).sum()),
+            "infeasible": int((ws.status == cdpr_status.OUT_OF_RANGE).sum()),
+            "not_converged": int((ws.status == cdpr_status.NOT_CONVERGED).sum()),
         }
         n = numbers[name]
         print(
             f"{name:<12}{n['poses']:>8}{n['feasible_sag']:>14.3f}"
             f"{n['feasible_straight']:>10.3f}{n['differ']:>8}"
+            f"{n['infeasible']:>12}{n['not_converged']:>10}"
         )
     plots(output_dir(args), results, numbers)
 
@@ -116,8 +122,9 @@ def plots(out, results, numbers):
     for ax, (name, r) in zip(axes, results.items(), strict=True):
         shape = (len(r["b"]), len(r["a"]))
         ws = r["ws"]
-        # Poses whose sag solve did not converge have no margin: left blank (grey).
-        margin = np.where(ws.status == 1, np.nan, np.clip(ws.margin, -1000.0, None))
+        # Undecided poses (sag solve not converged) have no margin: left blank (grey).
+        undecided = ws.status == cdpr_status.NOT_CONVERGED
+        margin = np.where(undecided, np.nan, np.clip(ws.margin, -1000.0, None))
         extent = (r["a"][0], r["a"][-1], r["b"][0], r["b"][-1])
         im = ax.imshow(
             margin.reshape(shape), origin="lower", extent=extent, cmap="RdYlGn", aspect="auto"
@@ -142,7 +149,7 @@ def plots(out, results, numbers):
         fig.colorbar(im, ax=ax, label="margin (N, clipped at -1 kN)")
     fig.suptitle(
         "building robot: feasible with sag (black), with straight cables (magenta dashed);"
-        " grey: no sag solution"
+        " grey: undecided (not converged)"
     )
     fig.tight_layout()
     fig.savefig(out / "cdpr_ws_slices.png", dpi=110)

@@ -203,9 +203,9 @@ def _newton(cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, 
     ``equilibrium``'s solver) with the one-tangent Jacobian of ``_residual_and_jacobian``. A
     step changes no length by more than a tenth of its chord. At most ``max_steps`` passes
     (evaluations), so a batch under ``vmap`` costs a bounded number of them. A lane stops
-    early (``stopped``) at an accepted iterate where the closest distribution with that
+    early at an accepted iterate after the start where the closest distribution with that
     iterate's end directions, ``t_ref + A^T lambda``, asks a cable for a tension <= 0: a
-    cable cannot push, and its pose is outside the workspace of the criterion."""
+    cable cannot push (the caller classifies it from the last iterate)."""
     m = robot.num_cables
     d = jnp.asarray(robot.anchors) - _world_attachments(robot, pose[:3], rotation_matrix(pose[3:]))
     chord = jnp.sqrt(jnp.sum(d * d, axis=-1))
@@ -217,7 +217,12 @@ def _newton(cable_model, tol, max_steps, robot, pose, external, t_ref, t_scale, 
         biggest = jnp.max(jnp.abs(step[:m]) / chord)
         return jnp.minimum(1.0, _MAX_LENGTH_STEP / jnp.maximum(biggest, 1e-300))
 
-    s = damped_newton(evaluate, z0, tol=tol, max_count=max_steps, count="passes", cap=cap)
+    def pushes(z, r, wanted):
+        return jnp.min(wanted) <= 0
+
+    s = damped_newton(
+        evaluate, z0, tol=tol, max_count=max_steps, count="passes", cap=cap, stop=pushes
+    )
     return s.z, s.norm, s.steps
 
 

@@ -7,8 +7,8 @@ caller's ``cap``, is taken from it with ``alpha = 1``; otherwise ``alpha`` is ha
 ``HALVINGS - 1`` times. The first pass evaluates ``z0`` (the norm starts at inf). A lane stops
 when the norm meets ``tol``, when its count reaches ``max_count``, when the line search is
 exhausted or a step is not finite (``stalled``), or when the caller's ``stop`` says the lane
-is decided. The loop has no derivative of its own: callers wrap it in
-``jaxcable._implicit.implicit_root``.
+is decided (at an accepted iterate after the start). The loop has no derivative of its own:
+callers wrap it in ``jaxcable._implicit.implicit_root``.
 """
 
 from __future__ import annotations
@@ -57,7 +57,8 @@ def damped_newton(
         max_count: most ``count``s: ``"steps"`` (accepted Newton steps) or ``"passes"``
             (evaluations, line-search trials included: a bound on the cost under ``vmap``).
         cap: factor (<= 1) applied to a fresh Newton step, from the step itself.
-        stop: optional ``stop(z, r, aux) -> bool`` at each accepted iterate: True ends the lane
+        stop: optional ``stop(z, r, aux) -> bool`` at each accepted iterate after the start
+            (``z0`` is only a guess): True ends the lane
             (the caller classifies it afterwards from ``stopped``).
 
     Returns:
@@ -95,7 +96,7 @@ def damped_newton(
         first = jnp.isinf(s.norm)
         stopped = s.stopped
         if stop is not None:
-            stopped = accept & stop(trial, r, aux)
+            stopped = accept & ~first & stop(trial, r, aux)
         return NewtonState(
             z=jnp.where(accept, trial, s.z),
             r=jnp.where(accept, r, s.r),
