@@ -9,9 +9,10 @@ then timed; median of interleaved rounds, so the three share the machine's drift
 * the forward ``equilibrium`` from a start 1 cm off, for the lengths the inverse returned.
 
 Then ``wrench_feasible_workspace`` over ``--poses`` random poses in a box around the
-robot's workspace, in one pass of ten evaluations per pose (the baseline) and in the default
-two passes: time per pose, extrapolated to 1e6 poses, and the fractions of feasible,
-infeasible and not converged poses, with the straight-cable verdict beside them.
+robot's workspace, in one pass of ten evaluations per pose (the default, the baseline) and
+in two passes (``first_steps=5``): time per pose, extrapolated to 1e6 poses, and the
+fractions of feasible, infeasible and not converged poses, with the straight-cable verdict
+beside them.
 
     python benchmarks/cdpr.py                      # one core, about 3 minutes (compilation)
     python benchmarks/cdpr.py --poses 4096 --quick # smoke test
@@ -108,8 +109,11 @@ def main(argv=None) -> str:
     poses[:, 2] = rng.uniform(2.0, 16.0, n)
     chunk = min(a.chunk, n)
     # Baseline in the same run: one pass of max_steps evaluations for every pose (the
-    # earlier behaviour), against the default two passes (first_steps, then the rest).
-    variants = {"one pass (first_steps=10)": dict(first_steps=10), "two passes (default)": {}}
+    # default), against two passes (first_steps=5, then the undecided poses again).
+    variants = {
+        "one pass (first_steps=10)": dict(first_steps=10),
+        "two passes (first_steps=5)": dict(first_steps=5),
+    }
     ws_rows, sweeps = [], {}
     for name, kw in variants.items():
         t0 = time.perf_counter()
@@ -152,7 +156,8 @@ def main(argv=None) -> str:
             "by status: feasible (OK), infeasible (OUT_OF_RANGE: the closest distribution "
             "leaves the limits or asks a cable to push), not converged; then the straight-cable "
             "feasible fraction and the poses whose sag and straight verdicts differ. The speed "
-            "ratio is to the one-pass sweep of the same run.",
+            "ratio is to the one-pass sweep of the same run; the two-pass time includes "
+            "compiling the second pass's width, which the first call does not cover.",
             _timing.markdown_table(
                 [
                     "sweep",

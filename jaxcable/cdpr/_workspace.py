@@ -142,7 +142,7 @@ def wrench_feasible_workspace(
     reference: ArrayLike | None = None,
     chunk: int = 2048,
     max_steps: int = 10,
-    first_steps: int = 5,
+    first_steps: int | None = None,
     mesh: Mesh | None = None,
 ) -> Workspace:
     """Static (wrench-) feasibility of many poses with sagging cables, and with straight ones.
@@ -172,11 +172,13 @@ def wrench_feasible_workspace(
         chunk: most poses per compiled call.
         max_steps: most model evaluations of each inverse solve (see
             ``inverse_kinetostatics``); a pose whose solve needs more is not feasible.
-        first_steps: evaluations of the first pass over all poses. A pose it leaves
+        first_steps: optional evaluations of a first pass over all poses (default
+            ``None``: one pass of ``max_steps``). A pose the first pass leaves
             ``NOT_CONVERGED`` is solved again from the start with ``max_steps`` in a second
-            pass over those poses only (a batch waits for its slowest pose, so the few slow
-            ones no longer set the pace of all). A pose the first pass leaves unsolved with
-            a cable asked to push is decided ``OUT_OF_RANGE`` there (see
+            pass over those poses only (a batch waits for its slowest pose). The second
+            pass compiles a program for its own width, so it pays only for long streams
+            with a small undecided share. A pose the first pass leaves unsolved with a
+            cable asked to push is decided ``OUT_OF_RANGE`` there (see
             ``InverseSolution.status``).
         mesh: 1-D ``"batch"`` mesh of this process's devices (default all of them,
             ``jaxcable._pipeline.batch_mesh()``).
@@ -202,6 +204,8 @@ def wrench_feasible_workspace(
     """
     if not (isinstance(chunk, int) and chunk >= 1):
         raise ValueError(f"wrench_feasible_workspace: chunk must be a positive int, got {chunk!r}")
+    if first_steps is None:
+        first_steps = max_steps
     for name, value in (("max_steps", max_steps), ("first_steps", first_steps)):
         if not (isinstance(value, int) and value >= 1):
             raise ValueError(f"{name} must be a positive int, got {value!r}")
