@@ -61,9 +61,9 @@ def test_last_chunk_padded_to_an_eighth_of_a_chunk(monkeypatch):
     widths = []
     real = Pipeline._executable
 
-    def spy(self, width):
+    def spy(self, width, *rest):
         widths.append(width)
-        return real(self, width)
+        return real(self, width, *rest)
 
     monkeypatch.setattr(Pipeline, "_executable", spy)
     geo, cable = _mixed_set()
