@@ -149,9 +149,23 @@ def sanitize(arrays: dict[str, jax.Array], valid: jax.Array) -> dict[str, jax.Ar
     return {k: jnp.where(valid, a, stand_in.get(k, 1.0)) for k, a in arrays.items()}
 
 
+class _Material:
+    """The weight and axial stiffness of an input pytree's ``cable``."""
+
+    @property
+    def w(self) -> jax.Array:
+        """Weight per unit unstrained length, N/m."""
+        return self.cable.mu * self.cable.g
+
+    @property
+    def EA(self) -> jax.Array:
+        """Axial stiffness, N."""
+        return self.cable.E * self.cable.A
+
+
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
-class CableInputs:
+class CableInputs(_Material):
     """One solve's inputs, broadcast to one shape and dtype (a pytree).
 
     Attributes:
@@ -180,11 +194,6 @@ class CableInputs:
         a = sanitize(dict(x=self.x, z=self.z, L=self.L, mu=c.mu, E=c.E, A=c.A, g=c.g), self.valid)
         material = Cable(mu=a["mu"], E=a["E"], A=a["A"], g=a["g"])
         return CableInputs(a["x"], a["z"], a["L"], material, self.valid)
-
-    @property
-    def w(self) -> jax.Array:
-        """Weight per unit unstrained length, N/m."""
-        return self.cable.mu * self.cable.g
 
     @property
     def eps(self) -> jax.Array:
@@ -236,7 +245,7 @@ def _fields(cable: Cable) -> dict[str, ArrayLike]:
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
-class EndInputs:
+class EndInputs(_Material):
     """An end position and the material, without a length (a pytree): the inputs of
     ``min_tension`` and, with the wanted end tension ``T``, of ``length_for_tension``.
 
@@ -273,16 +282,6 @@ class EndInputs:
         return jax.tree.map(lambda a: a[index], self)
 
     @property
-    def w(self) -> jax.Array:
-        """Weight per unit unstrained length, N/m."""
-        return self.cable.mu * self.cable.g
-
-    @property
-    def EA(self) -> jax.Array:
-        """Axial stiffness, N."""
-        return self.cable.E * self.cable.A
-
-    @property
     def chord(self) -> jax.Array:
         """Distance between the ends, m."""
         return jnp.hypot(self.x, self.z)
@@ -290,7 +289,7 @@ class EndInputs:
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
-class TensionInputs:
+class TensionInputs(_Material):
     """A cable given by its end tension, and arc lengths along it (a pytree): the inputs of
     ``profile`` and ``tension_along``.
 
@@ -322,16 +321,6 @@ class TensionInputs:
         fields = dict(Fx=self.Fx, Fz=self.Fz, L=self.L, **_fields(self.cable), s=self.s)
         a = sanitize(fields, self.valid)
         return TensionInputs(a["Fx"], a["Fz"], a["L"], _material(a), a["s"], self.valid)
-
-    @property
-    def w(self) -> jax.Array:
-        """Weight per unit unstrained length, N/m."""
-        return self.cable.mu * self.cable.g
-
-    @property
-    def EA(self) -> jax.Array:
-        """Axial stiffness, N."""
-        return self.cable.E * self.cable.A
 
 
 def _components(caller: str, name: str, value) -> dict[str, ArrayLike]:
