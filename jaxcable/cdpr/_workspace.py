@@ -140,7 +140,7 @@ def wrench_feasible_workspace(
     *,
     wrenches: ArrayLike | None = None,
     reference: ArrayLike | None = None,
-    chunk: int = 2048,
+    chunk: int = 512,
     max_steps: int = 10,
     first_steps: int | None = None,
     mesh: Mesh | None = None,
@@ -169,7 +169,8 @@ def wrench_feasible_workspace(
         wrenches: (k, 6) wrench set, force (N) and moment about the platform origin (N m),
             all of which must be feasible; default one zero wrench (gravity only).
         reference: (m,) or scalar reference tensions (default ``(t_min + t_max) / 2``).
-        chunk: most poses per compiled call.
+        chunk: most poses per compiled call (512 by default: chunks of 2048 poses have
+            hung inside XLA's CPU runtime on a 2-core machine, a known problem).
         max_steps: most model evaluations of each inverse solve (see
             ``inverse_kinetostatics``); a pose whose solve needs more is not feasible.
         first_steps: optional evaluations of a first pass over all poses (default
