@@ -252,9 +252,10 @@ def test_parameter_std_is_the_least_squares_covariance():
 
 
 def test_calibration_status_follows_the_written_rule():
-    """``CalibrationHistory.status``: OK when the last round's loss changed by at most
-    sqrt(eps) of itself over its last window of steps, NOT_CONVERGED while it still
-    decreases, OVERFLOW for a loss that is not finite (the rule of the docstring)."""
+    """``CalibrationHistory.status``: OK when the last round's last step changed its loss
+    by at most sqrt(eps) of itself or the loss rose within its last window of steps,
+    NOT_CONVERGED while it still decreases, OVERFLOW for a loss that is not finite (the
+    rule of the docstring)."""
     from jaxcable.cdpr._calibration import fit_status
 
     eps = float(np.finfo(np.float64).eps)
@@ -262,4 +263,10 @@ def test_calibration_status_follows_the_written_rule():
     moving = np.array([10.0, 1.0, 0.5, 0.5, 0.5 * (1 - 4 * np.sqrt(eps))])
     assert int(fit_status(jnp.asarray(settled), 2)) == Status.OK
     assert int(fit_status(jnp.asarray(moving), 2)) == Status.NOT_CONVERGED
+    # At the rounding floor the loss goes up and down by more than sqrt(eps): settled.
+    floor = np.array([10.0, 2.0e-11, 1.9e-11, 3.7e-11, 1.6e-11])
+    assert int(fit_status(jnp.asarray(floor), 3)) == Status.OK
+    # Superlinear convergence to a loss that no longer moves: settled.
+    fast = np.array([10.0, 6.4e-11, 7.2e-14, 1.4e-17, 5.2e-22, 1.6e-22, 1.6e-22])
+    assert int(fit_status(jnp.asarray(fast), 6)) == Status.OK
     assert int(fit_status(jnp.asarray([1.0, np.nan]), 1)) == Status.OVERFLOW

@@ -53,10 +53,11 @@ class CalibrationHistory:
             ``s^2 = sum(r^2) / (rows - parameters)``: what the data and the prior
             determine; a large value marks a combination the poses barely see.
         status: ``jaxcable.Status`` code (int8) of the fit: ``OK`` where the last round's
-            loss is finite and changed by at most ``sqrt(eps)`` of itself over its last
-            ``max(1, steps // 10)`` steps (the optimiser has settled), ``NOT_CONVERGED``
-            where it was still decreasing (give more ``steps``), ``OVERFLOW`` where the
-            final loss is not finite. ``converged`` is ``status == OK``.
+            loss is finite and its last step changed it by at most ``sqrt(eps)`` of itself,
+            or it rose at some step of its last ``max(1, steps // 10)`` (the optimiser has
+            settled, at its rounding floor if it rose), ``NOT_CONVERGED`` where it was still
+            decreasing (give more ``steps``), ``OVERFLOW`` where the final loss is not
+            finite. ``converged`` is ``status == OK``.
 
     Examples:
         See ``calibrate``, which returns one.
@@ -85,12 +86,17 @@ def fit_status(loss: jax.Array, window: int) -> jax.Array:
         True
         >>> int(fit_status(jnp.array([3.0, 2.0, 1.0]), 1)) == Status.NOT_CONVERGED
         True
+        >>> int(fit_status(jnp.array([3.0, 1e-11, 3e-11, 1.5e-11]), 2)) == Status.OK
+        True
     """
     loss = jnp.asarray(loss)
     last = loss[-1]
-    before = loss[max(loss.shape[0] - 1 - window, 0)]
+    start = max(loss.shape[0] - 1 - window, 0)
     rtol = jnp.sqrt(jnp.finfo(loss.dtype).eps)
-    settled = jnp.abs(before - last) <= rtol * jnp.abs(last)
+    # A descent method's loss rises only where rounding noise outweighs its progress.
+    rose = jnp.any(jnp.diff(loss[start:]) > 0)
+    step = jnp.abs(loss[max(loss.shape[0] - 2, 0)] - last)
+    settled = (step <= rtol * jnp.abs(last)) | rose
     status = jnp.where(settled, Status.OK, Status.NOT_CONVERGED)
     return jnp.where(jnp.isfinite(last), status, Status.OVERFLOW).astype(jnp.int8)
 
