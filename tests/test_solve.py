@@ -284,9 +284,10 @@ def test_eager_calls_are_padded_to_a_few_sizes_with_unchanged_bits():
     full = jax.jit(lambda x, z, L: jaxcable.solve(x, z, L, STEEL_CABLE))(x, z, L)
     compiled = []
 
-    def listen(event, duration, **kwargs):
-        if event == "/jax/core/compile/backend_compile_duration" and duration > 0.2:
-            compiled.append(event)  # a solve (small programs such as a copy take ms)
+    def listen(event, duration, fun_name="", **kwargs):
+        # Only the solve programs: the slices and pads of the eager calls compile too.
+        if event == "/jax/core/compile/backend_compile_duration" and "solve" in fun_name:
+            compiled.append(fun_name)
 
     jax.monitoring.register_event_duration_secs_listener(listen)
     try:
