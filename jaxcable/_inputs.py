@@ -119,9 +119,13 @@ def prepare_inputs(caller: str, **named: ArrayLike) -> tuple[dict[str, jax.Array
     """
     named = {k: as_input(caller, k, v) for k, v in named.items()}
     dtype = jnp.result_type(*named.values(), float)
-    arrays = {k: jnp.asarray(v, dtype) for k, v in named.items()}
-    shape = jnp.broadcast_shapes(*(a.shape for a in arrays.values()))
-    arrays = {k: jnp.broadcast_to(a, shape) for k, a in arrays.items()}
+    # Host values stay on the host (NumPy): in JAX each conversion, broadcast and check
+    # below would compile a small program for every new shape of an eager call.
+    xp = np if not any(isinstance(v, jax.Array) for v in named.values()) else jnp
+    with np.errstate(over="ignore"):  # out of float32's range: the rule below names it
+        arrays = {k: xp.asarray(v, dtype) for k, v in named.items()}
+    shape = np.broadcast_shapes(*(np.shape(a) for a in arrays.values()))
+    arrays = {k: xp.broadcast_to(a, shape) for k, a in arrays.items()}
     for name, value in named.items():
         if not is_concrete(value):
             continue
@@ -136,6 +140,8 @@ def prepare_inputs(caller: str, **named: ArrayLike) -> tuple[dict[str, jax.Array
             raise ValueError(
                 f"{caller}: {name} {rule(name, dtype)}; got {host[bad].ravel()[0]!r}{where}"
             )
+    if xp is np:  # every value was checked above and obeys the rule
+        return arrays, np.ones(shape, bool)
     valid = jnp.ones(shape, bool)
     for name, a in arrays.items():
         valid &= valid_lanes(name, a)

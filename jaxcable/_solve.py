@@ -287,7 +287,8 @@ def in_buckets(kernel, inputs: CableInputs, opts, small=None):
     # On the host: padding and cutting in JAX would compile two programs per length.
     padded = jax.tree.map(lambda a: np.pad(np.ravel(a), (0, size - n), mode="edge"), inputs)
     out = kernel(padded, opts)
-    return jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[:n].reshape(shape)), out)
+    # device_put, not jnp.asarray: the latter compiles a copy per shape and dtype.
+    return jax.tree.map(lambda a: jax.device_put(np.asarray(a)[:n].reshape(shape)), out)
 
 
 def _solve_inputs(inputs: CableInputs, opts: Options) -> Solution:
