@@ -22,6 +22,8 @@ vector code; the solve's hot paths therefore use, when ``fast`` is on (the defau
 * ``lean_jit``: programs for small eager calls built with XLA's older elementwise emitters
   on CPU (``LEAN_COMPILER_OPTIONS``), which compile each fused kernel with far less work
   and give the same bits; large batches keep the default emitters, whose code runs faster.
+  With the compilation cache on, its programs are also kept whole on disk
+  (``jaxcable._executables``), so a later process loads them without tracing.
 
 ``PLAIN`` (``fast=False``) is the same computation in plain ``jax.numpy``: no barrier, no
 stored values, ``jnp.log``/``jnp.log1p``, the guess in the input's dtype. Its answers agree
@@ -39,6 +41,8 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from . import _executables
 
 _SQRT_HALF = float(np.sqrt(0.5))
 _LOG_2 = float(np.log(2.0))
@@ -197,17 +201,29 @@ def lean_jit(fn, **jit_kwargs):
     ``fn`` inlined into that program, as any ``jax.jit``."""
     default = jax.jit(fn, **jit_kwargs)
     lean = {}
+    name = f"{fn.__module__}.{fn.__qualname__}"
+    static = jit_kwargs.get("static_argnums", ())
+    static = (static,) if isinstance(static, int) else tuple(static)
 
     @functools.wraps(fn)
     def call(*args, **kwargs):
         options = _lean_options(jax.default_backend())
-        if not options:
+        # Under an outer trace, compiler options are refused (they belong to the outer jit).
+        if not options or not _all_concrete((args, kwargs)):
             return default(*args, **kwargs)
         if options not in lean:
             lean[options] = jax.jit(fn, **jit_kwargs, compiler_options=dict(options))
-        return lean[options](*args, **kwargs)
+        jitted = lean[options]
+        if not kwargs and _executables.active():
+            program = _executables.compiled(jitted, args, name, static, options)
+            return program(*(a for i, a in enumerate(args) if i not in static))
+        return jitted(*args, **kwargs)
 
     return call
+
+
+def _all_concrete(args) -> bool:
+    return not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(args))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -244,11 +244,12 @@ def solve(
     return in_buckets(solve_inputs, inputs, opts, small=solve_inputs_small)
 
 
-#: Sizes up to the in-graph chunk that eager calls are padded to (then multiples of it).
-BUCKETS = (16, 64, 256, 1024, CHUNK)
-#: Eager calls padded to at most this many lanes run the ``small`` kernel of ``in_buckets``
-#: (``solve_inputs_small``): their time is mostly compilation.
+#: Eager calls of at most this many lanes are all padded to it and run the ``small`` kernel
+#: of ``in_buckets`` (``solve_inputs_small``): their time is mostly compilation, which
+#: hardly grows with the lanes, so one program serves every small shape of a session.
 SMALL = 256
+#: Sizes up to the in-graph chunk that eager calls are padded to (then multiples of it).
+BUCKETS = (SMALL, 1024, CHUNK)
 
 
 def bucket_size(n: int) -> int:
