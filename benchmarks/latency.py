@@ -9,7 +9,11 @@ included) and divides by an anchor timed in the same run on the same machine:
   (``_peers.algorithm1_numba``; skipped without numba);
 * the same first solve with JAX's persistent compilation cache warm
   (``jaxcable.enable_compilation_cache``), against the same anchor;
-* a new array shape (37 cables) in a warm process, against the same anchor;
+* a new array shape in a warm process (37 cables, which eager calls pad to the one small
+  bucket of 256 lanes, and 1,000 cables, a bucket of its own), with no persistent cache
+  (so no earlier run's program is loaded), against the same anchor;
+* ``python -c "import jax.numpy"`` (what every first answer pays before jaxcable runs)
+  against ``python -c "import numpy"``;
 * ``jaxcable --help`` (``python -m jaxcable.cli --help``) against
   ``python -c "import numpy"``;
 * a 1,000-row CSV through ``jaxcable solve`` (cache warm) against a MoorPy script
@@ -55,7 +59,7 @@ _FIRST_SOLVE = (
 )
 _NEW_SHAPE = (
     _FIRST_SOLVE + "import time, numpy as np\n"
-    "x = np.linspace(4.0, 6.0, 37)\n"
+    "x = np.linspace(4.0, 6.0, {n})\n"
     "t = time.perf_counter()\n"
     f"s = jaxcable.solve(x, -2.0, 8.0, {_STEEL}); s.Fx.block_until_ready()\n"
     "print(time.perf_counter() - t)\n"
@@ -157,13 +161,22 @@ def main(argv=None) -> str:
     run([PY, "-c", _FIRST_SOLVE.format(cache=enable)], base)  # fills the cache
     warm = median(lambda: run([PY, "-c", _FIRST_SOLVE.format(cache=enable)], base)[0], repeats)
     rows.append(("first solve, persistent cache warm", warm, anchor, numba))
-    shape = median(
-        lambda: float(run([PY, "-c", _NEW_SHAPE.format(cache=enable)], base)[1].split()[-1]),
-        repeats,
-    )
-    rows.append(("a new shape (37 cables), warm process", shape, anchor, numba))
+    for n, what in (
+        (37, "a new shape (37 cables)"),
+        (1000, "a new shape above 256 (1,000 cables)"),
+    ):
+        # No persistent cache: the new shape's program is not on disk from an earlier run.
+        code = _NEW_SHAPE.format(cache="", n=n)
+        shape = median(
+            lambda code=code: float(run([PY, "-c", code], cold_env)[1].split()[-1]), repeats
+        )
+        rows.append((f"{what}, warm process, no cache", shape, anchor, numba))
 
     numpy_import = median(lambda: run([PY, "-c", "import numpy"], base)[0], repeats)
+    jax_import = median(lambda: run([PY, "-c", "import jax.numpy"], base)[0], repeats)
+    rows.append(
+        ('python -c "import jax.numpy"', jax_import, 'python -c "import numpy"', numpy_import)
+    )
     helptime = median(lambda: run([PY, "-m", "jaxcable.cli", "--help"], base)[0], repeats)
     rows.append(("jaxcable --help", helptime, 'python -c "import numpy"', numpy_import))
 

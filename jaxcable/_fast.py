@@ -201,7 +201,7 @@ def lean_jit(fn, **jit_kwargs):
     ``fn`` inlined into that program, as any ``jax.jit``."""
     default = jax.jit(fn, **jit_kwargs)
     lean = {}
-    name = f"{fn.__module__}.{fn.__qualname__}"
+    name = f"{getattr(fn, '__module__', '')}.{getattr(fn, '__qualname__', fn.__name__)}"
     static = jit_kwargs.get("static_argnums", ())
     static = (static,) if isinstance(static, int) else tuple(static)
 
