@@ -31,8 +31,9 @@ import numpy as np
 
 #: Where executables are kept (``enable``), or None: the store is off.
 _directory: Path | None = None
-#: Executables of this process, by key.
+#: Executables of this process, by key, oldest first (at most ``_MAX_LOADED``).
 _loaded: dict[str, object] = {}
+_MAX_LOADED = 256
 
 
 def enable(directory: str | os.PathLike | None) -> None:
@@ -133,11 +134,15 @@ def compiled(jitted, args: tuple, name: str, static_argnums: tuple = (), compile
     k = key(name, args, static_argnums, compiler_options)
     program = _loaded.get(k)
     if program is None:
+        if jax.process_count() != 1:  # multi-controller programs name other processes
+            return None
         path = _directory / f"{k}.exe"
         program = _load(path)
         if program is None:
             program = jitted.lower(*args).compile()
             _save(path, program)
+        if len(_loaded) >= _MAX_LOADED:
+            _loaded.pop(next(iter(_loaded)))
         _loaded[k] = program
     return program
 
