@@ -876,13 +876,36 @@ def _result_text(results: dict[str, np.ndarray]) -> list[list[str]]:
         elif results[name].dtype == np.float32:
             text[name] = results[name].astype(str).tolist()  # shortest float32 repr
         else:
-            # float.__repr__ is repr for floats, without the builtin's dispatch per value.
-            text[name] = list(map(float.__repr__, results[name].astype(np.float64).tolist()))
+            text[name] = _repr_text(results[name].astype(np.float64))
     columns = [text[name] for name in floats]
     columns.append(list(map(int.__repr__, results["iterations"].tolist())))
     columns.append(np.where(results["converged"], "true", "false").tolist())
     columns.append(list(results["status"]))
     return columns
+
+
+def _repr_text(values: np.ndarray) -> list[str]:
+    """``repr`` of each float64 of ``values``. With pyarrow, its cast to text (the same
+    shortest digits) serves the values that ``repr`` writes in plain notation with a
+    fraction (finite, not whole, ``1e-4 <= |v| < 1e16``) where pyarrow wrote them without
+    an exponent too; ``repr`` itself writes the others (exponents, ``.0``, ``inf``,
+    ``nan``)."""
+    try:
+        import pyarrow as pa
+        import pyarrow.compute as pc
+    except ImportError:
+        # float.__repr__ is repr for floats, without the builtin's dispatch per value.
+        return list(map(float.__repr__, values.tolist()))
+    cast = pc.cast(pa.array(values), pa.string())
+    with np.errstate(invalid="ignore"):
+        magnitude = np.abs(values)
+        plain = (magnitude >= 1e-4) & (magnitude < 1e16) & (values != np.floor(values))
+    # pyarrow writes some of those with an exponent too (its rule is not repr's).
+    plain &= ~pc.match_substring(cast, "e").to_numpy(zero_copy_only=False)
+    text = cast.to_pylist()
+    for i in np.flatnonzero(~plain).tolist():
+        text[i] = float.__repr__(float(values[i]))
+    return text
 
 
 def _cell_text(value: Any) -> str:

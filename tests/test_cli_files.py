@@ -570,3 +570,30 @@ def test_tol_flag_follows_the_api_rule(tol, tmp_path, capsys):
     rc, _, err = run(["solve", "--x", "5", "--z", "-2", "--L", "8", "--tol", tol], capsys)
     assert rc == 2
     assert "--tol must be" in err and len(err.strip().splitlines()) == 1
+
+
+def test_float_cells_through_pyarrow_are_python_repr():
+    """The writer's fast float text (pyarrow's cast where it agrees with ``repr``'s plain
+    notation) is Python's ``repr`` of every float64: across magnitudes, at the edges of
+    ``repr``'s plain notation (1e-4, 1e16), where pyarrow switches to an exponent itself
+    (many digits above 1e10), whole numbers, short decimals and special values."""
+    import numpy as np
+
+    pytest.importorskip("pyarrow")
+    from jaxcable import _io
+
+    rng = np.random.default_rng(11)
+    powers = 10.0 ** np.arange(-330, 309)
+    values = np.concatenate(
+        [
+            rng.standard_normal(20_000) * 10.0 ** rng.uniform(-12, 20, 20_000),
+            rng.uniform(1e10, 1e16, 5_000),
+            np.round(rng.uniform(0, 1e6, 5_000), 3),
+            np.floor(rng.uniform(0, 1e17, 1_000)),
+            powers,
+            np.nextafter(powers, 0.0),
+            np.nextafter(powers, np.inf),
+            [0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, 1e-4, -1e-4, 1e16, 9999999999999998.0],
+        ]
+    )
+    assert _io._repr_text(values) == [repr(v) for v in values.tolist()]
