@@ -5,7 +5,8 @@ in float32, its Jacobian, ``cable_state`` and ``length_for_tension``), the CPU s
 tracing + lowering and of XLA's compilation, and the size of the optimised program
 (instructions and fusions, a proxy for what LLVM compiles). The persistent compilation
 cache is off, so every program is compiled here. Then eager calls (no ``jit`` of the
-caller's: the scalar, 37 and 1,000 cables, padded to the size buckets 16, 64 and 1,024),
+caller's: the scalar and 37 cables, both padded to the one small bucket of 256, and 1,000
+cables, padded to 1,024),
 the CPU seconds of their first call, compilation included. CPU seconds
 (``time.process_time``) rather than wall time, so that other load on the machine matters
 less; the anchor timed in the same run is ``jnp.sin`` on one array (the smallest program
@@ -82,8 +83,8 @@ def _eager_calls():
 
     steel = jc.Cable(mu=0.079, E=100e9, A=1.2566e-5)
     return {
-        "solve, scalar (bucket of 16)": (5.0,),
-        "solve, 37 cables (bucket of 64)": (np.linspace(4.0, 6.0, 37),),
+        "solve, scalar (bucket of 256)": (5.0,),
+        "solve, 37 cables (bucket of 256)": (np.linspace(4.0, 6.0, 37),),
         "solve, 1,000 cables (bucket of 1,024)": (np.linspace(4.0, 6.0, 1000),),
     }, lambda x: jc.solve(x, -2.0, 8.0, steel).Fx.block_until_ready()
 
