@@ -139,12 +139,31 @@ def compiled(jitted, args: tuple, name: str, static_argnums: tuple = (), compile
         path = _directory / f"{k}.exe"
         program = _load(path)
         if program is None:
-            program = jitted.lower(*args).compile()
-            _save(path, program)
+            program, fresh = _compile(jitted, args)
+            if fresh:
+                _save(path, program)
         if len(_loaded) >= _MAX_LOADED:
             _loaded.pop(next(iter(_loaded)))
         _loaded[k] = program
     return program
+
+
+def _compile(jitted, args: tuple):
+    """``jitted.lower(*args).compile()``, and whether XLA compiled it here: a program that
+    JAX's persistent cache gave back cannot be saved again (its reloaded copy fails at its
+    first run), so only fresh ones are saved."""
+    hits = []
+
+    def listen(event, **kwargs):
+        if event == "/jax/compilation_cache/cache_hits":
+            hits.append(event)
+
+    jax.monitoring.register_event_listener(listen)
+    try:
+        program = jitted.lower(*args).compile()
+    finally:
+        jax.monitoring.unregister_event_listener(listen)
+    return program, not hits
 
 
 def _load(path: Path):

@@ -96,3 +96,24 @@ def test_the_key_names_what_the_program_depends_on():
     assert base != _executables.key("f", (np.ones(5), 1.0), (1,))
     assert base != _executables.key("f", (x.astype(np.float32), 1.0), (1,))
     assert base != _executables.key("f", (x, 1.0), (1,), (("an_option", False),))
+
+
+def test_a_program_from_jax_cache_is_not_saved_again(store):
+    """A program that JAX's persistent cache gave back is not saved (its reloaded copy
+    failed at its first run: "Function ... not found"); the call still gives its bits."""
+    before = jax.config.jax_persistent_cache_min_compile_time_secs
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    try:
+        x = np.linspace(-2.0, 2.0, 11)
+        plain = _fast.lean_jit(_scaled, static_argnums=(1,))
+        _executables.enable(None)  # JAX's cache only: it keeps the program
+        expected = np.asarray(plain(x, 4.5))
+        _executables.enable(store)
+        jax.clear_caches()  # as a new process: the program is in JAX's cache alone
+        lean = _fast.lean_jit(_scaled, static_argnums=(1,))
+        np.testing.assert_array_equal(lean(x, 4.5), expected)
+        assert list(store.glob("*.exe")) == []
+        _executables._loaded.clear()
+        np.testing.assert_array_equal(lean(x, 4.5), expected)
+    finally:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", before)
