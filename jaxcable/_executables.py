@@ -148,6 +148,17 @@ def compiled(jitted, args: tuple, name: str, static_argnums: tuple = (), compile
     return program
 
 
+def forget(name: str, args: tuple, static_argnums: tuple = (), compiler_options=()) -> None:
+    """Drop the program of ``compiled``'s arguments from the store (memory and disk), e.g.
+    one that failed to run after loading."""
+    if _directory is None:
+        return
+    k = key(name, args, static_argnums, compiler_options)
+    _loaded.pop(k, None)
+    with contextlib.suppress(OSError):
+        (_directory / f"{k}.exe").unlink()
+
+
 def _compile(jitted, args: tuple):
     """``jitted.lower(*args).compile()``, and whether XLA compiled it here: a program that
     JAX's persistent cache gave back cannot be saved again (its reloaded copy fails at its

@@ -216,7 +216,10 @@ def lean_jit(fn, **jit_kwargs):
         jitted = lean[options]
         if not kwargs and _executables.active():
             program = _executables.compiled(jitted, args, name, static, options)
-            return program(*(a for i, a in enumerate(args) if i not in static))
+            try:
+                return program(*(a for i, a in enumerate(args) if i not in static))
+            except Exception:  # a stored program that does not run here: compile instead
+                _executables.forget(name, args, static, options)
         return jitted(*args, **kwargs)
 
     return call

@@ -264,15 +264,10 @@ def test_eager_calls_are_padded_to_a_few_sizes_with_unchanged_bits():
     unpadded array."""
     from jaxcable import _solve
 
-    # The written rule: buckets up to the chunk, then multiples of it with <= 25 % padding.
-    assert [_solve.bucket_size(n) for n in (1, 16, 17, 64, 65, 2048)] == [
-        16,
-        16,
-        64,
-        64,
-        256,
-        2048,
-    ]
+    # The written rule: one bucket of 256 for every small call, 1,024 and the chunk, then
+    # multiples of the chunk with <= 25 % padding.
+    sizes = (1, 16, 17, 256, 257, 1025, 2048)
+    assert [_solve.bucket_size(n) for n in sizes] == [256, 256, 256, 256, 1024, 2048, 2048]
     chunk = _solve.CHUNK
     for n in (chunk + 1, 5 * chunk + 1, 40 * chunk + 7, 10**7):
         size = _solve.bucket_size(n)
@@ -293,10 +288,10 @@ def test_eager_calls_are_padded_to_a_few_sizes_with_unchanged_bits():
     try:
         parts = [jaxcable.solve(x[:n], z[:n], L[:n], STEEL_CABLE) for n in (3, 5, 9, 16)]
         scalar = jaxcable.solve(float(x[7]), float(z[7]), float(L[7]), STEEL_CABLE)
+        whole = jaxcable.solve(x, z, L, STEEL_CABLE)
     finally:
         jax.monitoring.unregister_event_duration_listener(listen)
-    assert len(compiled) <= 1  # all in the bucket of 16
-    whole = jaxcable.solve(x, z, L, STEEL_CABLE)  # the bucket of 64
+    assert len(compiled) <= 1  # all in the one small bucket
     assert whole.Fx.shape == (37,) and scalar.Fx.shape == ()
     for sol, index in [*((p, slice(0, len(p.Fx))) for p in parts), (whole, slice(None))]:
         for name in ("Fx", "Fz", "psi", "chi", "iterations", "status"):
