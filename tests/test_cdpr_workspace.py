@@ -53,12 +53,18 @@ def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
     )
     assert ws.feasible.shape == ws.margin.shape == ws.feasible_straight.shape == (5,)
     for k, pose in enumerate(poses):
-        margins, codes = [], []
+        margins, codes, solved = [], [], []
         for w in wrenches:
-            sol = cdpr.inverse_kinetostatics(robot, pose, T_MIN, T_MAX, external=w, max_steps=10)
+            sol = cdpr.inverse_kinetostatics(robot, pose, T_MIN, T_MAX, external=w, max_steps=40)
             margins.append(float(sol.margin))
             codes.append(int(sol.status))
-        np.testing.assert_allclose(ws.margin[k], min(margins), rtol=1e-9, atol=1e-9)
+            solved.append(float(sol.residual) <= cdpr.default_equilibrium_tol(np.float64))
+        if all(solved):
+            # Both solved the same equations: the same distribution, the same margin.
+            np.testing.assert_allclose(ws.margin[k], min(margins), rtol=1e-9, atol=1e-9)
+        else:
+            # Decided where a cable would push: the margin of an iterate, negative in both.
+            assert ws.margin[k] < 0 and min(margins) < 0
         assert ws.feasible[k] == all(c == Status.OK for c in codes)
         straight = min(_straight_margin(robot, pose, w) for w in wrenches)
         np.testing.assert_allclose(ws.margin_straight[k], straight, rtol=1e-9, atol=1e-6)

@@ -121,3 +121,25 @@ def damped_newton(
         stopped=jnp.zeros((), bool),
     )
     return jax.lax.while_loop(cond, body, init)
+
+
+def solve_small(M, b):
+    """``M^-1 b`` for one small square ``M`` by Gauss-Jordan elimination with partial
+    pivoting, unrolled, rows picked and swapped by masks rather than by index (under
+    ``vmap`` this stays vector arithmetic across the batch, where a batched LAPACK call
+    factors one small matrix at a time and indexed updates become scatters)."""
+    n = M.shape[0]
+    A = jnp.concatenate([M, b[:, None]], axis=1)
+    rows = jnp.arange(n)
+    for k in range(n):
+        col = jnp.where(rows >= k, jnp.abs(A[:, k]), -1.0)
+        pick = rows == jnp.argmax(col)
+        here = rows == k
+        pivot_row = jnp.sum(jnp.where(pick[:, None], A, 0.0), axis=0)
+        # Swap rows k and p (k's row goes to p), then eliminate column k elsewhere.
+        A = jnp.where(pick[:, None], A[k][None, :], A)
+        pivot_row = pivot_row / pivot_row[k]
+        factor = jnp.where(here, 0.0, A[:, k])
+        A = A - factor[:, None] * pivot_row[None, :]
+        A = jnp.where(here[:, None], pivot_row[None, :], A)
+    return A[:, n]

@@ -21,6 +21,8 @@ from jax.typing import ArrayLike
 
 from .._pipeline import BATCH_AXIS, Pipeline, batch_mesh, check_mesh
 from .._solution import Status
+from ._equilibrium import default_equilibrium_tol
+from ._explicit import checked_inverse
 from ._inverse import check_limits, inverse_kinetostatics, straight_tensions
 from ._robot import CableRobot, rotation_matrix
 
@@ -56,16 +58,45 @@ class Workspace:
     iterations: np.ndarray
 
 
+def _explicit_wrench(robot, pose, w, t_min, t_max, t_ref, max_steps):
+    """One wrench of ``_one_pose`` by ``_explicit.checked_inverse``, classified as
+    ``inverse_kinetostatics`` classifies its solution."""
+    tol = default_equilibrium_tol(pose.dtype)
+    _, t, wanted, norm, pushed, steps, t_s = checked_inverse(robot, pose, w, t_ref, tol, max_steps)
+    solved = norm <= tol
+    margin = jnp.min(jnp.minimum(t - t_min, t_max - t))
+    wanted_margin = jnp.min(jnp.minimum(wanted - t_min, t_max - wanted))
+    margin = jnp.where(solved, margin, jnp.minimum(wanted_margin, margin))
+    pushes = ~solved & (pushed | (jnp.min(wanted) <= 0))
+    status = jnp.where(
+        solved,
+        jnp.where(margin >= 0, Status.OK, Status.OUT_OF_RANGE),
+        jnp.where(pushes, Status.OUT_OF_RANGE, Status.NOT_CONVERGED),
+    ).astype(jnp.int8)
+    return margin, status, t_s, jnp.max(t), steps
+
+
 def _one_pose(robot, pose, wrenches, t_min, t_max, t_ref, max_steps):
     def per_wrench(w):
-        sol = inverse_kinetostatics(
-            robot, pose, t_min, t_max, external=w, reference=t_ref, max_steps=max_steps
-        )
-        p, R = pose[:3], rotation_matrix(pose[3:])
-        t_s = straight_tensions(robot, p, R, w, t_ref)[0]
+        if robot.pulleys is None:
+            margin, status, t_s, t_top, steps = _explicit_wrench(
+                robot, pose, w, t_min, t_max, t_ref, max_steps
+            )
+        else:
+            sol = inverse_kinetostatics(
+                robot, pose, t_min, t_max, external=w, reference=t_ref, max_steps=max_steps
+            )
+            p, R = pose[:3], rotation_matrix(pose[3:])
+            t_s = straight_tensions(robot, p, R, w, t_ref)[0]
+            margin, status, t_top, steps = (
+                sol.margin,
+                sol.status,
+                jnp.max(sol.tensions),
+                sol.iterations,
+            )
         m_s = jnp.min(jnp.minimum(t_s - t_min, t_max - t_s))
         m_s = jnp.where(jnp.isfinite(m_s), m_s, -jnp.inf)
-        return sol.margin, sol.status, m_s, jnp.max(sol.tensions), sol.iterations
+        return margin, status, m_s, t_top, steps
 
     margin, status, m_s, t_max, steps = jax.vmap(per_wrench)(wrenches)
     worst = jnp.where(

@@ -1,0 +1,229 @@
+"""Inverse kinetostatics in explicit unknowns: the workspace sweep's solver.
+
+``inverse_kinetostatics`` takes the commanded lengths as unknowns, so each of its Newton
+steps solves every cable (a root of (15.8) inside the step). The same equations can be
+written with each cable's end tension ``(Fx_i, Fz_i)`` at B (in the cable's vertical plane)
+and its unstrained length ``L_i`` as unknowns, beside the six multipliers ``lambda``; then
+every equation is explicit:
+
+    x(Fx_i, Fz_i, L_i) = x_i,   z(Fx_i, Fz_i, L_i) = z_i            (15.1), per cable,
+    sum_i f_i + W_ext = 0,      f_i = -(Fx_i e_i + Fz_i up),          the wrench,
+    t_i - t_ref_i - (A^T lambda)_i = 0,  t_i = |f_i|,                 the criterion,
+
+with ``(x_i, z_i)`` the end B relative to the exit point P in the cable's vertical plane
+(``e_i`` the horizontal unit vector from P toward B) and ``A`` the structure matrix of the
+unit forces ``f_i / t_i``. Its root is the root of ``inverse_kinetostatics``'s equations
+(the lengths there are ``L_i`` minus the winch offsets). Newton on these ``3 m + 6``
+equations needs no inner solve; its Jacobian is assembled from one forward-mode pass per
+unknown kind, cable ``i``'s rows depending on cable ``i``'s unknowns only.
+
+The result is then checked against the package's cable model: the forces of the cables of
+the found lengths come from ``cable_forces_3d`` (one solve per cable) and the scaled
+residual of ``inverse_kinetostatics``'s equations must meet its tolerance, so a pose is
+called solved only where the original equations hold.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from .._model import asinh_diff, forward
+from ._equilibrium import wrench_scale
+from ._inverse import (
+    _parabolic_distribution,
+    _parts,
+    _sag_length_guess,
+    _structure,
+    straight_tensions,
+)
+from ._newton import solve_small
+from ._robot import UP, rotation_matrix
+
+_MAX_LENGTH_STEP = 0.1  # cap on one step's change of a length, fraction of the chord
+_TO_BOUNDARY = 0.5  # a step moves Fx or L at most this fraction of the way to zero
+
+
+def _planes(robot, B, p):
+    """Per cable: the horizontal distance ``x`` and height ``z`` of B above P, the horizontal
+    unit vector ``e`` from P toward B, the chord and the moment arm ``B - p``."""
+    up = jnp.asarray(UP, B.dtype)
+    d = B - jnp.broadcast_to(jnp.asarray(robot.anchors), B.shape)
+    z = d @ up
+    dh = d - z[:, None] * up[None, :]
+    x2 = jnp.sum(dh * dh, axis=-1)
+    ok = x2 > 0
+    x = jnp.where(ok, jnp.sqrt(jnp.where(ok, x2, 1.0)), 0.0)
+    e = dh / jnp.where(ok, x, 1.0)[:, None]
+    chord = jnp.sqrt(x * x + z * z)
+    arm = B - jnp.broadcast_to(p, B.shape)
+    return x, z, e, chord, arm
+
+
+def _cable_rows(robot, x, z, e, chord, arm, t_ref, t_scale, H, V, L, lam):
+    """Cable ``i``'s three equations and their partial derivatives in ``(Fx_i, Fz_i, L_i)``,
+    each a function of cable ``i``'s unknowns and ``lambda`` only: the geometry misfit of
+    (15.1) as the force of a taut cable stretched by it, over the platform weight, then the
+    criterion over the tension scale. Returns ``(g, dFx, dFz, dL)``, each (3, m).
+
+    With ``T = |(Fx, Fz)|`` at B, ``V0 = Fz - w L`` and ``T0 = |(Fx, V0)|`` at P, (15.1)
+    differentiates to ``dx/dFx = L/EA + (D - Fz/T + V0/T0)/w`` (``D`` the difference of
+    the arcsinh terms), ``dx/dFz = Fx (1/T - 1/T0)/w``, ``dx/dL = Fx/EA + Fx/T0``,
+    ``dz/dFx = Fx (1/T - 1/T0)/w``, ``dz/dFz = L/EA + (Fz/T - V0/T0)/w`` and
+    ``dz/dL = V0/EA + V0/T0``."""
+    w, EA = robot.cable.w, robot.cable.EA
+    xs, zs = forward(H, V, L, robot.cable)
+    stiff = EA / (chord * robot.mass * robot.g)
+    V0 = V - w * L
+    T = jnp.hypot(H, V)
+    T0 = jnp.hypot(H, V0)
+    D = asinh_diff(V / H, V0 / H, w * L / H)
+    cross = H * (1.0 / T - 1.0 / T0) / w
+    dx = jnp.stack([L / EA + (D - V / T + V0 / T0) / w, cross, H / EA + H / T0])
+    dz = jnp.stack([cross, L / EA + (V / T - V0 / T0) / w, V0 / EA + V0 / T0])
+    # (A^T lambda)_i = u_i . c_i with u_i = -(Fx e_i + Fz up) / T and c_i = lam_F + lam_M x arm_i.
+    c = lam[:3][None, :] + jnp.cross(lam[3:][None, :], arm)
+    ce, cu = jnp.sum(c * e, axis=-1), c @ jnp.asarray(UP, c.dtype)
+    p = H * ce + V * cu
+    rule = (T + p / T - t_ref) / t_scale
+    dr_H = (H / T + ce / T - p * H / T**3) / t_scale
+    dr_V = (V / T + cu / T - p * V / T**3) / t_scale
+    g = jnp.stack([(xs - x) * stiff, (zs - z) * stiff, rule])
+    zero = jnp.zeros_like(H)
+    dFx = jnp.stack([dx[0] * stiff, dz[0] * stiff, dr_H])
+    dFz = jnp.stack([dx[1] * stiff, dz[1] * stiff, dr_V])
+    dL = jnp.stack([dx[2] * stiff, dz[2] * stiff, zero])
+    return g, dFx, dFz, dL
+
+
+def _step(robot, geo, w_ext, t_ref, t_scale, y):
+    """Residual of the ``3 m + 6`` explicit equations at ``y = (Fx, Fz, L, lambda)``
+    (rows: x, z, wrench, criterion), the Newton step, and the distribution
+    ``t_ref + A^T lambda`` the criterion asks for. The step is found by block elimination:
+    each cable's 3 x 3 block gives its unknowns in terms of ``d lambda``, and the wrench
+    rows leave a 6 x 6 system in ``d lambda``."""
+    x, z, e, chord, arm = geo
+    m = x.shape[0]
+    H, V, L, lam = y[:m], y[m : 2 * m], y[2 * m : 3 * m], y[3 * m :]
+    up = jnp.asarray(UP, x.dtype)
+    scale = wrench_scale(robot)
+
+    g, dH, dV, dL = _cable_rows(robot, x, z, e, chord, arm, t_ref, t_scale, H, V, L, lam)
+    f = -(H[:, None] * e + V[:, None] * up[None, :])
+    W = jnp.concatenate([jnp.sum(f, axis=0), jnp.sum(jnp.cross(arm, f), axis=0)])
+    r_w = (W + w_ext) * scale
+    r = jnp.concatenate([g[0], g[1], r_w, g[2]])
+    t = jnp.hypot(H, V)
+    A = _structure(f / t[:, None], arm)  # (6, m)
+    # Cable blocks M_i (rows x, z, rule; columns Fx, Fz, L; the rule has no L): inverse
+    # by the adjugate, applied to the residual (q) and to the rule's unit vector (s).
+    a, b, c = dH, dV, dL  # each (3, m): rows x, z, rule
+    det = a[0] * (b[1] * c[2] - b[2] * c[1]) - b[0] * (a[1] * c[2] - a[2] * c[1])
+    det = det + c[0] * (a[1] * b[2] - a[2] * b[1])
+    det = jnp.where(det != 0, det, 1.0)
+    adj = jnp.stack(
+        [
+            jnp.stack(
+                [b[1] * c[2] - c[1] * b[2], c[0] * b[2] - b[0] * c[2], b[0] * c[1] - c[0] * b[1]]
+            ),
+            jnp.stack(
+                [c[1] * a[2] - a[1] * c[2], a[0] * c[2] - c[0] * a[2], c[0] * a[1] - a[0] * c[1]]
+            ),
+            jnp.stack(
+                [a[1] * b[2] - b[1] * a[2], b[0] * a[2] - a[0] * b[2], a[0] * b[1] - b[0] * a[1]]
+            ),
+        ]
+    )  # (3, 3, m): M_i^-1 = adj[:, :, i] / det_i
+    q = jnp.einsum("jkm,km->jm", adj, g) / det[None, :]  # M^-1 g
+    s = adj[:, 2, :] / det[None, :]  # M^-1 e_rule
+    # d(Fx, Fz, L)_i = -q_i + s_i (A_i . d lambda) / t_scale; the wrench rows then read
+    # r_w + S_e dFx + S_up dFz = 0 with S the structure of -e and -up (scaled).
+    S_e = -_structure(e, arm) * scale[:, None]
+    S_up = -_structure(jnp.broadcast_to(up, e.shape), arm) * scale[:, None]
+    gcol = S_e * s[0][None, :] + S_up * s[1][None, :]  # (6, m)
+    G = gcol @ A.T / t_scale
+    rhs = -r_w + S_e @ q[0] + S_up @ q[1]
+    dlam = solve_small(G, rhs)
+    k = (A.T @ dlam) / t_scale
+    d = -q + s * k[None, :]
+    step = jnp.concatenate([d[0], d[1], d[2], dlam])
+    return r, step, t_ref + A.T @ lam
+
+
+def explicit_inverse(robot, pose, external, t_ref, tol, max_steps):
+    """The sagging-cable inverse at ``pose`` by Newton in the explicit unknowns.
+
+    Returns ``(lengths, lam, straight, t_scale, pushes, steps)``: commanded lengths
+    (offsets excluded), the multipliers, the straight-cable closed form's tensions (the
+    first guess), the tension scale of the criterion's rows, whether an iterate after the
+    start asked a cable for a tension <= 0 (the lane is then decided and stopped there, as
+    ``inverse_kinetostatics`` does), and the Newton steps taken. A lane stops when the
+    scaled residual of the explicit equations is below a tenth of ``tol``, or after
+    ``max_steps`` steps (a batch under ``vmap`` costs at most that many)."""
+    m = robot.num_cables
+    p, R = pose[:3], rotation_matrix(pose[3:])
+    t0, _, B, d, chord, w_ext = straight_tensions(robot, p, R, external, t_ref)
+    geo = _planes(robot, B, p)
+    x, z, e, chord, arm = geo
+    t1, lam0 = _parabolic_distribution(robot, B, d, chord, arm, w_ext, t_ref, t0)
+    t_guess = jnp.maximum(t1, 0.1 * jnp.maximum(t_ref, jnp.mean(t_ref)))
+    # Parabolic end force: horizontal part along the chord's, vertical lowered by w chord / 2.
+    w = robot.cable.w
+    H0 = t_guess * x / chord
+    V0 = H0 * z / jnp.where(x > 0, x, 1.0) + 0.5 * w * chord
+    scale0 = t_guess / jnp.hypot(H0, V0)
+    L0 = _sag_length_guess(robot, d, chord, t_guess)
+    t_scale = jnp.mean(jnp.abs(t_ref)) + robot.mass * robot.g / m
+    y0 = jnp.concatenate([H0 * scale0, V0 * scale0, L0, lam0])
+    tol_e = 0.1 * tol
+
+    def evaluate(y):
+        r, step, wanted = _step(robot, geo, w_ext, t_ref, t_scale, y)
+        norm = jnp.sqrt(r @ r)
+        return step, jnp.where(jnp.isfinite(norm), norm, jnp.inf), jnp.min(wanted) <= 0
+
+    def cond(s):
+        _, _, norm, k, pushes = s
+        return (norm > tol_e) & (k < max_steps) & ~pushes
+
+    def body(s):
+        y, step, _, k, _ = s
+        H, L = y[:m], y[2 * m : 3 * m]
+        dH, dL = step[:m], step[2 * m : 3 * m]
+        shrink = jnp.minimum(
+            jnp.min(jnp.where(dH < 0, -_TO_BOUNDARY * H / jnp.where(dH < 0, dH, -1.0), 1.0)),
+            jnp.min(jnp.where(dL < 0, -_TO_BOUNDARY * L / jnp.where(dL < 0, dL, -1.0), 1.0)),
+        )
+        cap = _MAX_LENGTH_STEP / jnp.maximum(jnp.max(jnp.abs(dL) / chord), 1e-300)
+        alpha = jnp.minimum(1.0, jnp.minimum(shrink, cap))
+        finite = jnp.all(jnp.isfinite(step))
+        y = jnp.where(finite, y + alpha * step, y)
+        step, norm, pushes = evaluate(y)
+        return y, step, jnp.where(finite, norm, jnp.inf), k + 1, pushes
+
+    step0, norm0, _ = evaluate(y0)
+    init = (y0, step0, norm0, jnp.zeros((), jnp.int32), jnp.zeros((), bool))
+    y, _, _, steps, pushes = jax.lax.while_loop(cond, body, init)
+    lengths = y[2 * m : 3 * m] - jnp.asarray(robot.length_offsets)
+    lam = y[3 * m :]
+    return lengths, lam, t0, t_scale, pushes, steps
+
+
+def checked_inverse(robot, pose, external, t_ref, tol, max_steps):
+    """``explicit_inverse`` and the check with the cable model: ``(lengths, tensions,
+    wanted, norm, pushes, steps, straight)`` with the tensions at B of the cables of those
+    lengths, the distribution ``t_ref + A^T lambda`` the criterion asks for with their end
+    directions, the scaled residual norm of ``inverse_kinetostatics``'s equations there,
+    and the straight-cable closed form's tensions (the first guess)."""
+    lengths, lam, t0, t_scale, pushes, steps = explicit_inverse(
+        robot, pose, external, t_ref, tol, max_steps
+    )
+    W, _, t, _, A, _ = _parts("irvine", robot, pose, lengths)
+    wanted = t_ref + A.T @ lam
+    r = jnp.concatenate([(W + external) * wrench_scale(robot), (t - wanted) / t_scale])
+    norm = jnp.sqrt(r @ r)
+    norm = jnp.where(jnp.isfinite(norm), norm, jnp.inf)
+    return lengths, t, wanted, norm, pushes, steps, t0
+
+
+__all__ = ["checked_inverse", "explicit_inverse"]
