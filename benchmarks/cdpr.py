@@ -9,10 +9,11 @@ then timed; median of interleaved rounds, so the three share the machine's drift
 * the forward ``equilibrium`` from a start 1 cm off, for the lengths the inverse returned.
 
 Then ``wrench_feasible_workspace`` over ``--poses`` random poses in a box around the
-robot's workspace, in one pass of ten evaluations per pose (the default, the baseline) and
-in two passes (``first_steps=5``): time per pose, extrapolated to 1e6 poses, and the
-fractions of feasible, infeasible and not converged poses, with the straight-cable verdict
-beside them.
+robot's workspace, in one pass of at most ten Newton steps per pose (the default) and in
+two passes (``first_steps=5``): time per pose, extrapolated to 1e6 poses, the ratio to the
+straight-cable workspace (closed form with chord directions, the same poses and chunks,
+timed in the same run), and the fractions of feasible, infeasible and not converged poses,
+with the straight-cable verdict beside them.
 
     python benchmarks/cdpr.py                      # one core, about 3 minutes (compilation)
     python benchmarks/cdpr.py --poses 4096 --quick # smoke test
@@ -38,7 +39,7 @@ def _parse(argv):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--rounds", type=int, default=31, help="rounds of the interleaved timing")
     p.add_argument("--poses", type=int, default=32768, help="poses of the workspace sweep")
-    p.add_argument("--chunk", type=int, default=4096, help="poses per compiled call")
+    p.add_argument("--chunk", type=int, default=2048, help="poses per compiled call")
     p.add_argument("--quick", action="store_true", help="few rounds (smoke test)")
     p.add_argument("--all-cores", action="store_true", help="do not pin to one core")
     _common.add_output_options(p, "cdpr.md")
@@ -56,6 +57,7 @@ def main(argv=None) -> str:
     import numpy as np
 
     from jaxcable import cdpr
+    from jaxcable.cdpr._inverse import straight_distribution
 
     robot = cdpr.examples.building_robot()
     pose = jnp.array([2.0, 1.0, 8.0, 0.02, -0.01, 0.03])
@@ -108,10 +110,31 @@ def main(argv=None) -> str:
     poses[:, 1] = rng.uniform(-10.0, 10.0, n)
     poses[:, 2] = rng.uniform(2.0, 16.0, n)
     chunk = min(a.chunk, n)
-    # Baseline in the same run: one pass of max_steps evaluations for every pose (the
-    # default), against two passes (first_steps=5, then the undecided poses again).
+    # Baseline in the same run: the straight-cable workspace (the closed form with chord
+    # directions and its margin, jitted and vmapped over the same chunks).
+    ref = jnp.full((robot.num_cables,), 0.5 * (t_min + t_max))
+
+    def straight_margin(p):
+        t = straight_distribution(robot, p, jnp.zeros(6), ref)
+        return jnp.min(jnp.minimum(t - t_min, t_max - t))
+
+    straight_ws = jax.jit(jax.vmap(straight_margin))
+
+    def straight_sweep():
+        return np.concatenate(
+            [np.asarray(straight_ws(poses[s : s + chunk])) for s in range(0, n, chunk)]
+        )
+
+    t0 = time.perf_counter()
+    straight_sweep()
+    straight_first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    m_straight = straight_sweep()
+    straight_time = time.perf_counter() - t0
+    # One pass of max_steps Newton steps for every pose (the default), against two passes
+    # (first_steps=5, then the undecided poses again).
     variants = {
-        "one pass (first_steps=10)": dict(first_steps=10),
+        "one pass (max_steps=10)": dict(first_steps=10),
         "two passes (first_steps=5)": dict(first_steps=5),
     }
     ws_rows, sweeps = [], {}
@@ -124,13 +147,14 @@ def main(argv=None) -> str:
         sweep = sweeps[name] = time.perf_counter() - t0
         per_pose = sweep / n
         counts = np.bincount(ws.status, minlength=4) / n
+        assert np.array_equal(ws.feasible_straight, m_straight >= 0)
         ws_rows.append(
             [
                 name,
                 _timing.fmt_time(sweep),
                 _timing.fmt_time(per_pose),
                 f"{per_pose * 1e6:.0f} s",
-                f"{sweeps[next(iter(variants))] / sweep:.2f}x",
+                f"{sweep / straight_time:.1f}x",
                 f"{counts[0]:.3f}",
                 f"{counts[3]:.3f}",
                 f"{counts[1]:.4f}",
@@ -139,6 +163,21 @@ def main(argv=None) -> str:
                 f"{first:.0f} s",
             ]
         )
+    ws_rows.append(
+        [
+            "straight-cable workspace (baseline)",
+            _timing.fmt_time(straight_time),
+            _timing.fmt_time(straight_time / n),
+            f"{straight_time / n * 1e6:.0f} s",
+            "1.0x",
+            "",
+            "",
+            "",
+            f"{(m_straight >= 0).mean():.3f}",
+            "",
+            f"{straight_first:.0f} s",
+        ]
+    )
     text = "\n\n".join(
         [
             "# Cable robots: inverse kinetostatics and workspace",
@@ -156,15 +195,17 @@ def main(argv=None) -> str:
             "by status: feasible (OK), infeasible (OUT_OF_RANGE: the closest distribution "
             "leaves the limits or asks a cable to push), not converged; then the straight-cable "
             "feasible fraction and the poses whose sag and straight verdicts differ. The speed "
-            "ratio is to the one-pass sweep of the same run; the two-pass time includes "
-            "compiling the second pass's width, which the first call does not cover.",
+            "two-pass time includes "
+            "compiling the second pass's width, which the first call does not cover. The ratio is "
+            "to the straight-cable workspace over the same poses and chunks, timed in the "
+            "same run (target: 1e6 poses in under a minute, 60 us per pose).",
             _timing.markdown_table(
                 [
                     "sweep",
                     "time",
                     "per pose",
                     "1e6 poses (extrapolated)",
-                    "speed-up",
+                    "ratio to straight",
                     "feasible",
                     "infeasible",
                     "not converged",

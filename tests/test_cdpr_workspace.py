@@ -125,7 +125,6 @@ _SLICES = textwrap.dedent(
 
 
 @pytest.mark.slow
-@pytest.mark.skip(reason="open bug: the example's chunk can hang in XLA's CPU runtime (CHANGELOG)")
 def test_example_slices_finish_in_a_subprocess():
     """The two slices of ``examples/cdpr_workspace.py --small`` run to the end (they once
     waited forever inside the first chunk's execution): a subprocess with a time limit, so

@@ -54,10 +54,6 @@ def _run(args, tmp_path):
 def test_example_runs(script, tmp_path):
     """Each example, with ``--small`` where it takes one, and without ``--out``: its default
     output folder is git-ignored, so ``git status`` does not change."""
-    if script.name == "cdpr_workspace.py":
-        # Known bug (CHANGELOG): the workspace's chunk execution can wait forever inside
-        # XLA's CPU runtime on a 2-core machine; test_cdpr_workspace.py covers the function.
-        pytest.skip("cdpr_workspace.py can hang in XLA's CPU runtime (open bug)")
     args = [str(script)]
     if "--small" in script.read_text():
         args.append("--small")

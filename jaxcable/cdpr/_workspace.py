@@ -1,11 +1,14 @@
 """Wrench-feasible workspace with sagging cables, and the straight-cable one beside it.
 
-A pose is feasible for a wrench when ``inverse_kinetostatics`` finds the exact (sagging cable)
-tension distribution closest to the reference and it lies within ``[t_min, t_max]``; it is
+A pose is feasible for a wrench when the exact (sagging cable) tension distribution closest to
+the reference, the one ``inverse_kinetostatics`` computes, lies within ``[t_min, t_max]``; it is
 feasible for a wrench set when it is feasible for every wrench of the set. The straight-cable
 verdict at the same pose uses the closed form with chord directions (Pott's closed-form
-tension distribution). Poses stream through the package's host pipeline (``_pipeline``), so
-millions of poses run in bounded memory.
+tension distribution). Without pulleys the distribution is found by Newton in explicit
+unknowns (``_explicit``: end tensions, lengths and multipliers, no cable solve inside the
+iteration) and checked against the cable model; with pulleys by ``inverse_kinetostatics``
+itself. Poses stream through the package's host pipeline (``_pipeline``), so millions of
+poses run in bounded memory.
 """
 
 from __future__ import annotations
@@ -35,7 +38,9 @@ class Workspace:
         feasible: True where the sagging-cable distribution is solved and within the limits
             for every wrench of the set (``status == OK``).
         margin: N, the smallest ``min(t - t_min, t_max - t)`` over cables and wrenches
-            (negative outside the limits; see ``InverseSolution.margin``).
+            (negative outside the limits; see ``InverseSolution.margin``; for a pose
+            decided where a cable would push, the margin at the iterate that decided it,
+            which depends on the iteration's path).
         status: ``jaxcable.Status`` (int8): ``OK`` (feasible), ``OUT_OF_RANGE``
             (infeasible: for some wrench the closest distribution leaves the limits, or
             asks a cable to push; see ``InverseSolution.status``) or ``NOT_CONVERGED``
@@ -46,7 +51,8 @@ class Workspace:
         margin_straight: N, the straight-cable margin.
         max_tension: N, the largest sagging-cable tension over cables and wrenches (a
             tension map; from the last iterate where not converged).
-        iterations: the most accepted Newton steps of the pose's inverse solves.
+        iterations: the most Newton steps of the pose's solves (accepted steps of
+            ``inverse_kinetostatics`` with pulleys).
     """
 
     feasible: np.ndarray
@@ -186,6 +192,16 @@ def wrench_feasible_workspace(
     closed-form criterion: a pose it rejects may hold another, less centred, feasible
     distribution.
 
+    Without pulleys, each distribution is found by damped Newton on the equations of
+    ``inverse_kinetostatics`` written in explicit unknowns (each cable's end tension at the
+    platform and unstrained length, eq. (15.1) as its two equations, and the multipliers),
+    from the same first guess; the result counts as solved only where the scaled residual
+    of ``inverse_kinetostatics``'s equations, with the forces of ``cable_forces`` for the
+    found lengths, meets the forward solver's tolerance (``default_equilibrium_tol``). An
+    iterate after the start at which the closest distribution asks a cable for a tension
+    <= 0 decides the pose ``OUT_OF_RANGE``, as in ``inverse_kinetostatics``. With pulleys,
+    ``inverse_kinetostatics`` itself is called per pose.
+
     Poses stream from host memory through the package's one host pipeline
     (``jaxcable._pipeline``): chunks of at most ``chunk`` poses, the last one padded by
     repeating its last pose, sharded over ``mesh``'s devices, the next chunk launched
@@ -200,10 +216,10 @@ def wrench_feasible_workspace(
         wrenches: (k, 6) wrench set, force (N) and moment about the platform origin (N m),
             all of which must be feasible; default one zero wrench (gravity only).
         reference: (m,) or scalar reference tensions (default ``(t_min + t_max) / 2``).
-        chunk: most poses per compiled call (512 by default: chunks of 2048 poses have
-            hung inside XLA's CPU runtime on a 2-core machine, a known problem).
-        max_steps: most model evaluations of each inverse solve (see
-            ``inverse_kinetostatics``); a pose whose solve needs more is not feasible.
+        chunk: most poses per compiled call (default 512).
+        max_steps: most Newton steps of each distribution's solve (model evaluations of
+            ``inverse_kinetostatics`` with pulleys); a pose whose solve needs more is
+            ``NOT_CONVERGED``, not feasible.
         first_steps: optional evaluations of a first pass over all poses (default
             ``None``: one pass of ``max_steps``). A pose the first pass leaves
             ``NOT_CONVERGED`` is solved again from the start with ``max_steps`` in a second
