@@ -139,3 +139,37 @@ def test_example_slices_finish_in_a_subprocess():
     assert res.returncode == 0, res.stderr[-3000:]
     lines = [line.split() for line in res.stdout.split("\n") if line.strip()]
     assert [int(n) for n, _ in lines] == [1728, 1728]
+
+
+def test_solve_small_matches_numpy_and_pivots():
+    """The unrolled elimination of the sweep's 6 x 6 systems against NumPy's LU, with a
+    matrix whose leading entry is zero (no solution without a row swap)."""
+    from jaxcable.cdpr._newton import solve_small
+
+    rng = np.random.default_rng(3)
+    M = rng.normal(size=(6, 6))
+    M[0, 0] = 0.0
+    b = rng.normal(size=6)
+    np.testing.assert_allclose(
+        solve_small(jnp.asarray(M), jnp.asarray(b)), np.linalg.solve(M, b), rtol=1e-10, atol=1e-12
+    )
+
+
+@pytest.mark.slow
+def test_explicit_solver_lengths_give_back_the_pose():
+    """Round trip: the lengths the sweep's solver returns, given to the forward
+    ``equilibrium`` from a start 1 cm off, bring the platform back to the pose."""
+    from jaxcable.cdpr._explicit import checked_inverse
+
+    robot = cdpr.examples.building_robot()
+    pose = jnp.array([2.0, 1.0, 8.0, 0.02, -0.01, 0.03])
+    t_ref = jnp.full((8,), 0.5 * (T_MIN + T_MAX))
+    tol = cdpr.default_equilibrium_tol(np.float64)
+    lengths, t, _, norm, pushes, steps, _ = checked_inverse(
+        robot, pose, jnp.zeros(6), t_ref, tol, 10
+    )
+    assert float(norm) <= tol and not bool(pushes) and 1 <= int(steps) <= 10
+    eq = cdpr.equilibrium(robot, lengths, pose + 0.01)
+    assert bool(eq.converged)
+    np.testing.assert_allclose(eq.pose, pose, atol=1e-9)
+    np.testing.assert_allclose(cdpr.cable_tensions(robot, pose, lengths), t, rtol=1e-9)
