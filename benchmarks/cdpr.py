@@ -194,7 +194,7 @@ def main(argv=None) -> str:
             "(compiling) call on one chunk is excluded and listed last. Fractions of the poses "
             "by status: feasible (OK), infeasible (OUT_OF_RANGE: the closest distribution "
             "leaves the limits or asks a cable to push), not converged; then the straight-cable "
-            "feasible fraction and the poses whose sag and straight verdicts differ. The speed "
+            "feasible fraction and the poses whose sag and straight verdicts differ. The "
             "two-pass time includes "
             "compiling the second pass's width, which the first call does not cover. The ratio is "
             "to the straight-cable workspace over the same poses and chunks, timed in the "
