@@ -53,12 +53,18 @@ def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
     )
     assert ws.feasible.shape == ws.margin.shape == ws.feasible_straight.shape == (5,)
     for k, pose in enumerate(poses):
-        margins, codes = [], []
+        margins, codes, solved = [], [], []
         for w in wrenches:
-            sol = cdpr.inverse_kinetostatics(robot, pose, T_MIN, T_MAX, external=w, max_steps=10)
+            sol = cdpr.inverse_kinetostatics(robot, pose, T_MIN, T_MAX, external=w, max_steps=40)
             margins.append(float(sol.margin))
             codes.append(int(sol.status))
-        np.testing.assert_allclose(ws.margin[k], min(margins), rtol=1e-9, atol=1e-9)
+            solved.append(float(sol.residual) <= cdpr.default_equilibrium_tol(np.float64))
+        if all(solved):
+            # Both solved the same equations: the same distribution, the same margin.
+            np.testing.assert_allclose(ws.margin[k], min(margins), rtol=1e-9, atol=1e-9)
+        else:
+            # Decided where a cable would push: the margin of an iterate, negative in both.
+            assert ws.margin[k] < 0 and min(margins) < 0
         assert ws.feasible[k] == all(c == Status.OK for c in codes)
         straight = min(_straight_margin(robot, pose, w) for w in wrenches)
         np.testing.assert_allclose(ws.margin_straight[k], straight, rtol=1e-9, atol=1e-6)
@@ -119,7 +125,6 @@ _SLICES = textwrap.dedent(
 
 
 @pytest.mark.slow
-@pytest.mark.skip(reason="open bug: the example's chunk can hang in XLA's CPU runtime (CHANGELOG)")
 def test_example_slices_finish_in_a_subprocess():
     """The two slices of ``examples/cdpr_workspace.py --small`` run to the end (they once
     waited forever inside the first chunk's execution): a subprocess with a time limit, so
@@ -134,3 +139,37 @@ def test_example_slices_finish_in_a_subprocess():
     assert res.returncode == 0, res.stderr[-3000:]
     lines = [line.split() for line in res.stdout.split("\n") if line.strip()]
     assert [int(n) for n, _ in lines] == [1728, 1728]
+
+
+def test_solve_small_matches_numpy_and_pivots():
+    """The unrolled elimination of the sweep's 6 x 6 systems against NumPy's LU, with a
+    matrix whose leading entry is zero (no solution without a row swap)."""
+    from jaxcable.cdpr._newton import solve_small
+
+    rng = np.random.default_rng(3)
+    M = rng.normal(size=(6, 6))
+    M[0, 0] = 0.0
+    b = rng.normal(size=6)
+    np.testing.assert_allclose(
+        solve_small(jnp.asarray(M), jnp.asarray(b)), np.linalg.solve(M, b), rtol=1e-10, atol=1e-12
+    )
+
+
+@pytest.mark.slow
+def test_explicit_solver_lengths_give_back_the_pose():
+    """Round trip: the lengths the sweep's solver returns, given to the forward
+    ``equilibrium`` from a start 1 cm off, bring the platform back to the pose."""
+    from jaxcable.cdpr._explicit import checked_inverse
+
+    robot = cdpr.examples.building_robot()
+    pose = jnp.array([2.0, 1.0, 8.0, 0.02, -0.01, 0.03])
+    t_ref = jnp.full((8,), 0.5 * (T_MIN + T_MAX))
+    tol = cdpr.default_equilibrium_tol(np.float64)
+    lengths, t, _, norm, pushes, steps, _ = checked_inverse(
+        robot, pose, jnp.zeros(6), t_ref, tol, 10
+    )
+    assert float(norm) <= tol and not bool(pushes) and 1 <= int(steps) <= 10
+    eq = cdpr.equilibrium(robot, lengths, pose + 0.01)
+    assert bool(eq.converged)
+    np.testing.assert_allclose(eq.pose, pose, atol=1e-9)
+    np.testing.assert_allclose(cdpr.cable_tensions(robot, pose, lengths), t, rtol=1e-9)
