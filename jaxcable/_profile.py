@@ -338,33 +338,66 @@ def cable_state(
     sag = (x_sag * z - z_sag * x) / jnp.hypot(x, z)
 
     strained = L + _tension_integral(Fx, Fz, L, w) / EA
-    T_end, T_O = jnp.hypot(Fx, Fz), jnp.hypot(Fx, Fz_O)
-    end_max = jnp.abs(Fz) >= jnp.abs(Fz_O)
+    return _state(
+        sol,
+        valid,
+        Fx_O=sol.Fx,
+        H=Fx,
+        Fz=Fz,
+        H_O=Fx,
+        Fz_O=Fz_O,
+        L=L,
+        # Equal horizontal tensions: the larger |V| is the larger tension, without rounding.
+        end_max=jnp.abs(Fz) >= jnp.abs(Fz_O),
+        lowest=(s_low, x_low, z_low, interior),
+        sag=(sag, s_sag, x_sag, z_sag),
+        strained_length=strained,
+    )
+
+
+def _state(
+    sol, valid, *, Fx_O, H, Fz, H_O, Fz_O, L, end_max, lowest, sag, strained_length, seabed=None
+) -> CableState:
+    """The ``CableState`` of a solved cable from its read-off quantities (dry or mooring).
+
+    ``H, Fz`` and ``H_O, Fz_O`` are the (stand-in where invalid) tensions at the ``(x, z)``
+    end and at O, ``Fx_O`` the reported O-end horizontal tension; ``end_max`` (None: compare
+    the end tensions) says where ``T_max`` is; ``lowest`` is ``(s, x, z, interior)``,
+    ``sag`` is ``(distance, s, x, z)``; ``seabed`` is ``(laid_length, touchdown)`` or None.
+    Invalid lanes become NaN (and False).
+    """
 
     def out(value):
         return jnp.where(valid, value, jnp.nan)
 
+    T_end, T_O = jnp.hypot(H, Fz), jnp.hypot(H_O, Fz_O)
+    if end_max is None:
+        end_max = T_end >= T_O
+    s_low, x_low, z_low, interior = lowest
+    distance, s_sag, x_sag, z_sag = sag
     return CableState(
         solution=sol,
         Fx=sol.Fx,
         Fz=sol.Fz,
-        Fx_O=sol.Fx,
+        Fx_O=Fx_O,
         Fz_O=sol.Fz_O,
         T_end=out(T_end),
         T_O=out(T_O),
-        angle_end=out(jnp.arctan2(Fz, Fx)),
-        angle_O=out(jnp.arctan2(Fz_O, Fx)),
+        angle_end=out(jnp.arctan2(Fz, H)),
+        angle_O=out(jnp.arctan2(Fz_O, H_O)),
         lowest_s=out(s_low),
         lowest_x=out(x_low),
         lowest_z=out(z_low),
         lowest_interior=valid & interior,
-        sag=out(sag),
+        sag=out(distance),
         sag_s=out(s_sag),
         sag_x=out(x_sag),
         sag_z=out(z_sag),
-        strained_length=out(strained),
+        strained_length=out(strained_length),
         T_max=out(jnp.where(end_max, T_end, T_O)),
         T_max_s=out(jnp.where(end_max, L, 0.0)),
+        laid_length=None if seabed is None else out(seabed[0]),
+        touchdown=None if seabed is None else seabed[1],
     )
 
 
@@ -469,33 +502,18 @@ def _mooring_state(x, z, L, cable, seabed, solve_options) -> CableState:
         + laid_integral
         + jnp.where(touch, _stretch_integral(H, VB, L_ - s_B, wa), 0.0)
     )
-    T_end, T_O = jnp.hypot(H, Fz), jnp.hypot(HO, Fz_O)
-    end_max = T_end >= T_O
-
-    def out(value):
-        return jnp.where(valid, value, jnp.nan)
-
-    return CableState(
-        solution=sol,
-        Fx=sol.Fx,
-        Fz=sol.Fz,
+    return _state(
+        sol,
+        valid,
         Fx_O=Fx_O,
-        Fz_O=sol.Fz_O,
-        T_end=out(T_end),
-        T_O=out(T_O),
-        angle_end=out(jnp.arctan2(Fz, H)),
-        angle_O=out(jnp.arctan2(Fz_O, HO)),
-        lowest_s=out(s_low),
-        lowest_x=out(x_low),
-        lowest_z=out(z_low),
-        lowest_interior=valid & interior,
-        sag=out(pick(distance)),
-        sag_s=out(pick(candidates)),
-        sag_x=out(pick(xs)),
-        sag_z=out(pick(zs)),
-        strained_length=out(L_ + integral / EA),
-        T_max=out(jnp.where(end_max, T_end, T_O)),
-        T_max_s=out(jnp.where(end_max, L_, 0.0)),
-        laid_length=out(laid) if on_floor else None,
-        touchdown=touch if on_floor else None,
+        H=H,
+        Fz=Fz,
+        H_O=HO,
+        Fz_O=Fz_O,
+        L=L_,
+        end_max=None,
+        lowest=(s_low, x_low, z_low, interior),
+        sag=(pick(distance), pick(candidates), pick(xs), pick(zs)),
+        strained_length=L_ + integral / EA,
+        seabed=(laid, touch) if on_floor else None,
     )
