@@ -109,7 +109,9 @@ def test_float32_follows_inputs():
 
 
 def test_options_and_errors():
-    s = jc.testsets.paper_set(20, seed=2)
+    # Two full chunks of 8: one program per method; the bad inputs reuse the secant one
+    # (solve_batched names a bad lane after solving, from solve's own eager checks).
+    s = jc.testsets.paper_set(16, seed=2)
     newton = solve_batched(s.x, s.z, s.L, s.cable, method="newton", chunk_size=8)
     secant = solve_batched(s.x, s.z, s.L, s.cable, chunk_size=8)
     np.testing.assert_allclose(newton.Fx, secant.Fx, rtol=1e-10)
@@ -117,8 +119,10 @@ def test_options_and_errors():
     bad[13] = -1.0
     with pytest.raises(ValueError, match=r"x must be finite and > 0.*\(at index \(13,\)\)"):
         solve_batched(bad, s.z, s.L, s.cable, chunk_size=8)
-    with pytest.raises(ValueError, match=r"E must be finite and > 0.*\(at index \(0,\)\)"):
-        solve_batched(s.x, s.z, s.L, jc.Cable(0.079, -1.0, 1e-5), chunk_size=8)
+    E = np.array(s.E, float)
+    E[5] = -1.0
+    with pytest.raises(ValueError, match=r"E must be finite and > 0.*\(at index \(5,\)\)"):
+        solve_batched(s.x, s.z, s.L, jc.Cable(s.mu, E, s.A, s.g), chunk_size=8)
     with pytest.raises(ValueError, match="chunk_size"):
         solve_batched(s.x, s.z, s.L, s.cable, chunk_size=0)
     with pytest.raises(ValueError, match="method"):
@@ -193,6 +197,7 @@ _WIDE_VECTORS = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_wide_vectors_give_the_same_bits(tmp_path):
     """The README's tip for AVX-512 CPUs, XLA_FLAGS=--xla_cpu_prefer_vector_width=512, only
     changes the speed: a chunked mixed batch solves to the same bits as with JAX's default

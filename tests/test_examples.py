@@ -5,13 +5,18 @@ Markdown files quote from committed figures agree with the JSON written beside t
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import figure_numbers
+import jax
+import numpy as np
 import pytest
+
+import jaxcable as jc
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
@@ -23,6 +28,13 @@ FIGURE_NUMBERS = [
     ROOT / "examples" / "images" / "mooring_line.json",
     ROOT / "benchmarks" / "results" / "paper_times.json",
 ]
+
+
+# The test run's JAX compilation cache (conftest.py): the examples load the programs the
+# tests and the other examples compiled instead of compiling them again.
+SHARED_CACHE = {
+    k: v for k, v in os.environ.items() if k.startswith(("JAX_COMPILATION_CACHE", "JAX_PERSIST"))
+}
 
 
 def _git_status() -> str | None:
@@ -44,6 +56,7 @@ def _run(args, tmp_path):
     cwd.mkdir(exist_ok=True)
     home.mkdir(exist_ok=True)
     env = {"MPLBACKEND": "Agg", "PATH": "", "HOME": str(home), "JAX_PLATFORMS": "cpu"}
+    env.update(SHARED_CACHE)
     return subprocess.run(
         [sys.executable, *args], capture_output=True, text=True, env=env, cwd=cwd, timeout=900
     )
@@ -117,3 +130,34 @@ def test_figure_numbers_checker(tmp_path):
     assert figure_numbers.check_text(
         "<!-- numbers: nope.json -->1<!-- a --><!-- /numbers -->", root=tmp_path
     )
+
+
+@pytest.mark.slow
+def test_dask_example_solves_every_partition(tmp_path):
+    """The scale-out recipe of docs/howto/scale-out.md: Dask ``map_partitions`` over a
+    Parquet data set on a local loopback cluster gives, row for row, the bits of
+    ``jaxcable.solve`` (skipped without Dask)."""
+    pytest.importorskip("dask.distributed")
+    pytest.importorskip("dask.dataframe")
+    pq = pytest.importorskip("pyarrow.parquet")
+    in_dir, out_dir = tmp_path / "in", tmp_path / "out"
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "JAXCABLE_CACHE_DIR": str(tmp_path / "cache")}
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "dask_parquet.py"), str(in_dir), str(out_dir)]
+        + ["--demo", "300"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env=env,
+        cwd=tmp_path,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "solved 300 cables" in run.stdout
+    table = pq.read_table(out_dir).to_pandas().sort_values("id")
+    assert table["id"].tolist() == list(range(300))  # every row, once
+    s = jc.testsets.paper_set(300, seed=0)  # the demo's data set
+    ref = jax.jit(jc.solve)(s.x, s.z, s.L, s.cable)
+    np.testing.assert_array_equal(table["x"].to_numpy(), s.x)
+    np.testing.assert_array_equal(table["Fx"].to_numpy(), np.asarray(ref.Fx))
+    np.testing.assert_array_equal(table["Fz"].to_numpy(), np.asarray(ref.Fz))
+    assert table["status"].tolist() == [jc.status_word(c) for c in np.asarray(ref.status)]

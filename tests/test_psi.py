@@ -3,6 +3,7 @@ case, accuracy, bad input."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -245,6 +246,14 @@ def test_float32_with_x64_disabled_has_no_nan_anywhere():
     import json
 
     env = {"JAX_ENABLE_X64": "0", "JAX_PLATFORMS": "cpu", "PATH": "", "HOME": "/tmp"}
+    # The test run's compilation cache (conftest.py), shared with the other processes.
+    env.update(
+        {
+            k: v
+            for k, v in os.environ.items()
+            if k.startswith(("JAX_COMPILATION_CACHE", "JAX_PERSIST"))
+        }
+    )
     res = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, env=env, check=True
     )

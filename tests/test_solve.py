@@ -285,8 +285,11 @@ def test_eager_calls_are_padded_to_a_few_sizes_with_unchanged_bits():
     compiled = []
 
     def listen(event, duration, **kwargs):
-        if event == "/jax/core/compile/backend_compile_duration" and duration > 0.2:
-            compiled.append(event)  # a solve (small programs such as a copy take ms)
+        # A solve program (not the small copies around it, whose compile time on a busy
+        # machine can be as long): the name of the compiled function.
+        if event == "/jax/core/compile/backend_compile_duration":
+            if "_solve_inputs" in kwargs.get("fun_name", "_solve_inputs"):
+                compiled.append(event)
 
     jax.monitoring.register_event_duration_secs_listener(listen)
     try:
