@@ -337,11 +337,12 @@ def test_stiffness_with_seabed_against_finite_differences():
 
 
 def test_seabed_none_and_untouched_seabed_give_the_suspended_answer():
-    x, z, L = np.array([5.0, 3.0]), np.array([-2.0, 1.0]), np.array([8.0, 4.0])
+    # The shapes of the seabed stiffness test above (one compiled program for both).
+    x, z, L = np.array([5.0, 3.0, 6.0]), np.array([-2.0, 1.0, 0.5]), 8.0
     K = np.asarray(stiffness(x, z, L, STEEL))
     np.testing.assert_array_equal(np.asarray(jaxcable.stiffness(x, z, L, STEEL, seabed=None)), K)
     # A seabed far below the cable is never touched: the suspended stiffness.
-    deep = jaxcable.Seabed(depth=1e3)
+    deep = jaxcable.Seabed(friction=np.array([0.5, 0.0, 0.0]), depth=np.full(3, 1e3))
     np.testing.assert_allclose(
         np.asarray(jaxcable.stiffness(x, z, L, STEEL, seabed=deep)), K, rtol=1e-9
     )
