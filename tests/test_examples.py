@@ -89,7 +89,8 @@ def test_example_out_folder(tmp_path):
     out = tmp_path / "figures"
     res = _run([str(ROOT / "examples" / "profile.py"), "--small", "--out", str(out)], tmp_path)
     assert res.returncode == 0, res.stderr[-3000:]
-    assert (out / "profile.png").stat().st_size > 1000
+    png = (out / "profile.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
     numbers = json.loads((out / "profile.json").read_text())
     assert numbers["figures"] == ["profile.png"]
     # The legend of the soft panel quotes T_O of the EA = 20 N cord; its end tensions obey

@@ -8,7 +8,6 @@ mpmath evaluation of the section-7 formulas as printed, Gauss-Legendre quadratur
 from __future__ import annotations
 
 import csv
-import runpy
 from pathlib import Path
 
 import jax
@@ -23,7 +22,6 @@ import jaxcable
 from jaxcable import Cable, cable_state, profile, tension_along
 from jaxcable.testsets import all_sets
 
-REPO = Path(__file__).resolve().parents[1]
 REFERENCE = Path(__file__).resolve().parent / "data" / "reference_tensions.csv"
 STEEL = Cable(mu=0.079, E=100e9, A=4e-6 * np.pi)
 
@@ -380,16 +378,8 @@ def test_float32_inputs(sampled):
 
 
 # ---------------------------------------------------------------------------------------
-# Plot helper and example
+# Plot helper (examples/profile.py runs in tests/test_examples.py)
 # ---------------------------------------------------------------------------------------
-
-
-def test_example_script_writes_png(tmp_path):
-    pytest.importorskip("matplotlib")
-    module = runpy.run_path(str(REPO / "examples" / "profile.py"))
-    out = module["main"](["--small", "--out", str(tmp_path / "profile.png")])
-    data = Path(out).read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
 
 
 def test_plot_cable_artists():
