@@ -26,3 +26,12 @@ jax.config.update(
     "jax_persistent_cache_min_compile_time_secs",
     float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]),
 )
+
+
+def pytest_configure(config):
+    """``pytest -n N`` (pytest-xdist) hands each worker whole files (``--dist loadfile``)
+    unless ``--dist`` is given: a file's tests share their compiled programs, which a
+    worker then traces and compiles once instead of each worker doing it for its share."""
+    given = any(a.startswith("--dist") for a in config.invocation_params.args)
+    if getattr(config.option, "dist", "no") == "load" and not given:
+        config.option.dist = "loadfile"
