@@ -339,6 +339,40 @@ def _cable_fields(cable: Cable) -> dict:
     )
 
 
+#: Inputs broadcast after the material and the seabed (in ``prepare_inputs``'s order).
+_TRAILING = ("s",)
+
+
+def _prepare_line(caller, cable, seabed, **geometry):
+    """The preparation shared by ``MooringInputs`` and ``ProfileInputs``: check the
+    ``cable`` and ``seabed`` types, broadcast and check the ``geometry`` keywords with the
+    material and seabed fields (``prepare_inputs``), and derive the net weight (M1).
+
+    Returns:
+        ``(arrays, valid, material, seabed, w)``.
+    """
+    from ._solve import check_cable, prepare_inputs
+
+    check_cable(caller, cable)
+    _check_seabed(caller, seabed)
+    leading = {k: v for k, v in geometry.items() if k not in _TRAILING}
+    trailing = {k: v for k, v in geometry.items() if k in _TRAILING}
+    a, valid = prepare_inputs(
+        caller,
+        **leading,
+        mu=cable.mu,
+        E=cable.E,
+        A=cable.A,
+        g=cable.g,
+        **_fluid(cable),
+        friction=seabed.friction,
+        depth=seabed.depth,
+        **trailing,
+    )
+    material = _material(a)
+    return a, valid, material, Seabed(a["friction"], a["depth"]), _net(material)
+
+
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class MooringInputs:
@@ -372,28 +406,10 @@ class MooringInputs:
         ``friction >= 0``, ``depth >= 0``, the ``(x, z)`` end not below the seabed (with a
         seabed) and a net weight that is not zero; ``ValueError`` for eager values that
         break one, naming the argument."""
-        from ._solve import check_cable, prepare_inputs
-
-        check_cable(caller, cable)
-        _check_seabed(caller, seabed)
         if not seabed_given:
             seabed = Seabed(0.0, 0.0)
-        a, valid = prepare_inputs(
-            caller,
-            x=x,
-            z=z,
-            L=L,
-            mu=cable.mu,
-            E=cable.E,
-            A=cable.A,
-            g=cable.g,
-            **_fluid(cable),
-            friction=seabed.friction,
-            depth=seabed.depth,
-        )
-        material = _material(a)
-        sea = Seabed(a["friction"], a["depth"])
-        inputs = cls(a["x"], a["z"], a["L"], material, sea, _net(material), valid)
+        a, valid, material, sea, w = _prepare_line(caller, cable, seabed, x=x, z=z, L=L)
+        inputs = cls(a["x"], a["z"], a["L"], material, sea, w, valid)
         rules = {
             "friction": (a["friction"] >= 0, "must be >= 0"),
             "depth": (a["depth"] >= 0, "must be >= 0"),
@@ -451,27 +467,8 @@ class ProfileInputs:
     @classmethod
     def prepare(cls, caller, Fx, Fz, L, cable, s, seabed) -> ProfileInputs:
         """Broadcast and check (``prepare_inputs``), with the validity mask."""
-        from ._solve import check_cable, prepare_inputs
-
-        check_cable(caller, cable)
-        _check_seabed(caller, seabed)
-        a, valid = prepare_inputs(
-            caller,
-            Fx=Fx,
-            Fz=Fz,
-            L=L,
-            mu=cable.mu,
-            E=cable.E,
-            A=cable.A,
-            g=cable.g,
-            **_fluid(cable),
-            friction=seabed.friction,
-            depth=seabed.depth,
-            s=s,
-        )
-        material = _material(a)
-        sea = Seabed(a["friction"], a["depth"])
-        inputs = cls(a["Fx"], a["Fz"], a["L"], material, sea, a["s"], _net(material), valid)
+        a, valid, material, sea, w = _prepare_line(caller, cable, seabed, Fx=Fx, Fz=Fz, L=L, s=s)
+        inputs = cls(a["Fx"], a["Fz"], a["L"], material, sea, a["s"], w, valid)
         valid &= (a["Fx"] >= 0) & (a["s"] >= 0) & (a["s"] <= a["L"]) & (inputs.w != 0)
         valid &= (a["friction"] >= 0) & (a["depth"] >= 0)
         return dataclasses.replace(inputs, valid=valid)
