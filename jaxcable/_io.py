@@ -32,6 +32,11 @@ np = LazyModule("numpy", __name__, "np")  # imported at first use: --help needs 
 GEOMETRY = ("x", "z", "L")
 MATERIAL = ("mu", "E", "A", "g")
 INPUTS = GEOMETRY + MATERIAL
+#: Optional per-row columns of mooring lines on a seabed (``Seabed(friction, depth)``): each
+#: replaces its option (``--seabed-friction``, ``--seabed-depth``) row by row.
+SEABED_COLUMNS = ("friction", "seabed_depth")
+#: The columns read as numbers (the solver inputs and the seabed columns).
+NUMERIC = INPUTS + SEABED_COLUMNS
 #: Inputs that must be > 0 (as in jaxcable.solve); every input must be finite. Named here
 #: so that --help needs no JAX (a test checks it against jaxcable._solve.POSITIVE); the
 #: checks themselves call the solver's rule, jaxcable._solve.broken_lanes.
@@ -81,6 +86,8 @@ def broken_rule(name: str, value: float) -> str | None:
     ``POSITIVE`` normal numbers > 0."""
     from ._solve import broken_lanes
 
+    if name in SEABED_COLUMNS:
+        return None if math.isfinite(value) and value >= 0 else "must be finite and >= 0"
     if not broken_lanes(name, np.float64(value), np.float64):  # the rule decides; text below
         return None
     if not math.isfinite(value):
@@ -96,12 +103,15 @@ def check_column(
     """Add the broken rules of column ``name`` (float64) to ``problems`` (row -> messages).
 
     The rules are those of ``jaxcable.solve``: finite, and normal numbers > 0 for x, L,
-    mu, E, A, g. Cells that were not numbers (``unparsed``) are already reported and
-    skipped here.
+    mu, E, A, g; finite and >= 0 for the seabed columns (``Seabed``'s rule). Cells that
+    were not numbers (``unparsed``) are already reported and skipped here.
     """
     from ._solve import broken_lanes
 
-    report = broken_lanes(name, values, np.float64) & ~unparsed
+    if name in SEABED_COLUMNS:
+        report = ~(np.isfinite(values) & (values >= 0)) & ~unparsed
+    else:
+        report = broken_lanes(name, values, np.float64) & ~unparsed
     for i, value in zip(np.flatnonzero(report).tolist(), values[report].tolist(), strict=True):
         problems.setdefault(i, []).append(f"{name} = {value!r} {broken_rule(name, value)}")
 
@@ -287,7 +297,7 @@ class CsvReader:
             self._binary.close()
 
     def __iter__(self) -> Iterator[Chunk]:
-        index = {name: self.columns.index(name) for name in INPUTS if name in self.columns}
+        index = {name: self.columns.index(name) for name in NUMERIC if name in self.columns}
         ncol, reader, size = self.ncol, self._reader, self.chunk_size
         rows: list[list[str]] = []
         lines: list[int] = []
@@ -510,7 +520,7 @@ class FastCsvReader:
             lines = [t[:-1] for t in lines]
         n = len(lines)
         d = self._delimiter
-        index = {name: self.columns.index(name) for name in INPUTS if name in self.columns}
+        index = {name: self.columns.index(name) for name in NUMERIC if name in self.columns}
         if '"' in text:
             return self._parse_quoted(text, lines, first_line, index)
         if any(t.count(d) != self.ncol - 1 for t in lines):
@@ -749,7 +759,7 @@ class ParquetReader:
         self.total_bytes = None
         #: The solver inputs in the table -> True for a text column (parsed like CSV cells).
         self._inputs: dict[str, bool] = {}
-        for name in INPUTS:
+        for name in NUMERIC:
             if name in self.columns:
                 t = self.schema.field(name).type
                 text = pa.types.is_string(t) or pa.types.is_large_string(t)
@@ -1123,7 +1133,8 @@ class ParquetWriter:
                 fields = list(self._schema)
             else:
                 fields = [
-                    pa.field(c, pa.float64() if c in INPUTS else pa.string()) for c in self._columns
+                    pa.field(c, pa.float64() if c in NUMERIC else pa.string())
+                    for c in self._columns
                 ]
             fields += [pa.field(name, type_) for name, type_ in self._results]
             self._writer = self._pq.ParquetWriter(self._sink, pa.schema(fields))

@@ -70,6 +70,7 @@ from ._io import (
     MATERIAL,
     POSITIVE,
     RESULTS,
+    SEABED_COLUMNS,
     SEABED_RESULTS,
     UsageError,
     broken_rule,
@@ -466,11 +467,13 @@ def _solve_table(args: argparse.Namespace) -> int:
     _check_not_same_file(args.input, out_path)
     flags = _material_flags(args)
     seabed = _seabed_flags(args)
-    names = RESULTS if seabed is None else SEABED_RESULTS
     chunk_size = args.chunk_size
     reader = open_reader(args.input, in_fmt, delimiter=args.delimiter, chunk_size=chunk_size)
     writer = progress = None
     try:
+        # Per-row seabed columns replace their options (and, like them, imply a seabed).
+        seabed, sea_columns = _seabed_columns(reader.columns, reader.name, args, seabed)
+        names = RESULTS if seabed is None else SEABED_RESULTS
         constants = _check_columns(reader.columns, reader.name, flags, names)
         dtype = _setup(args)
         from ._pipeline import Pipeline, batch_mesh
@@ -480,8 +483,9 @@ def _solve_table(args: argparse.Namespace) -> int:
         # Material given by flags goes in as one replicated number; columns as arrays.
         scalar = tuple(name in constants for name in INPUTS)
         fields = _TABLE_FIELDS
-        if seabed is not None:  # friction and depth: one replicated number each
-            scalar, fields = (*scalar, True, True), _SEABED_FIELDS
+        if seabed is not None:  # friction and depth: one replicated number, or a column
+            scalar = (*scalar, *(name not in sea_columns for name in SEABED_COLUMNS))
+            fields = _SEABED_FIELDS
         pipeline = Pipeline(batch_mesh(), _solve_options(args), dtype, scalar, fields, chunk_size)
         with np.errstate(over="ignore", under="ignore"):  # float32: inf is invalid_input
             fixed = {name: np.asarray(value, dtype) for name, value in constants.items()}
@@ -515,7 +519,12 @@ def _solve_table(args: argparse.Namespace) -> int:
                 values = chunk.values[name]
                 with np.errstate(over="ignore", under="ignore"):  # float32: inf, reported
                     out.append(np.where(valid, values, np.nan).astype(dtype))
-            return out + sea
+            for name, value in zip(SEABED_COLUMNS, sea, strict=True):
+                if name in sea_columns:
+                    with np.errstate(over="ignore", under="ignore"):
+                        value = np.where(valid, chunk.values[name], np.nan).astype(dtype)
+                out.append(value)
+            return out
 
         def finish(chunk, *outputs):
             if seabed is None:
@@ -543,7 +552,7 @@ def _solve_table(args: argparse.Namespace) -> int:
                 if i in chunk.problems:
                     message = f"invalid row: {'; '.join(chunk.problems[i])}"
                 elif invalid[i] and seabed is not None and _below_seabed(chunk, i, seabed):
-                    bottom = 0.0 - seabed[1]
+                    bottom = 0.0 - _row_depth(chunk, i, seabed)
                     message = (
                         f"invalid row: z = {float(chunk.values['z'][i])!r} must be >= "
                         f"{bottom!r} (the (x, z) end above the seabed)"
@@ -601,9 +610,32 @@ def _solve_table(args: argparse.Namespace) -> int:
     return 0 if counts[Status.OK] == total else 1
 
 
+def _row_depth(chunk, i: int, seabed: tuple[float, float]) -> float:
+    """The seabed depth of row ``i``: its ``seabed_depth`` cell, else the option's."""
+    column = chunk.values.get("seabed_depth")
+    return seabed[1] if column is None else float(column[i])
+
+
 def _below_seabed(chunk, i: int, seabed: tuple[float, float]) -> bool:
     """True where row ``i``'s ``(x, z)`` end lies below the seabed (``z < -depth``)."""
-    return bool(chunk.values["z"][i] < -seabed[1])
+    return bool(chunk.values["z"][i] < -_row_depth(chunk, i, seabed))
+
+
+def _seabed_columns(columns, name: str, args: argparse.Namespace, seabed):
+    """``(seabed, present)``: the seabed columns in the table (``SEABED_COLUMNS``) and the
+    options' ``(friction, depth)``, a seabed (all zero) where only columns ask for one.
+    A column and its option together are a usage error (give only one)."""
+    present = tuple(c for c in SEABED_COLUMNS if c in columns)
+    flags = {"friction": "--seabed-friction", "seabed_depth": "--seabed-depth"}
+    given = {"friction": args.seabed_friction, "seabed_depth": args.seabed_depth}
+    for column in present:
+        if given[column] is not None:
+            raise UsageError(
+                f"{name}: {column!r} is both a column and {flags[column]}; give only one"
+            )
+    if present and seabed is None:
+        seabed = (0.0, 0.0)
+    return seabed, present
 
 
 def _solve(args: argparse.Namespace) -> int:
@@ -927,7 +959,8 @@ def build_parser() -> argparse.ArgumentParser:
     sea = solve.add_argument_group(
         "seabed (mooring lines, a table)",
         "a horizontal seabed --seabed-depth below the O end (the anchor), with friction;\n"
-        "adds the column laid_length (T_O is then the anchor tension)",
+        "or per row: columns friction, seabed_depth (each instead of its option; a column\n"
+        "implies a seabed); adds the column laid_length (T_O is then the anchor tension)",
     )
     sea.add_argument("--seabed", action="store_true", help="a seabed through the O end")
     sea.add_argument(

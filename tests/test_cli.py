@@ -731,3 +731,44 @@ def test_seabed_flags_are_checked(tmp_path, capsys):
     assert rc == 2 and "--seabed-depth must be finite and >= 0" in err
     rc, _, err = run(["solve", "--x", "8", "--z", "1", "--L", "9", "--seabed"], capsys)
     assert rc == 2 and "--seabed options are for a table" in err
+
+
+def test_seabed_columns_give_friction_and_depth_per_row(tmp_path, capsys):
+    """Columns ``friction`` and ``seabed_depth`` give each row its own seabed (no option
+    needed): every good row is ``solve(..., seabed=Seabed(friction_i, depth_i))`` of that
+    row, bit for bit; a bad cell makes only its row invalid_input, with its FILE:LINE
+    message; a column together with its option is a usage error."""
+    rows = [
+        ("80.0", "40.0", "0.5", "0.0"),
+        ("80.0", "40.0", "0.0", "3.0"),
+        ("50.0", "40.0", "3.0", "0.0"),
+        ("80.0", "40.0", "-1.0", "0.0"),  # friction < 0
+        ("80.0", "40.0", "0.0", "abc"),  # depth not a number
+        ("80.0", "-5.0", "0.0", "4.0"),  # the end below this row's seabed
+    ]
+    path = tmp_path / "sea.csv"
+    path.write_text(
+        "x,z,L,friction,seabed_depth\n" + "".join(f"{x},{z},100,{c},{d}\n" for x, z, c, d in rows)
+    )
+    flags = ["--mu", "100", "--E", "1e9", "--A", "1e-2", "--g", "1", "--no-cache", "-q"]
+    rc, out, err = run(["solve", "-i", str(path), *flags], capsys)
+    assert rc == 1
+    table = read_table(out)
+    assert list(table[0]) == ["x", "z", "L", "friction", "seabed_depth", *SEABED_RESULTS]
+    assert "sea.csv:5: invalid row: friction = -1.0 must be finite and >= 0" in err
+    assert "sea.csv:6: invalid row: seabed_depth = 'abc' is not a number" in err
+    assert "sea.csv:7: invalid row: z = -5.0 must be >= -4.0" in err
+    material = jc.Cable(mu=100.0, E=1e9, A=1e-2, g=1.0)
+    for i, (x, z, c, d) in enumerate(rows):
+        row = table[i]
+        if i >= 3:
+            assert row["status"] == "invalid_input" and row["Fx"] == "nan"
+            continue
+        sea = jc.Seabed(friction=float(c), depth=float(d))
+        one = jc.solve(float(x), float(z), 100.0, material, seabed=sea)
+        for name, value in (("Fx", one.Fx), ("Fx_O", one.Fx_O), ("laid_length", one.laid_length)):
+            assert row[name] == repr(float(value)), (i, name)
+        assert row["status"] == "ok"
+    assert table[0]["Fx_O"] != table[0]["Fx"]  # this row's friction acted
+    rc, _, err = run(["solve", "-i", str(path), *flags, "--seabed-friction", "0.5"], capsys)
+    assert rc == 2 and "'friction' is both a column and --seabed-friction" in err
