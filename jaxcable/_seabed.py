@@ -108,25 +108,16 @@ class SeabedSolution:
 # ---------------------------------------------------------------------------------------
 
 
-def _hanging(h, height, e):
-    """``(v, p)`` of a part that leaves the seabed horizontally and rises ``height``
-    (over ``L``) with horizontal tension ``h``: its vertical tension ``v`` (over ``w L``)
-    at the top, the root of the quadratic (M6) in ``u = sqrt(1 + (v/h)^2) - 1`` taken
-    without cancellation, and ``p = u + v/h``, so that ``asinh(v/h) = log1p(p)``."""
+def hanging_weight(h, height, e):
+    """Vertical tension ``v`` (over ``w L``) at the top of a part that leaves the seabed
+    horizontally and rises ``height`` (over ``L``) with horizontal tension ``h``: the root
+    of the quadratic (M6) in ``u = sqrt(1 + (v/h)^2) - 1``, taken without cancellation."""
     a = 0.5 * h * h * e
     b = h * (1.0 + h * e)
     up = height > 0  # at 0 the square root's derivative is infinite: "double where"
     rise = jnp.where(up, height, 1.0)
     u = 2.0 * rise / (b + jnp.sqrt(b * b + 4.0 * a * rise))
-    q = jnp.sqrt(u * (u + 2.0))  # v / h
-    return jnp.where(up, h * q, 0.0), jnp.where(up, u + q, 0.0)
-
-
-def hanging_weight(h, height, e):
-    """Vertical tension ``v`` (over ``w L``) at the top of a part that leaves the seabed
-    horizontally and rises ``height`` (over ``L``) with horizontal tension ``h``: the root
-    of the quadratic (M6) in ``u = sqrt(1 + (v/h)^2) - 1``, taken without cancellation."""
-    return _hanging(h, height, e)[0]
+    return jnp.where(up, h * jnp.sqrt(u * (u + 2.0)), 0.0)
 
 
 def hanging_weight_slack(height, e):
@@ -149,11 +140,10 @@ def reach(h, theta):
     """Horizontal reach ``x/L`` of a line with a laid part and horizontal tension ``h``,
     eq. (M4) (its hanging parts from (M6)); ``theta = (x_n, hA, hB, e, c)``."""
     _, hA, hB, e, c = theta
-    vA, pA = _hanging(h, hA, e)
-    vB, pB = _hanging(h, hB, e)
+    vA = hanging_weight(h, hA, e)
+    vB = hanging_weight(h, hB, e)
     laid = 1.0 - vA - vB
-    # asinh(vA/h) + asinh(vB/h) as one logarithm: sqrt(1 + (v/h)^2) = 1 + u is known.
-    arcs = h * jnp.log1p(pA + pB + pA * pB)
+    arcs = h * (jnp.arcsinh(vA / h) + jnp.arcsinh(vB / h))
     return laid + arcs + e * (h * (vA + vB) + _laid_integral(h, laid, c)), laid
 
 
