@@ -85,7 +85,9 @@ def run(args) -> str:
     )
     out = jax.block_until_ready(fn(arrays))
     t_native = _timing.median_time(lambda: native(arrays), args.repeats) / args.n
-    HF_native = np.asarray(native(arrays).Fx)
+    native_out = native(arrays)
+    HF_native = np.asarray(native_out.Fx)
+    updates = float(np.mean(np.asarray(native_out.iterations)))
     t_full = _timing.median_time(lambda: fn(arrays), args.repeats) / args.n
     t_forces = _timing.median_time(lambda: two_nodes(arrays), args.repeats) / args.n
     HF = np.asarray(out[4]["HF"])
@@ -179,7 +181,8 @@ def run(args) -> str:
         "",
         f"{args.n} lines (`benchmarks/seabed_set.py`: chains, wires, soft ropes; friction 0, "
         "0.3, 1, 3; from slack to the touchdown switch), every one with some length on the "
-        f"seabed. jaxcable non-converged: {int(np.sum(status != 0))} / {args.n}. MoorPy timed "
+        f"seabed. jaxcable non-converged: {int(np.sum(status != 0))} / {args.n}; seabed-root "
+        f"updates per line: {updates:.2f} on average. MoorPy timed "
         f"on the first {m} lines; errors on the first {k} against mpmath (40 digits) on the "
         "original equations, stiffness against its central differences (step 1e-12 XF).",
         "",
