@@ -519,7 +519,7 @@ def _solve_table(args: argparse.Namespace) -> int:
                 values = chunk.values[name]
                 with np.errstate(over="ignore", under="ignore"):  # float32: inf, reported
                     out.append(np.where(valid, values, np.nan).astype(dtype))
-            for name, value in zip(SEABED_COLUMNS, sea, strict=True):
+            for name, value in zip(SEABED_COLUMNS[: len(sea)], sea, strict=True):  # none: dry
                 if name in sea_columns:
                     with np.errstate(over="ignore", under="ignore"):
                         value = np.where(valid, chunk.values[name], np.nan).astype(dtype)
