@@ -868,15 +868,22 @@ def where(reader: CsvReader | ParquetReader, line: int) -> str:
 def _result_text(results: dict[str, np.ndarray]) -> list[list[str]]:
     """Result columns as text; floats in the shortest text that reads back to the same
     number of their dtype (``repr`` for float64)."""
-    text = {}
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        return [column.to_pylist() for column in _result_arrays(results)]
     floats = (*FLOAT_RESULTS, "laid_length") if "laid_length" in results else FLOAT_RESULTS
+    text = {}
     for name in floats:
         if name == "Fx_O" and results["Fx_O"] is results["Fx"]:
             text[name] = text["Fx"]  # the same numbers: format once
         elif results[name].dtype == np.float32:
             text[name] = results[name].astype(str).tolist()  # shortest float32 repr
         else:
-            text[name] = _repr_text(results[name].astype(np.float64))
+            # float.__repr__ is repr for floats, without the builtin's dispatch per value.
+            text[name] = list(map(float.__repr__, results[name].astype(np.float64).tolist()))
     columns = [text[name] for name in floats]
     columns.append(list(map(int.__repr__, results["iterations"].tolist())))
     columns.append(np.where(results["converged"], "true", "false").tolist())
@@ -884,28 +891,81 @@ def _result_text(results: dict[str, np.ndarray]) -> list[list[str]]:
     return columns
 
 
+def _result_arrays(results: dict[str, np.ndarray]) -> list[Any]:
+    """``_result_text``'s columns as pyarrow ``large_string`` arrays (needs pyarrow)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    large = pa.large_string()
+    text = {}
+    floats = (*FLOAT_RESULTS, "laid_length") if "laid_length" in results else FLOAT_RESULTS
+    for name in floats:
+        if name == "Fx_O" and results["Fx_O"] is results["Fx"]:
+            text[name] = text["Fx"]  # the same numbers: format once
+        elif results[name].dtype == np.float32:
+            text[name] = pa.array(results[name].astype(str), large)  # shortest float32 repr
+        else:
+            text[name] = _repr_array(results[name].astype(np.float64))
+    columns = [text[name] for name in floats]
+    columns.append(pc.cast(pa.array(np.asarray(results["iterations"], np.int64)), large))
+    true, false = pa.scalar("true", large), pa.scalar("false", large)
+    columns.append(pc.if_else(pa.array(np.asarray(results["converged"], bool)), true, false))
+    columns.append(pa.array(np.asarray(results["status"], object), large))
+    return columns
+
+
 def _repr_text(values: np.ndarray) -> list[str]:
-    """``repr`` of each float64 of ``values``. With pyarrow, its cast to text (the same
-    shortest digits) serves the values that ``repr`` writes in plain notation with a
-    fraction (finite, not whole, ``1e-4 <= |v| < 1e16``) where pyarrow wrote them without
-    an exponent too; ``repr`` itself writes the others (exponents, ``.0``, ``inf``,
-    ``nan``)."""
+    """``repr`` of each float64 of ``values`` (``_repr_array`` with pyarrow)."""
     try:
-        import pyarrow as pa
-        import pyarrow.compute as pc
+        return _repr_array(values).to_pylist()
     except ImportError:
         # float.__repr__ is repr for floats, without the builtin's dispatch per value.
         return list(map(float.__repr__, values.tolist()))
-    cast = pc.cast(pa.array(values), pa.string())
+
+
+def _repr_array(values: np.ndarray) -> Any:
+    """``repr`` of each float64 of ``values`` as a pyarrow ``large_string`` array: its cast
+    to text (the same shortest digits) serves the values that ``repr`` writes in plain
+    notation with a fraction (finite, not whole, ``1e-4 <= |v| < 1e16``) where pyarrow wrote
+    them without an exponent too; ``repr`` itself writes the others (exponents, ``.0``,
+    ``inf``, ``nan``)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    large = pa.large_string()
+    cast = pc.cast(pa.array(values), large)
     with np.errstate(invalid="ignore"):
         magnitude = np.abs(values)
         plain = (magnitude >= 1e-4) & (magnitude < 1e16) & (values != np.floor(values))
     # pyarrow writes some of those with an exponent too (its rule is not repr's).
     plain &= ~pc.match_substring(cast, "e").to_numpy(zero_copy_only=False)
-    text = cast.to_pylist()
-    for i in np.flatnonzero(~plain).tolist():
-        text[i] = float.__repr__(float(values[i]))
-    return text
+    others = np.flatnonzero(~plain)
+    if others.size == 0:
+        return cast
+    fixed = pa.array(list(map(float.__repr__, values[others].tolist())), large)
+    return pc.replace_with_mask(cast, pa.array(~plain), fixed)
+
+
+def _joined_lines(text: list[str], results: dict[str, np.ndarray], delimiter: str) -> Any:
+    """Each line of ``text`` (fields joined by ``delimiter``, no quoting needed), the
+    delimiter and its result cells, each line ended by ``\n``, as UTF-8 bytes (a
+    buffer): whole columns joined by pyarrow when installed."""
+    try:
+        import pyarrow as pa
+        import pyarrow.compute as pc
+    except ImportError:
+        lines = map(delimiter.join, zip(text, *_result_text(results), strict=True))
+        return ("\n".join(lines) + "\n").encode("utf-8", "surrogateescape")
+    large = pa.large_string()
+    columns = [pa.array(text, large), *_result_arrays(results)]
+    rows = pc.binary_join_element_wise(*columns, pa.scalar(delimiter, large))
+    del columns
+    ended = pc.binary_join_element_wise(rows, pa.scalar("", large), pa.scalar("\n", large))
+    if ended.null_count:  # none expected: every cell is text
+        raise AssertionError("a null output cell")
+    offsets = np.frombuffer(ended.buffers()[1], np.int64)[ended.offset :]
+    start, end = int(offsets[0]), int(offsets[len(ended)])
+    return memoryview(ended.buffers()[2])[start:end]
 
 
 def _cell_text(value: Any) -> str:
@@ -1035,9 +1095,8 @@ class CsvWriter:
         if chunk.text is not None and chunk.delimiter == d:
             # Rows read as plain text lines: the line is the row's CSV record as is.
             # One join per row over the input line and the result cells, one for the chunk.
-            lines = map(d.join, zip(chunk.text, *_result_text(results), strict=True))
             if chunk.text:
-                self._stream.write("\n".join(lines) + "\n")
+                self._write_bytes(_joined_lines(chunk.text, results, d))
             return
         if chunk.field_rows() is not None:
             rows: Any = chunk.rows
@@ -1055,6 +1114,16 @@ class CsvWriter:
                 line = _csv_line(self._quoting, self._buffer, row)
             lines.append(f"{line}{d}{res}\n")
         self._stream.write("".join(lines))
+
+    def _write_bytes(self, data: Any) -> None:
+        """Write UTF-8 ``data`` to the binary stream under the text one where there is."""
+        stream = self._stream
+        binary = stream._binary if isinstance(stream, _Utf8) else getattr(stream, "buffer", None)
+        if binary is None:
+            stream.write(bytes(data).decode("utf-8", "surrogateescape"))
+            return
+        stream.flush()  # what the text layer holds goes first
+        binary.write(data)
 
     def close(self) -> None:
         """Finish the output: flush (standard output) or commit the file."""
