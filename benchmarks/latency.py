@@ -27,6 +27,7 @@ elsewhere, ``--update-results`` the committed ``benchmarks/results/``).
 
     python benchmarks/latency.py                  # full run
     python benchmarks/latency.py --quick          # small sizes, a smoke test
+    python benchmarks/latency.py --only-big       # only the big CSV's rows/s and memory
 """
 
 from __future__ import annotations
@@ -130,6 +131,7 @@ def main(argv=None) -> str:
     p.add_argument("--repeats", type=int, default=3, help="runs per timing (median)")
     p.add_argument("--rows", type=int, default=1_000_000, help="rows of the big CSV")
     p.add_argument("--skip", default="", help="comma-separated: numba,moorpy,big")
+    p.add_argument("--only-big", action="store_true", help="only the rows/s of the big CSV")
     add_output_options(p, "latency.md", folder=True)
     args = p.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
@@ -150,50 +152,53 @@ def main(argv=None) -> str:
         f"enable_compilation_cache({cache!r})\n"
     )
     rows = []  # (what, seconds, anchor, anchor seconds)
+    steel = ["--mu", "0.079", "--E", "100e9", "--A", "1.2566e-5", "-q"]
 
+    if args.only_big:
+        skip |= {"numba", "moorpy", "small"}
     numba = None
     if "numba" not in skip and available("numba"):
         numba = median(lambda: run([PY, "-c", _NUMBA.format(here=HERE)])[0], repeats)
     anchor = "numba: import + JIT + first call"
 
-    cold = median(lambda: run([PY, "-c", _FIRST_SOLVE.format(cache="")], cold_env)[0], repeats)
-    rows.append(("cold first solve, new interpreter", cold, anchor, numba))
-    run([PY, "-c", _FIRST_SOLVE.format(cache=enable)], base)  # fills the cache
-    warm = median(lambda: run([PY, "-c", _FIRST_SOLVE.format(cache=enable)], base)[0], repeats)
-    rows.append(("first solve, persistent cache warm", warm, anchor, numba))
-    for n, what in (
-        (37, "a new shape (37 cables)"),
-        (1000, "a new shape above 256 (1,000 cables)"),
-    ):
-        # No persistent cache: the new shape's program is not on disk from an earlier run.
-        code = _NEW_SHAPE.format(cache="", n=n)
-        shape = median(
-            lambda code=code: float(run([PY, "-c", code], cold_env)[1].split()[-1]), repeats
+    if "small" not in skip:
+        cold = median(lambda: run([PY, "-c", _FIRST_SOLVE.format(cache="")], cold_env)[0], repeats)
+        rows.append(("cold first solve, new interpreter", cold, anchor, numba))
+        run([PY, "-c", _FIRST_SOLVE.format(cache=enable)], base)  # fills the cache
+        warm = median(lambda: run([PY, "-c", _FIRST_SOLVE.format(cache=enable)], base)[0], repeats)
+        rows.append(("first solve, persistent cache warm", warm, anchor, numba))
+        for n, what in (
+            (37, "a new shape (37 cables)"),
+            (1000, "a new shape above 256 (1,000 cables)"),
+        ):
+            # No persistent cache: the new shape's program is not on disk from an earlier run.
+            code = _NEW_SHAPE.format(cache="", n=n)
+            shape = median(
+                lambda code=code: float(run([PY, "-c", code], cold_env)[1].split()[-1]), repeats
+            )
+            rows.append((f"{what}, warm process, no cache", shape, anchor, numba))
+
+        numpy_import = median(lambda: run([PY, "-c", "import numpy"], base)[0], repeats)
+        jax_import = median(lambda: run([PY, "-c", "import jax.numpy"], base)[0], repeats)
+        rows.append(
+            ('python -c "import jax.numpy"', jax_import, 'python -c "import numpy"', numpy_import)
         )
-        rows.append((f"{what}, warm process, no cache", shape, anchor, numba))
+        helptime = median(lambda: run([PY, "-m", "jaxcable.cli", "--help"], base)[0], repeats)
+        rows.append(("jaxcable --help", helptime, 'python -c "import numpy"', numpy_import))
 
-    numpy_import = median(lambda: run([PY, "-c", "import numpy"], base)[0], repeats)
-    jax_import = median(lambda: run([PY, "-c", "import jax.numpy"], base)[0], repeats)
-    rows.append(
-        ('python -c "import jax.numpy"', jax_import, 'python -c "import numpy"', numpy_import)
-    )
-    helptime = median(lambda: run([PY, "-m", "jaxcable.cli", "--help"], base)[0], repeats)
-    rows.append(("jaxcable --help", helptime, 'python -c "import numpy"', numpy_import))
-
-    small = os.path.join(work, "small.csv")
-    write_csv(small, rows_small, seed=1)
-    steel = ["--mu", "0.079", "--E", "100e9", "--A", "1.2566e-5", "-q"]
-    cli = [PY, "-m", "jaxcable.cli", "solve", "-i", small, *steel]
-    run(cli, cli_env, ok=(0, 1))  # fills the CLI's cache
-    csv_time = median(lambda: run(cli, cli_env, ok=(0, 1))[0], repeats)
-    moorpy = None
-    if "moorpy" not in skip and available("moorpy"):
-        moorpy_env = dict(base, PYTHONBREAKPOINT="0")
-        code = _MOORPY.format(here=HERE, path=small)
-        moorpy = median(lambda: run([PY, "-c", code], moorpy_env)[0], repeats)
-    rows.append(
-        (f"{rows_small:,}-row CSV through the CLI, cache warm", csv_time, "MoorPy loop", moorpy)
-    )
+        small = os.path.join(work, "small.csv")
+        write_csv(small, rows_small, seed=1)
+        cli = [PY, "-m", "jaxcable.cli", "solve", "-i", small, *steel]
+        run(cli, cli_env, ok=(0, 1))  # fills the CLI's cache
+        csv_time = median(lambda: run(cli, cli_env, ok=(0, 1))[0], repeats)
+        moorpy = None
+        if "moorpy" not in skip and available("moorpy"):
+            moorpy_env = dict(base, PYTHONBREAKPOINT="0")
+            code = _MOORPY.format(here=HERE, path=small)
+            moorpy = median(lambda: run([PY, "-c", code], moorpy_env)[0], repeats)
+        rows.append(
+            (f"{rows_small:,}-row CSV through the CLI, cache warm", csv_time, "MoorPy loop", moorpy)
+        )
 
     big = {}
     if "big" not in skip:
@@ -214,9 +219,12 @@ def main(argv=None) -> str:
         f"Python {platform.python_version()}; medians of {repeats} runs. Command: "
         f"`python benchmarks/latency.py {' '.join(argv if argv is not None else sys.argv[1:])}`.",
         "",
-        "| what | jaxcable (s) | anchor | anchor (s) | ratio |",
-        "| --- | ---: | --- | ---: | ---: |",
     ]
+    if rows:
+        lines += [
+            "| what | jaxcable (s) | anchor | anchor (s) | ratio |",
+            "| --- | ---: | --- | ---: | ---: |",
+        ]
     for what, t, name, a in rows:
         ratio = "" if a is None else f"{t / a:.2f}x"
         anchor_s = "skipped" if a is None else f"{a:.2f}"
