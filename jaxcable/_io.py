@@ -513,8 +513,9 @@ class FastCsvReader:
         index = {name: self.columns.index(name) for name in INPUTS if name in self.columns}
         if '"' in text:
             return self._parse_quoted(text, lines, first_line, index)
-        if any(t.count(d) != self.ncol - 1 for t in lines):
+        if text.count(d) != n * (self.ncol - 1):
             return None  # a blank line or a record with the wrong number of fields
+        # (pyarrow below rejects any other record with the wrong number of fields)
         import pyarrow as pa
         import pyarrow.compute as pc
         import pyarrow.csv as pacsv

@@ -210,3 +210,29 @@ def test_writer_text_is_the_shortest_repr_rule(tmp_path, float_type):
     reader.close()
     writer.close()
     assert out.read_bytes() == b"\n".join(expected) + b"\n"
+
+
+def test_fast_writer_bytes_are_the_same_on_standard_output(tmp_path, capsysbinary):
+    """The whole-chunk path writes UTF-8 bytes under the text layer: to a file and to
+    standard output the same bytes, the header first and non-ASCII text as it was read."""
+    path = tmp_path / "in.csv"
+    lines = [f"{i + 1}.25,-2,9,câble {i}" for i in range(50)]
+    path.write_bytes(("x,z,L,name\n" + "\n".join(lines) + "\n").encode())
+    outputs = []
+    for out in (str(tmp_path / "out.csv"), "-"):
+        reader = open_reader(str(path), "csv", chunk_size=16)
+        writer = CsvWriter(out, reader.columns)
+        for chunk in reader:
+            assert chunk.text is not None  # the whole-chunk path
+            writer.write(chunk, _results(chunk))
+        reader.close()
+        writer.close()
+        outputs.append((tmp_path / "out.csv").read_bytes() if out != "-" else None)
+    outputs[1] = capsysbinary.readouterr().out
+    # The written rule: the line as read, then the result cells (repr of each float).
+    expected = ["x,z,L,name," + ",".join(_io.RESULTS)]
+    for i, line in enumerate(lines):
+        x, z, L = float(f"{i + 1}.25"), -2.0, 9.0
+        cells = [x, 2 * z, x, L, x, x]
+        expected.append(f"{line},{','.join(map(repr, cells))},{i % 16},true,ok")
+    assert outputs[0] == outputs[1] == ("\n".join(expected) + "\n").encode()
