@@ -123,7 +123,9 @@ def in_chunks(loop, theta, pad):
     """
     shape, n = theta[0].shape, theta[0].size
     if n <= CHUNK:
-        return loop(theta)
+        # Materialised, as a chunk of the lax.map below is: otherwise XLA fuses their
+        # producers into the loop's first step, which can round the guess differently.
+        return loop(jax.lax.optimization_barrier(theta))
     rows = -(-n // CHUNK)
     width = -(-n // (rows * LANES)) * LANES
     chunks = tuple(

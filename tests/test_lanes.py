@@ -73,3 +73,24 @@ def test_a_cables_bits_do_not_depend_on_its_batch():
             np.testing.assert_array_equal(
                 values.view(np.uint8), whole[field][position].view(np.uint8), err_msg=field
             )
+
+
+@pytest.mark.slow
+def test_float32_bits_do_not_depend_on_the_chunking():
+    """float32 cables whose guess is already converged (no update) have the same bits in a
+    batch of one chunk and in a batch run as a ``lax.map`` over chunks (the guess was
+    rounded differently when XLA fused the inputs' producers into it)."""
+    s = jaxcable.testsets.paper_set(1331, seed=0)
+    x, z, L = (np.asarray(a, np.float32) for a in (s.x, s.z, s.L))
+    cable = jaxcable.Cable(*(np.float32(np.ravel(v)[0]) for v in (s.mu, s.E, s.A, s.g)))
+    one = jaxcable.solve(x, z, L, cable)  # one chunk
+    extra = 2 * CHUNK - x.size  # the last cable repeated: a batch of two chunks
+
+    def longer(a):
+        return np.concatenate([a, np.full(extra, a[-1])])
+
+    two = jaxcable.solve(longer(x), longer(z), longer(L), cable)
+    assert int(np.sum(np.asarray(one.iterations) == 0)) > 0  # the case at stake
+    for field in ("Fx", "Fz", "psi", "chi", "iterations", "status"):
+        a, b = np.asarray(getattr(one, field)), np.asarray(getattr(two, field))[: x.size]
+        np.testing.assert_array_equal(a.view(np.uint8), b.view(np.uint8), err_msg=field)
