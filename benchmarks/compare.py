@@ -115,25 +115,40 @@ def _jax_methods(s, args):
 
     # Derivatives over the batch (float64), timed against the forward solve.
     geo, cab = arrays(jnp.float64)
-
-    def loss(x, z, L):
-        r = jc.solve(x, z, L, cab)
-        return jnp.sum(jnp.hypot(r.Fx, r.Fz))
-
-    vg = jax.jit(jax.value_and_grad(loss, argnums=(0, 1, 2)))
-    t = _timing.median_time(lambda: vg(*geo), args.repeats)
+    vg, stiff = _derivatives()
+    t = _timing.median_time(lambda: vg(*geo, cab), args.repeats)
     out["jax.value_and_grad of a scalar loss over the batch"] = (t / n, None, None, 0)
-
-    def forces(xz, L, mu, E, A, g):
-        r = jc.solve(xz[0], xz[1], L, jc.Cable(mu, E, A, g))
-        return jnp.stack([r.Fx, r.Fz])
-
-    stiff = jax.jit(jax.vmap(jax.jacfwd(forces)))
     xz = jnp.stack(geo[:2], axis=1)
     mat = (cab.mu, cab.E, cab.A, cab.g)
     t = _timing.median_time(lambda: stiff(xz, geo[2], *mat), args.repeats)
     out["2x2 stiffness d(Fx,Fz)/d(x,z) per cable (vmap of jacfwd)"] = (t / n, None, None, 0)
     return out
+
+
+_DERIVATIVES = []
+
+
+def _derivatives():
+    """The jitted ``value_and_grad`` of a scalar loss over the batch (in x, z, L) and the
+    per-cable 2x2 stiffness, built once: both sets of a run of the same size share them, so
+    each is compiled once (the cable is an argument, not a constant)."""
+    if not _DERIVATIVES:
+        import jax
+        import jax.numpy as jnp
+
+        import jaxcable as jc
+
+        def loss(x, z, L, cab):
+            r = jc.solve(x, z, L, cab)
+            return jnp.sum(jnp.hypot(r.Fx, r.Fz))
+
+        def forces(xz, L, mu, E, A, g):
+            r = jc.solve(xz[0], xz[1], L, jc.Cable(mu, E, A, g))
+            return jnp.stack([r.Fx, r.Fz])
+
+        vg = jax.jit(jax.value_and_grad(loss, argnums=(0, 1, 2)))
+        _DERIVATIVES.extend([vg, jax.jit(jax.vmap(jax.jacfwd(forces)))])
+    return tuple(_DERIVATIVES)
 
 
 def _peer_methods(s, args):

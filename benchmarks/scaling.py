@@ -112,7 +112,7 @@ def main(argv=None) -> str:
         sizes.append(max_n)
     rows = []
     for n in sizes:
-        r = _spawn("chunked", n, reps if n < 10**6 else 1)
+        r = first = _spawn("chunked", n, reps if n < 10**6 else 1)
         # The unchunked jitted solve on the same NumPy input, for reference: what the
         # call's fixed cost is at small n, and what chunking saves at large n.
         ref = _spawn("unchunked", n, reps) if n <= min(max_n, 10**6) and not a.quick else None
@@ -127,7 +127,8 @@ def main(argv=None) -> str:
     mem_rows = []
     io_bytes = 3 * 8 + 5 * 8 + 4 + 1 + 1  # x, z, L in; 5 float64, int32, bool, int8 out
     for kind, n in (("chunked", max_n), ("unchunked", max(1, max_n // 10))):
-        r = _spawn(kind, n, 1)
+        # --quick: the first table's process at max_n was such a fresh process already.
+        r = first if a.quick and kind == "chunked" else _spawn(kind, n, 1)
         mem_rows.append(
             [
                 kind if kind == "unchunked" else "solve_batched (chunked)",

@@ -114,14 +114,14 @@ def solve_batched(
             value that ``jaxcable.solve`` would reject eagerly.
 
     Examples:
-        The same numbers as ``jaxcable.solve``, here in chunks of 4 cables:
+        The same numbers as ``jaxcable.solve``, here in chunks of 3 cables:
 
         >>> import jax.numpy as jnp
         >>> import numpy as np
         >>> import jaxcable
         >>> steel = jaxcable.Cable(mu=0.079, E=100e9, A=1.2566e-5)
         >>> x = jnp.array([4.0, 5.0, 6.0, 4.0, 5.0, 6.0])
-        >>> sol = jaxcable.solve_batched(x, -2.0, 8.0, steel, chunk_size=4)
+        >>> sol = jaxcable.solve_batched(x, -2.0, 8.0, steel, chunk_size=3)
         >>> print(np.asarray(sol.Fx, float).round(4), type(sol.Fx).__name__)
         [0.7311 1.1461 1.8317 0.7311 1.1461 1.8317] ndarray
     """

@@ -38,7 +38,7 @@ def test_compare_smoke(tmp_path):
     text = _run(
         "compare.py",
         "--n",
-        "16",
+        "8",  # the size of its real-time latency section: one program serves both
         "--quick",
         "--skip",
         "numba,moorpy",

@@ -238,10 +238,12 @@ def test_batch_agrees_with_eager_solve(tmp_path, capsys):
     st.randoms(use_true_random=False),
 )
 def test_property_rows_kept_in_order_and_flagged_by_the_rules(cells, rnd):
-    """Random tables over a small alphabet of cells, in chunks of 64 rows (padded): each
-    row is in the output in order, invalid exactly when a cell breaks the rule of its
-    column (x, L > 0; all finite; numbers), and good rows are jit(solve) bit for bit."""
+    """Random tables over a small alphabet of cells, in chunks of 4 rows: each row is in
+    the output in order, invalid exactly when a cell breaks the rule of its column (x, L > 0;
+    all finite; numbers), and good rows are jit(solve) bit for bit. Good rows after the drawn
+    ones make whole chunks, so every example runs the one program of 4 rows."""
     base = [5.0, -2.0, 8.0]
+    cells = [*cells, *[["good"] * 3] * (-len(cells) % 4)]
     lines = ["id,x,z,L"]
     expect = []
     for i, row in enumerate(cells):
@@ -263,7 +265,7 @@ def test_property_rows_kept_in_order_and_flagged_by_the_rules(cells, rnd):
     old = sys.stdin, sys.stdout, sys.stderr
     sys.stdin, sys.stdout, sys.stderr = stdin, out, err
     try:
-        rc = main(["solve", "-i", "-", "--chunk-size", "64", *STEEL_FLAGS])
+        rc = main(["solve", "-i", "-", "--chunk-size", "4", *STEEL_FLAGS])
     finally:
         sys.stdin, sys.stdout, sys.stderr = old
     table = read_table(out.getvalue())

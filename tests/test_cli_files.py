@@ -130,17 +130,21 @@ TEXT = st.text(
 )
 SPECIAL = st.sampled_from(['"', ",", "\n", "\r", "\r\n", '""', " ", "", "\t", "é", "\u2028"])
 CELL = st.lists(st.one_of(TEXT, SPECIAL), max_size=4).map("".join)
+PROPERTY_ROWS = 4  # the padded width of GOOD's 3 rows: no program of its own
 
 
 @settings(
     max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
-@given(st.lists(st.tuples(CELL, CELL), min_size=1, max_size=12))
+@given(st.lists(st.tuples(CELL, CELL), min_size=1, max_size=PROPERTY_ROWS))
 def test_property_copied_text_round_trips_csv_and_parquet(tmp_path, capsys, cells):
     """Random text (commas, quotes, \\n, \\r, Unicode) in copied-through columns comes back
-    record for record: CSV -> CSV, CSV -> Parquet, Parquet -> CSV, Parquet -> Parquet."""
+    record for record: CSV -> CSV, CSV -> Parquet, Parquet -> CSV, Parquet -> Parquet.
+    Every example has the same number of rows (filler rows after the drawn ones), so all
+    are solved by one compiled program, the one of the other small files here."""
     pa = pytest.importorskip("pyarrow")
     pq = pytest.importorskip("pyarrow.parquet")
+    cells = [*cells, *[("filler", "")] * (PROPERTY_ROWS - len(cells))]
     expect = list(cells)
     header = ["a", "x", "z", "L", "b"]
     src = tmp_path / "in.csv"
@@ -192,12 +196,13 @@ def test_failed_run_leaves_the_old_output(tmp_path, capsys, fmt):
         pytest.importorskip("pyarrow")
     src = tmp_path / "in.csv"
     text = csv_text([["id", "x", "z", "L"], *_rows(40)]) + '40,"5,-2,8\r\n'
-    text += csv_text(_rows(5, start=41))
+    text += csv_text(_rows(3, start=41))
     src.write_bytes(text.encode())
     target = tmp_path / f"out.{fmt}"
     target.write_bytes(b"old contents\n")
     os.chmod(target, 0o640)
-    argv = ["solve", "-q", "-i", str(src), "-o", str(target), "--chunk-size", "8", *STEEL_FLAGS]
+    # Chunks of 4 rows, 44 in all: the one program of GOOD's padded width.
+    argv = ["solve", "-q", "-i", str(src), "-o", str(target), "--chunk-size", "4", *STEEL_FLAGS]
     rc, out, err = run(argv, capsys)
     one_line_error(rc, err, f"{src}:42: malformed CSV: this quoted field is never closed")
     assert target.read_bytes() == b"old contents\n"
@@ -208,7 +213,7 @@ def test_failed_run_leaves_the_old_output(tmp_path, capsys, fmt):
     assert rc == 0, err
     assert stat.S_IMODE(os.stat(target).st_mode) == 0o640
     if fmt == "csv":
-        assert [r[0] for r in records(target.read_text())[1:]] == [str(i) for i in range(46)]
+        assert [r[0] for r in records(target.read_text())[1:]] == [str(i) for i in range(44)]
     assert leftovers(tmp_path, ["in.csv", target.name]) == []
 
 
@@ -311,20 +316,22 @@ def test_duplicate_parquet_columns_are_one_line(tmp_path, capsys):
 def test_latin1_text_into_parquet_is_one_line_and_no_file(tmp_path, capsys):
     pq = pytest.importorskip("pyarrow.parquet")
     src = tmp_path / "in.csv"
-    src.write_bytes(b"x,z,L,note\n5,-2,8,ok\n5,-2,8,caf\xe9\n")
+    # 4 rows (GOOD's padded width, no program of its own).
+    src.write_bytes(b"x,z,L,note\n" + b"5,-2,8,ok\n" * 3 + b"5,-2,8,caf\xe9\n")
     target = tmp_path / "out.parquet"
     rc, _, err = run(["solve", "-i", str(src), "-o", str(target), *STEEL_FLAGS], capsys)
-    one_line_error(rc, err, f"{src}:3: column 'note' is not UTF-8 text")
+    one_line_error(rc, err, f"{src}:5: column 'note' is not UTF-8 text")
     assert not target.exists() and leftovers(tmp_path, ["in.csv"]) == []
-    # After two written chunks, over an existing file: the file is untouched.
-    src.write_bytes(b"x,z,L,note\n" + b"5,-2,8,ok\n" * 20 + b"5,-2,8,caf\xe9\n")
+    # After four written chunks of 4, over an existing file: the file is untouched.
+    src.write_bytes(b"x,z,L,note\n" + b"5,-2,8,ok\n" * 19 + b"5,-2,8,caf\xe9\n")
     target.write_bytes(b"old")
     rc, _, err = run(
-        ["solve", "-i", str(src), "-o", str(target), "--chunk-size", "8", *STEEL_FLAGS], capsys
+        ["solve", "-i", str(src), "-o", str(target), "--chunk-size", "4", *STEEL_FLAGS], capsys
     )
-    one_line_error(rc, err, f"{src}:22: column 'note' is not UTF-8 text")
+    one_line_error(rc, err, f"{src}:21: column 'note' is not UTF-8 text")
     assert target.read_bytes() == b"old" and leftovers(tmp_path, ["in.csv", target.name]) == []
     # CSV keeps the bytes as they are.
+    src.write_bytes(b"x,z,L,note\n" + b"5,-2,8,ok\n" * 3 + b"5,-2,8,caf\xe9\n")
     rc, _, err = run(
         ["solve", "-q", "-i", str(src), "-o", str(tmp_path / "o.csv"), *STEEL_FLAGS], capsys
     )
@@ -336,19 +343,19 @@ def test_corrupt_parquet_row_group_leaves_the_old_output(tmp_path, capsys):
     """Exit 2 with the rows of the good row groups written before; now nothing."""
     pa = pytest.importorskip("pyarrow")
     pq = pytest.importorskip("pyarrow.parquet")
-    n = 3000
+    n = 12  # 3 row groups of 4 rows, read in chunks of 4 (GOOD's padded width)
     table = pa.table({"x": [5.0 + i / n for i in range(n)], "z": [-2.0] * n, "L": [8.0] * n})
     path = tmp_path / "in.parquet"
-    pq.write_table(table, path, row_group_size=1000, compression="none")
+    pq.write_table(table, path, row_group_size=4, compression="none")
     data = bytearray(path.read_bytes())
     start = pq.ParquetFile(path).metadata.row_group(2).column(0).data_page_offset
     data[start : start + 24] = b"\xff" * 24  # the page header of the last row group
     path.write_bytes(bytes(data))
     target = tmp_path / "out.parquet"
     target.write_bytes(b"old")
-    argv = ["solve", "-i", str(path), "-o", str(target), "--chunk-size", "1000", *STEEL_FLAGS]
+    argv = ["solve", "-i", str(path), "-o", str(target), "--chunk-size", "4", *STEEL_FLAGS]
     rc, _, err = run(argv, capsys)
-    one_line_error(rc, err, "in.parquet: unreadable Parquet data after row 2000")
+    one_line_error(rc, err, "in.parquet: unreadable Parquet data after row 8")
     assert (
         target.read_bytes() == b"old" and leftovers(tmp_path, ["in.parquet", "out.parquet"]) == []
     )
@@ -378,7 +385,9 @@ def test_closed_stdout_exits_141_without_a_traceback(tmp_path, monkeypatch, caps
     stdout = open(write, "w", encoding="utf-8")  # noqa: SIM115
     monkeypatch.setattr(sys, "stdout", stdout)
     try:
-        rc, _, err = run(["solve", "-i", str(src), "-o", "-", *STEEL_FLAGS], capsys)
+        # Chunks of 4 rows (GOOD's padded width); the output fills the buffer long before.
+        argv = ["solve", "-i", str(src), "-o", "-", "--chunk-size", "4", *STEEL_FLAGS]
+        rc, _, err = run(argv, capsys)
     finally:
         monkeypatch.undo()
         try:
@@ -396,10 +405,11 @@ def test_closed_stdout_exits_141_without_a_traceback(tmp_path, monkeypatch, caps
 def test_blank_lines_before_the_header(tmp_path, capsys):
     """Reported as "empty input" before."""
     src = tmp_path / "in.csv"
-    src.write_bytes(b"\n\r\n\nx,z,L\n5,-2,8\n0,1,2\n")
+    src.write_bytes(b"\n\r\n\nx,z,L\n5,-2,8\n0,1,2\n5,-2,8\n3,1,4.5\n")  # 4 rows: GOOD's width
     rc, out, err = run(["solve", "-q", "-i", str(src), *STEEL_FLAGS], capsys)
     assert rc == 1
-    assert [r["status"] for r in csv.DictReader(io.StringIO(out))] == ["ok", "invalid_input"]
+    statuses = [r["status"] for r in csv.DictReader(io.StringIO(out))]
+    assert statuses == ["ok", "invalid_input", "ok", "ok"]
     assert err.strip() == f"{src}:6: invalid row: x = 0.0 must be > 0"
 
 
@@ -413,7 +423,7 @@ def test_header_only_csv_to_parquet_types_solver_columns_as_numbers(tmp_path, ca
         ["solve", "-q", "-i", str(src), "-o", str(tmp_path / "e.pq"), *STEEL_FLAGS], capsys
     )
     assert rc == 0, err
-    src.write_bytes(b"id,x,z,L\n1,5,-2,8\n")
+    src.write_bytes(b"id,x,z,L\n1,5,-2,8\n2,3,1,4.5\n3,5,-2,8\n")  # GOOD's padded width
     rc, _, err = run(
         ["solve", "-q", "-i", str(src), "-o", str(tmp_path / "f.pq"), *STEEL_FLAGS], capsys
     )
@@ -470,8 +480,10 @@ def test_float32_overflow_is_a_row_message_not_a_warning(tmp_path, capsys):
 # 12. --sanitize-formulas
 # ---------------------------------------------------------------------------------------
 
-FORMULAS = ["=1+2", "+A1", "-A1", "@SUM(A1)", "\tTAB", "\rCR", '=HYPERLINK("x")']
-SAFE = ["-2.5", "+3", "-1e-3", "plain", "", " =spaced", "a=b"]
+FORMULAS = ["=1+2", "+A1", "-A1", "@SUM(A1)", "\tTAB", "\rCR", '=HYPERLINK("x")', "-"]
+SAFE = ["-2.5", "+3", "-1e-3", "plain", "", " =spaced", "a=b", "+7e2"]
+# 16 rows in chunks of 4: the one program of GOOD's padded width.
+CHUNK_4 = ["--chunk-size", "4"]
 
 
 @pytest.mark.parametrize("fmt", ["csv", "parquet"])
@@ -488,7 +500,8 @@ def test_sanitize_formulas(tmp_path, capsys, fmt):
     for flag, want in (([], cells), (["--sanitize-formulas"], expect)):
         out = tmp_path / f"o.{fmt}"
         rc, _, err = run(
-            ["solve", "-q", "-i", str(src), "-o", str(out), *flag, *STEEL_FLAGS], capsys
+            ["solve", "-q", "-i", str(src), "-o", str(out), *flag, *CHUNK_4, *STEEL_FLAGS],
+            capsys,
         )
         assert rc == 0, err
         if fmt == "csv":
@@ -520,7 +533,16 @@ def test_sanitize_formulas_in_a_parquet_input(tmp_path, capsys):
         tmp_path / "in.pq",
     )
     rc, out, err = run(
-        ["solve", "-q", "-i", str(tmp_path / "in.pq"), "--sanitize-formulas", *STEEL_FLAGS], capsys
+        [
+            "solve",
+            "-q",
+            "-i",
+            str(tmp_path / "in.pq"),
+            "--sanitize-formulas",
+            *CHUNK_4,
+            *STEEL_FLAGS,
+        ],
+        capsys,
     )
     assert rc == 0, err
     got = list(csv.DictReader(io.StringIO(out)))
