@@ -83,14 +83,15 @@ def test_pulley_derivatives_match_finite_differences():
     A, B = _setup()
     L = jnp.asarray(np.linalg.norm(B - A, axis=1) * 1.0003)
 
+    @jax.jit
     def fz(r, b):
         pul = cdpr.Pulleys(radius=r, axis=jnp.asarray(UP))
         return cdpr.pulley_geometry(jnp.asarray(A), b, L, STEEL, pul).f_on_B[:, 2]
 
     r = jnp.array([0.1, 0.25, 0.05, 0.3])
     b = jnp.asarray(B)
-    J_r, J_b = jax.jacfwd(fz, argnums=(0, 1))(r, b)
-    grad_r = jax.grad(lambda r: jnp.sum(fz(r, b)))(r)  # reverse mode, the same rule
+    J_r, J_b = jax.jit(jax.jacfwd(fz, argnums=(0, 1)))(r, b)
+    grad_r = jax.jit(jax.grad(lambda r, b: jnp.sum(fz(r, b))))(r, b)  # reverse mode, same rule
     h = 1e-6
     for i in range(4):
         e = jnp.zeros(4).at[i].set(h)
@@ -110,13 +111,29 @@ def test_invalid_pulleys_raise():
         cdpr.pulley_geometry(A, B, 25.0, STEEL, cdpr.Pulleys(radius=0.1, axis=[1.0, 0, 0]))
 
 
+RADIUS = 0.15
+POSE = [2.0, 1.0, 8.0, 0.0, 0.0, 0.0]
+
+
+@pytest.fixture(scope="module")
+def solved_with_pulleys():
+    """The building robot with pulleys of 0.15 m, solved once (one compiled batch) at a
+    central pose and six grid poses; shared by the round trip and the calibration."""
+    robot = dataclasses.replace(
+        cdpr.examples.building_robot(),
+        pulleys=cdpr.Pulleys(radius=jnp.full(8, RADIUS), axis=jnp.asarray(UP)),
+    )
+    grid = cdpr.examples.grid_poses(cdpr.examples.building_workspace(), 6, seed=1)
+    poses = jnp.concatenate([jnp.asarray([POSE]), grid])
+    solve = jax.jit(jax.vmap(lambda p: cdpr.inverse_kinetostatics(robot, p, 200.0, 5000.0)))
+    return robot, poses, solve(poses)
+
+
 @pytest.mark.slow
-def test_robot_with_pulleys_round_trip():
-    robot = cdpr.examples.building_robot()
-    pul = cdpr.Pulleys(radius=jnp.full(8, 0.15), axis=jnp.asarray(UP))
-    robot = dataclasses.replace(robot, pulleys=pul)
-    pose = jnp.array([2.0, 1.0, 8.0, 0.0, 0.0, 0.0])
-    sol = cdpr.inverse_kinetostatics(robot, pose, 200.0, 5000.0)
+def test_robot_with_pulleys_round_trip(solved_with_pulleys):
+    robot, poses, sols = solved_with_pulleys
+    pose = poses[0]
+    sol = jax.tree_util.tree_map(lambda x: x[0], sols)
     assert int(sol.status) == jaxcable.Status.OK
     eq = cdpr.equilibrium(robot, sol.lengths, pose + 0.01)
     assert bool(eq.converged)
@@ -130,29 +147,23 @@ def test_robot_with_pulleys_round_trip():
     B = np.asarray(pose[:3]) + np.asarray(robot.attachments)
     expected = []
     for i in range(8):
-        _, beta, lf = _straight_pulley(A[i], B[i], 0.15)
-        expected.append(0.15 * beta + lf - np.linalg.norm(B[i] - A[i]))
+        _, beta, lf = _straight_pulley(A[i], B[i], RADIUS)
+        expected.append(RADIUS * beta + lf - np.linalg.norm(B[i] - A[i]))
     extra = np.asarray(sol.lengths - plain.lengths)
     assert np.all(extra > 0.01)
     np.testing.assert_allclose(extra, expected, atol=3e-3)
 
 
 @pytest.mark.slow
-def test_calibration_fits_pulley_radii():
-    true = dataclasses.replace(
-        cdpr.examples.building_robot(),
-        pulleys=cdpr.Pulleys(radius=jnp.full(8, 0.15), axis=jnp.asarray(UP)),
-    )
-    poses = cdpr.examples.grid_poses(cdpr.examples.building_workspace(), 6, seed=1)
-    solve = jax.jit(jax.vmap(lambda p: cdpr.inverse_kinetostatics(true, p, 200.0, 5000.0)))
-    sol = solve(poses)
+def test_calibration_fits_pulley_radii(solved_with_pulleys):
+    true, poses, sol = solved_with_pulleys
     ok = np.asarray(sol.residual) <= cdpr.default_equilibrium_tol(np.float64)
-    assert ok.sum() >= 4
+    assert ok.sum() >= 5
     guess = dataclasses.replace(true, pulleys=cdpr.Pulleys(radius=jnp.full(8, 0.1), axis=UP))
     fitted, history = cdpr.calibrate(
         guess, poses[ok], sol.lengths[ok], params=("pulley_radius",), steps=20
     )
-    np.testing.assert_allclose(np.asarray(fitted.pulleys.radius), 0.15, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(fitted.pulleys.radius), RADIUS, atol=1e-6)
     with pytest.raises(ValueError, match="pulley_radius"):
         cdpr.calibrate(
             cdpr.examples.building_robot(), poses, sol.lengths, params=("pulley_radius",)

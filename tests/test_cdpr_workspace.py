@@ -1,11 +1,7 @@
 """Tests of jaxcable.cdpr.wrench_feasible_workspace: chunking, wrench sets, and the verdicts
 against per-pose inverse solves and a NumPy straight-cable closed form; statuses of poses
-where a cable would have to push; the example's slices finish (they once hung)."""
-
-import subprocess
-import sys
-import textwrap
-from pathlib import Path
+where a cable would have to push. (That the example's slices finish, as they once did not,
+is checked by tests/test_examples.py, which runs ``examples/cdpr_workspace.py --small``.)"""
 
 import jax.numpy as jnp
 import numpy as np
@@ -47,9 +43,10 @@ def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
     robot = cdpr.examples.building_robot()
     poses = _poses()
     wrenches = np.array([[0.0] * 6, [300.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0, 0, 0, 0, 0, 200.0]])
-    # Chunks of 2: three compiled calls, the last one padded; one pass of 10 evaluations.
+    # Chunks of 4 (the docstring's width): two calls, the last one padded; one pass of 10
+    # evaluations.
     ws = cdpr.wrench_feasible_workspace(
-        robot, poses, T_MIN, T_MAX, wrenches=wrenches, chunk=2, first_steps=10
+        robot, poses, T_MIN, T_MAX, wrenches=wrenches, chunk=4, first_steps=10
     )
     assert ws.feasible.shape == ws.margin.shape == ws.feasible_straight.shape == (5,)
     for k, pose in enumerate(poses):
@@ -105,40 +102,6 @@ def test_poses_where_a_cable_would_push_are_out_of_range_not_unconverged():
     ws = cdpr.wrench_feasible_workspace(robot, poses, T_MIN, T_MAX, chunk=4)
     np.testing.assert_array_equal(ws.status, [Status.OUT_OF_RANGE, Status.OUT_OF_RANGE, Status.OK])
     assert ws.margin[0] < -T_MIN and ws.margin[1] < -T_MIN and ws.margin[2] > 0
-
-
-_SLICES = textwrap.dedent(
-    """
-    import sys
-    import jax
-    jax.config.update("jax_enable_x64", True)
-    import numpy as np
-    from jaxcable import cdpr
-    sys.path.insert(0, sys.argv[1])
-    import cdpr_workspace as ex
-    robot = cdpr.examples.building_robot()
-    for _, _, poses in ex.slices(48, 36):
-        ws = cdpr.wrench_feasible_workspace(robot, poses, ex.T_MIN, ex.T_MAX)
-        print(len(poses), int((ws.status == 1).sum()), flush=True)
-    """
-)
-
-
-@pytest.mark.slow
-def test_example_slices_finish_in_a_subprocess():
-    """The two slices of ``examples/cdpr_workspace.py --small`` run to the end (they once
-    waited forever inside the first chunk's execution): a subprocess with a time limit, so
-    a hang fails this test instead of stalling the suite."""
-    examples = Path(__file__).resolve().parents[1] / "examples"
-    res = subprocess.run(
-        [sys.executable, "-c", _SLICES, str(examples)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert res.returncode == 0, res.stderr[-3000:]
-    lines = [line.split() for line in res.stdout.split("\n") if line.strip()]
-    assert [int(n) for n, _ in lines] == [1728, 1728]
 
 
 def test_solve_small_matches_numpy_and_pivots():

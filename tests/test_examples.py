@@ -77,6 +77,12 @@ def test_example_runs(script, tmp_path):
     assert list((tmp_path / "cwd").iterdir()) == [], "the example wrote into its working dir"
     if before is not None:
         assert _git_status() == before, "the example changed tracked or unignored files"
+    if script.name == "cdpr_workspace.py":
+        # Both slices of the --small grids (48 x 36 poses) run to the end: they once waited
+        # forever inside the first chunk's execution (the time limit of _run fails a hang).
+        rows = [line.split() for line in res.stdout.splitlines()]
+        poses = {row[0]: int(row[1]) for row in rows if row[:1] in (["horizontal"], ["vertical"])}
+        assert poses == {"horizontal": 48 * 36, "vertical": 48 * 36}, res.stdout
 
 
 @pytest.mark.slow
