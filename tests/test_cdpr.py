@@ -200,19 +200,29 @@ def test_tension_correction_predicts_equilibrium_tensions():
 
 @pytest.mark.slow
 def test_calibration_prior():
-    """A tight prior keeps the guess; a bad prior name or sigma raises."""
-    nominal = cdpr.examples.building_robot()
-    targets = cdpr.examples.grid_poses(cdpr.examples.building_workspace(), 6, seed=3)
-    targets = targets * jnp.array([[0.7, 0.7, 1.0, 1.0, 1.0, 1.0]])  # away from the edges
-    cmd = jax.vmap(lambda p: _lengths(nominal, p))(targets)
-    poses = targets + 1e-3  # data that pull the parameters away from the guess
-    free, _ = cdpr.calibrate(nominal, poses, cmd, params=("anchors",), steps=10)
-    held, _ = cdpr.calibrate(
-        nominal, poses, cmd, params=("anchors",), steps=10, prior={"anchors": 1e-9}
+    """A tight prior keeps the guess; a bad prior name or sigma raises. Straight cables and
+    the lab robot's winch offsets at the four poses of ``calibrate``'s docstring: the free
+    fit is the docstring's program (compiled once for both)."""
+    nominal = cdpr.examples.lab_robot()
+    targets = jnp.array(
+        [[0.0, 0.0, 0.5, 0, 0, 0], [0.1, 0.05, 0.45, 0, 0, 0], [-0.1, 0.05, 0.55, 0, 0, 0]]
+        + [[0.05, -0.1, 0.6, 0, 0, 0]]
     )
-    moved = float(jnp.max(jnp.abs(free.anchors - nominal.anchors)))
+    cmd = jnp.stack(
+        [
+            cdpr.lengths_for_tensions(
+                nominal, p, cdpr.tension_distribution(nominal, p, 10.0), cable_model="straight"
+            )
+            for p in targets
+        ]
+    )
+    poses = targets + 1e-3  # data that pull the parameters away from the guess
+    fit = dict(params=("length_offsets",), cable_model="straight", steps=10)
+    free, _ = cdpr.calibrate(nominal, poses, cmd, **fit)
+    held, _ = cdpr.calibrate(nominal, poses, cmd, **fit, prior={"length_offsets": 1e-9})
+    moved = float(jnp.max(jnp.abs(free.length_offsets - nominal.length_offsets)))
     assert moved > 1e-4
-    assert float(jnp.max(jnp.abs(held.anchors - nominal.anchors))) < 1e-3 * moved
+    assert float(jnp.max(jnp.abs(held.length_offsets - nominal.length_offsets))) < 1e-3 * moved
     with pytest.raises(ValueError, match="prior"):
         cdpr.calibrate(nominal, poses, cmd, prior={"mass": 0.1})
     with pytest.raises(ValueError, match="prior"):
