@@ -20,9 +20,6 @@ from pathlib import Path
 
 #: Environment variable naming the cache directory of ``default_cache_dir``.
 CACHE_ENV = "JAXCABLE_CACHE_DIR"
-#: The folder of the cache directory where jaxcable keeps its small eager programs whole
-#: (``jaxcable._executables``: loaded without tracing).
-EXECUTABLES = "executables"
 
 
 def default_cache_dir() -> Path:
@@ -50,11 +47,9 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path:
     compilation of every library, not only jaxcable's): it sets exactly two options,
     ``jax_compilation_cache_dir`` to ``path`` and ``jax_enable_compilation_cache`` to
     True, and nothing else (JAX's own thresholds for what is worth caching stay as they
-    are). The directory is created if needed. jaxcable also keeps its small eager
-    programs whole in its ``executables`` folder (``jaxcable._executables``), so that a
-    later process loads them without tracing; that store follows JAX's two options.
-    Nothing of this happens at ``import jaxcable``; call it once, before the first solve.
-    To undo it, call ``jax.config.update("jax_enable_compilation_cache", False)``.
+    are). The directory is created if needed. Nothing of this happens at
+    ``import jaxcable``; call it once, before the first solve. To undo it, call
+    ``jax.config.update("jax_enable_compilation_cache", False)``.
 
     Examples:
         >>> import tempfile
@@ -73,9 +68,6 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
     jax.config.update("jax_compilation_cache_dir", str(directory))
     jax.config.update("jax_enable_compilation_cache", True)
-    from . import _executables
-
-    _executables.enable(directory / EXECUTABLES)
     return directory
 
 

@@ -22,8 +22,6 @@ vector code; the solve's hot paths therefore use, when ``fast`` is on (the defau
 * ``lean_jit``: programs for small eager calls built with XLA's older elementwise emitters
   on CPU (``LEAN_COMPILER_OPTIONS``), which compile each fused kernel with far less work
   and give the same bits; large batches keep the default emitters, whose code runs faster.
-  With the compilation cache on, its programs are also kept whole on disk
-  (``jaxcable._executables``), so a later process loads them without tracing.
 
 ``PLAIN`` (``fast=False``) is the same computation in plain ``jax.numpy``: no barrier, no
 stored values, ``jnp.log``/``jnp.log1p``, the guess in the input's dtype. Its answers agree
@@ -41,8 +39,6 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
-
-from . import _executables
 
 _SQRT_HALF = float(np.sqrt(0.5))
 _LOG_2 = float(np.log(2.0))
@@ -201,9 +197,6 @@ def lean_jit(fn, **jit_kwargs):
     ``fn`` inlined into that program, as any ``jax.jit``."""
     default = jax.jit(fn, **jit_kwargs)
     lean = {}
-    name = f"{getattr(fn, '__module__', '')}.{getattr(fn, '__qualname__', fn.__name__)}"
-    static = jit_kwargs.get("static_argnums", ())
-    static = (static,) if isinstance(static, int) else tuple(static)
 
     @functools.wraps(fn)
     def call(*args, **kwargs):
@@ -213,14 +206,7 @@ def lean_jit(fn, **jit_kwargs):
             return default(*args, **kwargs)
         if options not in lean:
             lean[options] = jax.jit(fn, **jit_kwargs, compiler_options=dict(options))
-        jitted = lean[options]
-        if not kwargs and _executables.active():
-            program = _executables.compiled(jitted, args, name, static, options)
-            try:
-                return program(*(a for i, a in enumerate(args) if i not in static))
-            except Exception:  # a stored program that does not run here: compile instead
-                _executables.forget(name, args, static, options)
-        return jitted(*args, **kwargs)
+        return lean[options](*args, **kwargs)
 
     return call
 

@@ -37,7 +37,6 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from . import _executables
 from ._cable import Cable
 from ._seabed import Seabed
 from ._solve import solve
@@ -208,23 +207,12 @@ class Pipeline:
             specs = [
                 jax.ShapeDtypeStruct(next(rep) if s else (width,), self.dtype) for s in self.scalar
             ]
-            fn = self._stored(specs)
-            if fn is None:
-                fn = self._build().lower(*specs).compile()
+            fn = self._build().lower(*specs).compile()
             self.compile_seconds += time.perf_counter() - start
             if len(_EXECUTABLES) >= _MAX_EXECUTABLES:
                 _EXECUTABLES.pop(next(iter(_EXECUTABLES)))
             _EXECUTABLES[key] = fn
         return fn
-
-    def _stored(self, specs: list) -> Callable | None:
-        # solve's own kernel, kept whole on disk with the compilation cache (a program
-        # builder's identity is not a key that lasts across processes).
-        if self._program is not None:
-            return None
-        devices = [d.id for d in self.mesh.devices.flat]
-        name = f"jaxcable._pipeline.kernel{self._key!r} on {devices}"
-        return _executables.compiled(self._build(), tuple(specs), name)
 
     def prepare(self, rows: int) -> None:
         """Compile (or load) the program for a chunk of ``rows`` rows now."""

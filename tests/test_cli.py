@@ -392,7 +392,6 @@ def test_option_choices_are_the_solvers():
 
 
 def test_cache_flags(monkeypatch, tmp_path):
-    from jaxcable import _executables
     from jaxcable.cli import _use_cache
 
     before = (jax.config.jax_compilation_cache_dir, jax.config.jax_enable_compilation_cache)
@@ -410,7 +409,6 @@ def test_cache_flags(monkeypatch, tmp_path):
     finally:
         jax.config.update("jax_compilation_cache_dir", before[0])
         jax.config.update("jax_enable_compilation_cache", before[1])
-        _executables.enable(None)  # the store _use_cache turned on in tmp_path
 
 
 # ---------------------------------------------------------------------------------------
