@@ -168,3 +168,5 @@ def test_lean_compiler_options_only_where_xla_runs_on_cpu():
     assert options in ({}, _fast.LEAN_COMPILER_OPTIONS)
     negate = _fast.lean_jit(jnp.negative)
     assert float(negate(2.0)) == -2.0
+    # Under an outer jit it is inlined (compiler options on a nested jit would raise).
+    assert float(jax.jit(lambda x: negate(x) * 3.0)(2.0)) == -6.0
