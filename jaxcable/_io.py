@@ -80,16 +80,25 @@ def _pyarrow():
 # ---------------------------------------------------------------------------------------
 
 
-def broken_rule(name: str, value: float) -> str | None:
-    """The rule of ``jaxcable.solve`` (``jaxcable._solve.broken_lanes``, in float64) that
-    ``value`` of input ``name`` breaks, or None: every input finite, and those in
-    ``POSITIVE`` normal numbers > 0."""
+def _broken_cells(name: str, values) -> np.ndarray:
+    """Mask of the float64 ``values`` of column ``name`` that break its rule: that of
+    ``jaxcable.solve`` (``jaxcable._solve.broken_lanes``), or for the seabed columns
+    ``Seabed``'s (finite and >= 0)."""
     from ._solve import broken_lanes
 
     if name in SEABED_COLUMNS:
-        return None if math.isfinite(value) and value >= 0 else "must be finite and >= 0"
-    if not broken_lanes(name, np.float64(value), np.float64):  # the rule decides; text below
+        return ~(np.isfinite(values) & (values >= 0))
+    return broken_lanes(name, values, np.float64)
+
+
+def broken_rule(name: str, value: float) -> str | None:
+    """The rule of ``jaxcable.solve`` (``jaxcable._solve.broken_lanes``, in float64) that
+    ``value`` of input ``name`` breaks, or None: every input finite, and those in
+    ``POSITIVE`` normal numbers > 0; the seabed columns finite and >= 0."""
+    if not _broken_cells(name, np.float64(value)):  # the rule decides; text below
         return None
+    if name in SEABED_COLUMNS:
+        return "must be finite and >= 0"
     if not math.isfinite(value):
         return "must be finite"
     if not value > 0:
@@ -106,12 +115,7 @@ def check_column(
     mu, E, A, g; finite and >= 0 for the seabed columns (``Seabed``'s rule). Cells that
     were not numbers (``unparsed``) are already reported and skipped here.
     """
-    from ._solve import broken_lanes
-
-    if name in SEABED_COLUMNS:
-        report = ~(np.isfinite(values) & (values >= 0)) & ~unparsed
-    else:
-        report = broken_lanes(name, values, np.float64) & ~unparsed
+    report = _broken_cells(name, values) & ~unparsed
     for i, value in zip(np.flatnonzero(report).tolist(), values[report].tolist(), strict=True):
         problems.setdefault(i, []).append(f"{name} = {value!r} {broken_rule(name, value)}")
 
@@ -876,6 +880,11 @@ def where(reader: CsvReader | ParquetReader, line: int) -> str:
 # ---------------------------------------------------------------------------------------
 
 
+def _float_results(results: dict[str, np.ndarray]) -> tuple[str, ...]:
+    """The float columns of ``results``, in output order."""
+    return (*FLOAT_RESULTS, "laid_length") if "laid_length" in results else FLOAT_RESULTS
+
+
 def _result_text(results: dict[str, np.ndarray]) -> list[list[str]]:
     """Result columns as text; floats in the shortest text that reads back to the same
     number of their dtype (``repr`` for float64)."""
@@ -885,7 +894,7 @@ def _result_text(results: dict[str, np.ndarray]) -> list[list[str]]:
         pass
     else:
         return [column.to_pylist() for column in _result_arrays(results)]
-    floats = (*FLOAT_RESULTS, "laid_length") if "laid_length" in results else FLOAT_RESULTS
+    floats = _float_results(results)
     text = {}
     for name in floats:
         if name == "Fx_O" and results["Fx_O"] is results["Fx"]:
@@ -909,7 +918,7 @@ def _result_arrays(results: dict[str, np.ndarray]) -> list[Any]:
 
     large = pa.large_string()
     text = {}
-    floats = (*FLOAT_RESULTS, "laid_length") if "laid_length" in results else FLOAT_RESULTS
+    floats = _float_results(results)
     for name in floats:
         if name == "Fx_O" and results["Fx_O"] is results["Fx"]:
             text[name] = text["Fx"]  # the same numbers: format once
