@@ -508,22 +508,20 @@ def _solve_table(args: argparse.Namespace) -> int:
         counts = np.zeros(len(Status), np.int64)  # rows per status code
         start, compiled_before = time.perf_counter(), pipeline.compile_seconds
 
+        # The inputs given by options (one number each; no seabed ones when dry).
+        given = {**fixed, **dict(zip(SEABED_COLUMNS[: len(sea)], sea, strict=True))}
+        given = {name: value for name, value in given.items() if name not in sea_columns}
+
         def columns(chunk):
             # Rows that broke a rule on the host are NaN: solve flags them invalid_input.
             valid = chunk.valid
             out = []
-            for name in INPUTS:
-                if name in fixed:
-                    out.append(fixed[name])
+            for name in (*INPUTS, *SEABED_COLUMNS[: len(sea)]):
+                if name in given:
+                    out.append(given[name])
                     continue
-                values = chunk.values[name]
                 with np.errstate(over="ignore", under="ignore"):  # float32: inf, reported
-                    out.append(np.where(valid, values, np.nan).astype(dtype))
-            for name, value in zip(SEABED_COLUMNS[: len(sea)], sea, strict=True):  # none: dry
-                if name in sea_columns:
-                    with np.errstate(over="ignore", under="ignore"):
-                        value = np.where(valid, chunk.values[name], np.nan).astype(dtype)
-                out.append(value)
+                    out.append(np.where(valid, chunk.values[name], np.nan).astype(dtype))
             return out
 
         def finish(chunk, *outputs):
