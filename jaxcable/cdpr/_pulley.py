@@ -1,21 +1,39 @@
 """Swivelling pulleys of radius r at the exit points, with sagging cables.
 
-A pulley turns freely about its swivel axis, a vertical line through the point ``A`` where the
-cable, arriving along the axis from the winch, first touches the wheel. The wheel (radius r,
-centre ``M = A + r e``, ``e`` the horizontal unit vector from the axis towards the platform
-point B) lies in the vertical plane through the axis and B, which is also the plane of the
-sagging cable from the wheel to B, so the swivel angle is that of B. The cable wraps the wheel
-from A by the angle beta and leaves it at ``C`` tangentially: the sagging cable's end force at
-C is perpendicular to the radius ``C - M``. The commanded length runs from A: it is the
-wrapped arc (``r beta`` stretched by the tension at C, the pulley being frictionless) plus
-the free span from C to B. For each cable the two unknowns ``(phi, L_free)`` (position of C
-on the wheel, unstrained free length) solve
+A pulley turns freely about its swivel axis, a line of any direction through the point ``A``
+where the cable, arriving along the axis from the winch (unit vector ``k`` towards it), first
+touches the wheel. With ``u`` the unit vector from the axis towards the platform point B
+(perpendicular to ``k``) and ``v = k x u``, the wheel (radius r) lies in the plane spanned by
+``k`` and
 
-    (f_C . (C - M)) / (r |f_C|) = 0,     L_free + r beta EA / (EA + |f_C|) - L = 0,
+    e = cos(gamma) u + sin(gamma) v,     normal n = k x e,     centre M = A + r e,
 
-by Newton, vectorised over the cables, from the straight-cable tangent point (Pott's pulley
-kinematics); derivatives by the implicit function theorem (the package's one rule,
-``_implicit.implicit_root`` with ``dense_solve``).
+at the swivel angle ``gamma`` (measured from the plane through the axis and B). The cable
+wraps the wheel from A by the angle beta and leaves it at
+
+    C = M + r (cos(phi) e + sin(phi) k),     phi = pi + beta
+
+tangentially. The free span from C to B is the Irvine cable (15.1), solved in the vertical
+plane through C and B (``jaxcable.cable_forces_3d``, section 8 of docs/theory.md), and its
+end force ``f_C`` on C lies along its end tangent. Leaving tangentially means that tangent
+is in the wheel plane and perpendicular to the radius ``C - M``. The commanded length runs
+from A: the wrapped arc (``r beta`` stretched by the tension at C, the pulley being
+frictionless) plus the free span. For each cable the three unknowns
+``(gamma, phi, L_free)`` (swivel angle, position of C on the wheel, unstrained free length)
+solve
+
+    f_C . n / |f_C| = 0,     f_C . (C - M) / (r |f_C|) = 0,
+    (L_free + r beta EA / (EA + |f_C|) - L) / L = 0,
+
+by Newton, vectorised over the cables, from the straight-cable pulley kinematics (Pott's
+closed form: ``gamma = 0``, C where the line from B touches the wheel); derivatives by the
+implicit function theorem (the package's one rule, ``_implicit.implicit_root`` with
+``dense_solve``).
+
+For a vertical axis the wheel plane through B is vertical, so it contains the sagging span
+and ``gamma = 0`` holds exactly: only ``(phi, L_free)`` move. A tilted axis couples all
+three: the sagging cable's end tangent leaves the plane through the axis and B, and the
+wheel swivels after it.
 """
 
 from __future__ import annotations
@@ -41,13 +59,15 @@ class Pulleys:
     """Swivelling pulleys at the exit points of a ``CableRobot`` (a pytree).
 
     With ``pulleys`` set, ``robot.anchors`` are the points ``A`` where each cable meets its
-    wheel on the swivel axis, and the commanded lengths are measured from them.
+    wheel on the swivel axis, and the commanded lengths are measured from them. The wheel
+    turns freely about the axis, which may point in any direction (a vertical axis, the
+    usual mounting, or one tilted towards the workspace).
 
     Attributes:
         radius: (m,) or scalar wheel radii, m (> 0).
         axis: (m, 3) or (3,) unit vectors along each swivel axis pointing towards the
-            winch (the cable arrives at A travelling along ``-axis``); each must be
-            vertical, ``+up`` (winch above) or ``-up`` (winch below).
+            winch (the cable arrives at A travelling along ``-axis``): ``+up`` for a winch
+            above, ``-up`` for one below, or any other direction.
 
     Examples:
         >>> import jax.numpy as jnp
@@ -55,6 +75,7 @@ class Pulleys:
         >>> p = cdpr.Pulleys(radius=0.1, axis=jnp.array([0.0, 0.0, 1.0]))
         >>> float(p.radius)
         0.1
+        >>> tilted = cdpr.Pulleys(radius=0.1, axis=jnp.array([0.0, 0.6, 0.8]))
     """
 
     radius: ArrayLike
@@ -71,7 +92,12 @@ class PulleyGeometry:
         wrap: (m,) wrap angles beta, rad.
         free_lengths: (m,) unstrained lengths of the free spans from C to B, m.
         f_on_B: (m, 3) forces of the cables on the platform, N.
-        converged: (m,) True where the tangency and length equations were met.
+        converged: (m,) True where the in-plane, tangency and length equations were met
+            with the cable leaving the wheel forwards (along the wrap).
+        swivel: (m,) swivel angles gamma of the wheel planes about their axes, rad,
+            measured from the plane through the axis and B (positive about the axis);
+            0 for a vertical axis or a weightless cable.
+        centres: (m, 3) wheel centres M, m.
     """
 
     exit_points: jax.Array
@@ -79,27 +105,33 @@ class PulleyGeometry:
     free_lengths: jax.Array
     f_on_B: jax.Array
     converged: jax.Array
+    swivel: jax.Array
+    centres: jax.Array
 
 
-def check_pulleys(caller: str, pulleys: Pulleys, up) -> None:
-    """``ValueError`` for radii that are not > 0 or swivel axes that are not vertical."""
+def check_pulleys(caller: str, pulleys: Pulleys, up=None) -> None:
+    """``ValueError`` for radii that are not > 0 or swivel axes that are not unit vectors.
+
+    ``up`` is accepted for compatibility and not used: an axis may point in any direction.
+    """
+    del up
     if is_concrete(pulleys.radius):
         r = np.asarray(pulleys.radius, float)
         if not np.all(np.isfinite(r) & (r > 0)):
             raise ValueError(f"{caller}: pulleys.radius must be finite and > 0, got {r}")
-    if is_concrete(pulleys.axis) and is_concrete(up):
-        k = np.asarray(pulleys.axis, float).reshape(-1, 3)
-        u = np.asarray(up, float)
-        if not np.allclose(np.abs(k @ u), 1.0, atol=1e-9) or not np.allclose(
-            np.linalg.norm(k, axis=1), 1.0, atol=1e-9
-        ):
+    if is_concrete(pulleys.axis):
+        k = np.asarray(pulleys.axis, float)
+        if k.shape[-1:] != (3,) or k.ndim > 2:
             raise ValueError(
-                f"{caller}: pulleys.axis must be vertical unit vectors (+up or -up), got {k}"
+                f"{caller}: pulleys.axis must have shape (3,) or (m, 3), got {k.shape}"
             )
+        k = k.reshape(-1, 3)
+        if not np.all(np.isfinite(k)) or not np.allclose(np.linalg.norm(k, axis=1), 1.0, atol=1e-9):
+            raise ValueError(f"{caller}: pulleys.axis must be unit vectors, got {k}")
 
 
 def _frame(A, k, B):
-    """Unit vector ``e`` from the swivel axis towards B, perpendicular to the axis."""
+    """Unit vector ``u`` from the swivel axis towards B, perpendicular to the axis."""
     d = B - A
     dh = d - jnp.sum(d * k, axis=-1, keepdims=True) * k
     n2 = jnp.sum(dh * dh, axis=-1, keepdims=True)
@@ -108,8 +140,9 @@ def _frame(A, k, B):
 
 
 def straight_tangent(A, k, r, B):
-    """Straight-cable pulley kinematics: ``(phi, beta, free span)`` with C at angle ``phi``
-    (``C = M + r (cos phi e + sin phi k)``, ``phi = pi + beta``)."""
+    """Straight-cable pulley kinematics (Pott's closed form, any axis ``k``): ``(phi, beta,
+    free span)`` with the wheel in the plane through the axis and B and C at angle ``phi``
+    (``C = M + r (cos phi u + sin phi k)``, ``phi = pi + beta``)."""
     e = _frame(A, k, B)
     M = A + r[:, None] * e
     b_r = jnp.sum((B - M) * e, axis=-1)
@@ -119,46 +152,62 @@ def straight_tangent(A, k, r, B):
     return jnp.pi + beta, beta, jnp.sqrt(d * d - r * r)
 
 
-def _geometry(A, k, r, B, phi):
-    e = _frame(A, k, B)
+def _geometry(A, k, r, B, gamma, phi):
+    """Wheel at swivel angle ``gamma``: exit point C, centre M, plane normal n, and the
+    wheel's unit tangent t at C along the wrap."""
+    u = _frame(A, k, B)
+    v = jnp.cross(k, u)
+    cg, sg = jnp.cos(gamma)[:, None], jnp.sin(gamma)[:, None]
+    e = cg * u + sg * v
+    n = cg * v - sg * u  # k x e
+    cp, sp = jnp.cos(phi)[:, None], jnp.sin(phi)[:, None]
     M = A + r[:, None] * e
-    C = M + r[:, None] * (jnp.cos(phi)[:, None] * e + jnp.sin(phi)[:, None] * k)
-    return C, M
+    C = M + r[:, None] * (cp * e + sp * k)
+    return C, M, n, cp * k - sp * e
 
 
-def _residual(y, theta, up):
+def _evaluate(y, theta, up):
+    """Residuals (in-plane, tangency, length) at ``y = (gamma, phi, L_free)``, and the
+    cable's end force at C and the wheel tangent there."""
     A, k, r, B, L, cable = theta
-    phi, L_free = y[:, 0], y[:, 1]
-    C, M = _geometry(A, k, r, B, phi)
+    gamma, phi, L_free = y[:, 0], y[:, 1], y[:, 2]
+    C, M, n, t = _geometry(A, k, r, B, gamma, phi)
     _, f_C, _ = cable_forces_3d(C, B, L_free, cable, up=up)
     T = jnp.sqrt(jnp.sum(f_C * f_C, axis=-1))
+    in_plane = jnp.sum(f_C * n, axis=-1) / T
     tangency = jnp.sum(f_C * (C - M), axis=-1) / (r * T)
     EA = cable.EA
     beta = phi - jnp.pi
     length = (L_free + r * beta * EA / (EA + T) - L) / L
-    return jnp.stack([tangency, length], axis=-1)
+    return jnp.stack([in_plane, tangency, length], axis=-1), f_C, t
+
+
+def _residual(y, theta, up):
+    return _evaluate(y, theta, up)[0]
 
 
 def _columns(y, theta, up):
-    """Residual and its per-cable 2x2 Jacobian (cable i depends on its own unknowns only)."""
+    """Residual and its per-cable 3x3 Jacobian (cable i depends on its own unknowns only)."""
 
     def res(v):
         return _residual(v, theta, up)
 
-    e0 = jnp.zeros_like(y).at[:, 0].set(1.0)
-    e1 = jnp.zeros_like(y).at[:, 1].set(1.0)
-    R, c0 = jax.jvp(res, (y,), (e0,))
-    _, c1 = jax.jvp(res, (y,), (e1,))
-    return R, jnp.stack([c0, c1], axis=-1)  # J[i, eq, unknown]
+    cols = []
+    for j in range(3):
+        R, c = jax.jvp(res, (y,), (jnp.zeros_like(y).at[:, j].set(1.0),))
+        cols.append(c)
+    return R, jnp.stack(cols, axis=-1)  # J[i, eq, unknown]
 
 
-def _solve2(J, R):
-    det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
-    ok = jnp.abs(det) > 0
+def _solve3(J, R):
+    """Per-cable ``J^-1 R`` by Cramer's rule on the rows; 0 where ``J`` is singular."""
+    j0, j1, j2 = J[:, 0], J[:, 1], J[:, 2]
+    c12, c20, c01 = jnp.cross(j1, j2), jnp.cross(j2, j0), jnp.cross(j0, j1)
+    det = jnp.sum(j0 * c12, axis=-1)
+    ok = jnp.isfinite(det) & (det != 0)
     det = jnp.where(ok, det, 1.0)
-    d0 = (J[:, 1, 1] * R[:, 0] - J[:, 0, 1] * R[:, 1]) / det
-    d1 = (-J[:, 1, 0] * R[:, 0] + J[:, 0, 0] * R[:, 1]) / det
-    return jnp.where(ok[:, None], jnp.stack([d0, d1], axis=-1), 0.0)
+    x = (R[:, 0:1] * c12 + R[:, 1:2] * c20 + R[:, 2:3] * c01) / det[:, None]
+    return jnp.where(ok[:, None], x, 0.0)
 
 
 def _newton(theta, y0, up, tol):
@@ -169,23 +218,24 @@ def _newton(theta, y0, up, tol):
     def body(s):
         y, R, it = s
         R, J = _columns(y, theta, up)
-        step = _solve2(J, R)
-        # Keep C on the wheel's useful half turn and the free length positive.
-        step = step.at[:, 0].set(jnp.clip(step[:, 0], -0.5, 0.5))
-        step = step.at[:, 1].set(jnp.clip(step[:, 1], -0.5 * y[:, 1], 0.5 * y[:, 1]))
+        step = _solve3(J, R)
+        # Keep the wheel and C near the guess's half turn and the free length positive.
+        step = step.at[:, :2].set(jnp.clip(step[:, :2], -0.5, 0.5))
+        step = step.at[:, 2].set(jnp.clip(step[:, 2], -0.5 * y[:, 2], 0.5 * y[:, 2]))
         return y - step, R, it + 1
 
     R0 = jnp.full_like(y0, jnp.inf)
     y, _, _ = jax.lax.while_loop(cond, body, (y0, R0, jnp.zeros((), jnp.int32)))
-    R = _residual(y, theta, up)
-    return y, jnp.max(jnp.abs(R), axis=-1) <= 10 * tol
+    R, f_C, t = _evaluate(y, theta, up)
+    forwards = jnp.sum(f_C * t, axis=-1) > 0
+    return y, (jnp.max(jnp.abs(R), axis=-1) <= 10 * tol) & forwards
 
 
 def _flat_residual(y_flat, theta, tol):
-    """``_residual`` on the flattened unknowns ``(phi_0, L_free_0, phi_1, ...)``; the last
-    entry of ``theta``, the start, only picks the branch."""
+    """``_residual`` on the flattened unknowns ``(gamma_0, phi_0, L_free_0, gamma_1, ...)``;
+    the last entry of ``theta``, the start, only picks the branch."""
     *cables, up, _ = theta
-    return _residual(y_flat.reshape(-1, 2), tuple(cables), up).reshape(-1)
+    return _residual(y_flat.reshape(-1, 3), tuple(cables), up).reshape(-1)
 
 
 # The shared implicit rule: dy = -(dR/dy)^{-1} (dR/dtheta . dtheta), dR/dy block diagonal.
@@ -198,7 +248,7 @@ def _root(theta, tol):
 
 def _solve(theta, y0, up, tol):
     y, ok = _root((*theta, up, y0), tol)
-    return y.reshape(-1, 2), ok
+    return y.reshape(-1, 3), ok
 
 
 def pulley_geometry(
@@ -211,16 +261,23 @@ def pulley_geometry(
 ) -> PulleyGeometry:
     """Exit points, wrap angles and platform forces of sagging cables over swivelling pulleys.
 
+    Solves the three equations per cable of the module docstring (wheel plane, tangency,
+    commanded length) for the swivel angle, the exit point and the free length.
+
     Arguments:
         A: (m, 3) points where the cables meet their wheels on the swivel axes, m.
         B: (m, 3) platform attachment points in the world, m.
         L: (m,) unstrained cable lengths measured from A, m.
         cable: ``jaxcable.Cable`` (fields (m,) or scalars).
-        pulleys: ``Pulleys``.
+        pulleys: ``Pulleys`` (swivel axes of any direction).
         up: the direction against gravity.
 
     Returns:
         ``PulleyGeometry``. Differentiable in every input (implicit function theorem).
+
+    Raises:
+        ValueError: (eager calls) for a radius that is not > 0 or an axis that is not a unit
+            vector.
 
     Examples:
         A 0.1 m pulley 20 m up and a slack 8 mm steel cable: it wraps the wheel by less than
@@ -237,26 +294,42 @@ def pulley_geometry(
         >>> g = cdpr.pulley_geometry(A, B, jnp.array([23.45]), steel, pul)
         >>> print(f"wrap {float(g.wrap[0]):.4f} rad, chord angle {float(jnp.arctan2(20, 12)):.4f}")
         wrap 0.8754 rad, chord angle 1.0304
+
+        With the axis tilted sideways the sagging span leaves the plane through the axis and
+        B, and the wheel swivels after it:
+
+        >>> tilted = cdpr.Pulleys(radius=jnp.array([0.1]), axis=jnp.array([[0.0, 0.6, 0.8]]))
+        >>> g = cdpr.pulley_geometry(A, B, jnp.array([23.45]), steel, tilted)
+        >>> print(f"swivel {float(g.swivel[0]):.4f} rad, converged {bool(g.converged[0])}")
+        swivel 0.1162 rad, converged True
     """
     up = jnp.asarray(up, jnp.result_type(A, B, float))
     up = up / jnp.linalg.norm(up)
-    check_pulleys("pulley_geometry", pulleys, up)
+    check_pulleys("pulley_geometry", pulleys)
     A, B = jnp.asarray(A, up.dtype), jnp.asarray(B, up.dtype)
     m = A.shape[0]
     L = jnp.broadcast_to(jnp.asarray(L, up.dtype), (m,))
     r = jnp.broadcast_to(jnp.asarray(pulleys.radius, up.dtype), (m,))
     k = jnp.broadcast_to(jnp.asarray(pulleys.axis, up.dtype), (m, 3))
+    k = k / jnp.linalg.norm(k, axis=-1, keepdims=True)  # unit under jit too
     cable = Cable(
         **{f: jnp.broadcast_to(jnp.asarray(getattr(cable, f), up.dtype), (m,)) for f in FIELDS}
     )
     phi0, beta0, _ = straight_tangent(A, k, r, B)
-    y0 = jax.lax.stop_gradient(jnp.stack([phi0, L - r * beta0], axis=-1))
+    y0 = jnp.stack([jnp.zeros_like(phi0), phi0, L - r * beta0], axis=-1)
+    y0 = jax.lax.stop_gradient(y0)
     tol = float(np.finfo(up.dtype).eps) * 64
     theta = (A, k, r, B, L, cable)
     y, ok = _solve(theta, y0, up, tol)
-    phi, L_free = y[:, 0], y[:, 1]
-    C, _ = _geometry(A, k, r, B, phi)
+    gamma, phi, L_free = y[:, 0], y[:, 1], y[:, 2]
+    C, M, _, _ = _geometry(A, k, r, B, gamma, phi)
     f_on_B, _, _ = cable_forces_3d(C, B, L_free, cable, up=up)
     return PulleyGeometry(
-        exit_points=C, wrap=phi - jnp.pi, free_lengths=L_free, f_on_B=f_on_B, converged=ok
+        exit_points=C,
+        wrap=phi - jnp.pi,
+        free_lengths=L_free,
+        f_on_B=f_on_B,
+        converged=ok,
+        swivel=gamma,
+        centres=M,
     )
