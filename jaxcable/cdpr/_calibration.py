@@ -29,10 +29,11 @@ from ._robot import (
 
 PARAMS = ("anchors", "length_offsets", "EA", "mu")
 #: Parameter groups fitted only when asked for (and the robot has what they describe).
-OPTIONAL_PARAMS = ("pulley_radius",)
+OPTIONAL_PARAMS = ("pulley_radius", "pulley_axis")
 _ALL_PARAMS = PARAMS + OPTIONAL_PARAMS
 METHODS = ("gauss_newton", "lbfgs")
 _LOG_SCALE = 0.1  # EA and mu parameters: one unit is a factor exp(0.1), about 10 %
+_AXIS_SCALE = 0.01  # pulley axis tilts: one unit is 0.01 rad (about 0.6 degree)
 _MAX_STEP = 3.0  # Levenberg-Marquardt trust cap: 3 units (3 cm, or a factor 1.35) per step
 
 
@@ -48,7 +49,8 @@ class CalibrationHistory:
         initial_loss: loss of the initial guess.
         parameter_std: standard deviations of the fitted parameters, by name, shaped
             like them: anchors (m, 3) and length offsets (m,) in m, EA and mu (m,) as
-            relative (log) factors. The Laplace approximation at the fit,
+            relative (log) factors, pulley radii (m,) in m and axis tilts (m, 2) in rad.
+            The Laplace approximation at the fit,
             ``s^2 (J^T J)^-1`` over all residual rows (prior rows included) with
             ``s^2 = sum(r^2) / (rows - parameters)``: what the data and the prior
             determine; a large value marks a combination the poses barely see.
@@ -249,6 +251,23 @@ def pose_linearisation(
     return jax.vmap(one)(poses, jnp.asarray(lengths, poses.dtype))
 
 
+def _tilted_axes(axis: ArrayLike, tilt: ArrayLike) -> jax.Array:
+    """Unit axes ``(k + a t1 + b t2) / |k + a t1 + b t2|``: the (m, 3) or (3,) unit vectors
+    ``axis`` tilted by the (m, 2) ``tilt = (a, b)`` (the tangents of the tilt angles, rad for
+    small tilts) along two unit vectors ``t1, t2`` perpendicular to ``k`` (``t1`` in the plane
+    of ``k`` and the world z axis, or of the x axis for a near-vertical ``k``). Smooth in both
+    arguments, the identity at ``tilt = 0``."""
+    tilt = jnp.asarray(tilt)
+    k = jnp.broadcast_to(jnp.asarray(axis, tilt.dtype), tilt.shape[:-1] + (3,))
+    z, x = jnp.eye(3, dtype=k.dtype)[2:3], jnp.eye(3, dtype=k.dtype)[0:1]
+    ref = jnp.where(jnp.abs(k[:, 2:3]) < 0.9, z, x)
+    t1 = ref - jnp.sum(ref * k, axis=-1, keepdims=True) * k
+    t1 = t1 / jnp.linalg.norm(t1, axis=-1, keepdims=True)
+    t2 = jnp.cross(k, t1)
+    tilted = k + tilt[:, 0:1] * t1 + tilt[:, 1:2] * t2
+    return tilted / jnp.linalg.norm(tilted, axis=-1, keepdims=True)
+
+
 def _unpack(theta, guess: CableRobot, anchor_scale, offset_scale) -> CableRobot:
     """Robot from the scaled parameters: anchors and offsets as displacements in units of
     ``anchor_scale`` / ``offset_scale`` (m), EA and mu as log factors on the guess in
@@ -268,6 +287,10 @@ def _unpack(theta, guess: CableRobot, anchor_scale, offset_scale) -> CableRobot:
     if "pulley_radius" in theta:  # in units of offset_scale, like the winch offsets
         radius = pulleys.radius + offset_scale * theta["pulley_radius"]
         pulleys = dataclasses.replace(pulleys, radius=radius)
+    if "pulley_axis" in theta:
+        pulleys = dataclasses.replace(
+            pulleys, axis=_tilted_axes(pulleys.axis, _AXIS_SCALE * theta["pulley_axis"])
+        )
     return dataclasses.replace(
         guess, anchors=anchors, length_offsets=offsets, cable=cable, pulleys=pulleys
     )
@@ -312,13 +335,14 @@ def _run(
     m = jnp.shape(guess.anchors)[0]
     dtype = jnp.asarray(poses).dtype
     shapes = {"anchors": (m, 3), "length_offsets": (m,), "EA": (m,), "mu": (m,)}
-    shapes["pulley_radius"] = (m,)
+    shapes |= {"pulley_radius": (m,), "pulley_axis": (m, 2)}
     theta0 = {k: jnp.zeros(shapes[k], dtype) for k in params}
 
     n_poses = jnp.shape(poses)[0]
     # Prior rows: the parameter's change from the guess over its standard deviation.
     unit = {"anchors": anchor_scale, "length_offsets": offset_scale}
     unit |= {"EA": _LOG_SCALE, "mu": _LOG_SCALE, "pulley_radius": offset_scale}
+    unit["pulley_axis"] = _AXIS_SCALE
     prior_scale = {k: unit[k] / sigma for k, sigma in prior if k in params}
 
     def linearisation(theta):
@@ -437,7 +461,7 @@ def _parameter_std(residuals, theta, anchor_scale, offset_scale):
     s2 = (r @ r) / max(r.size - flat.size, 1)
     std = unravel(jnp.sqrt(s2 * jnp.diag(jnp.linalg.inv(A))))
     unit = {"anchors": anchor_scale, "length_offsets": offset_scale}
-    unit["pulley_radius"] = offset_scale
+    unit |= {"pulley_radius": offset_scale, "pulley_axis": _AXIS_SCALE}
     return {k: unit.get(k, _LOG_SCALE) * v for k, v in std.items()}
 
 
@@ -553,8 +577,11 @@ def calibrate(
         measured_poses: (n, 6) measured equilibrium poses (camera), m and rad.
         commanded_lengths: (n, m) encoder lengths at those poses, m.
         params: which of ``"anchors"``, ``"length_offsets"``, ``"EA"``, ``"mu"`` to fit
-            (default all four), and ``"pulley_radius"`` (only if asked for, for a robot with
-            ``pulleys``; in units of ``offset_scale``).
+            (default all four), and, only if asked for and for a robot with ``pulleys``,
+            ``"pulley_radius"`` (in units of ``offset_scale``) and ``"pulley_axis"`` (two
+            small tilts ``(a, b)`` of each swivel axis ``k``, (m, 2), in units of 0.01 rad:
+            the fitted axis is ``k + a t1 + b t2`` normalised, ``t1, t2`` unit vectors
+            perpendicular to ``k``).
         measured_tensions: optional (n, m) measured tensions at the platform end, N.
         tension_weight: weight of the tension residuals relative to the wrench ones.
         cable_model: ``"irvine"`` or ``"straight"``.
@@ -574,6 +601,7 @@ def calibrate(
         method: ``"gauss_newton"`` or ``"lbfgs"``.
         prior: standard deviations of the guess's errors, by parameter name: anchors and
             length offsets in m (per coordinate), EA and mu as relative (log) factors,
+            pulley radii in m, pulley axis tilts in rad,
             e.g. ``{"anchors": 0.03, "length_offsets": 0.03, "EA": 0.3, "mu": 0.3}``.
             Adds the rows ``(param - guess) / sigma``: a maximum a-posteriori estimate
             when the data residuals are in units of their noise (``weighting="pose"``
@@ -616,8 +644,9 @@ def calibrate(
     unknown = [p for p in params if p not in _ALL_PARAMS]
     if unknown:
         raise ValueError(f"params must be among {_ALL_PARAMS}, got {unknown}")
-    if "pulley_radius" in params and robot_guess.pulleys is None:
-        raise ValueError("calibrate: params has 'pulley_radius' but robot_guess.pulleys is None")
+    for name in ("pulley_radius", "pulley_axis"):
+        if name in params and robot_guess.pulleys is None:
+            raise ValueError(f"calibrate: params has {name!r} but robot_guess.pulleys is None")
     if cable_model == "straight":
         params = tuple(p for p in params if p != "mu")
     params = tuple(p for p in _ALL_PARAMS if p in params)  # canonical order, hashable

@@ -153,8 +153,9 @@ def straight_tangent(A, k, r, B):
 
 
 def _geometry(A, k, r, B, gamma, phi):
-    """Wheel at swivel angle ``gamma``: exit point C, centre M, plane normal n, and the
-    wheel's unit tangent t at C along the wrap."""
+    """Wheel at swivel angle ``gamma``: exit point C, centre M, plane normal n, the unit
+    radius ``(C - M) / r`` (not by subtraction: exact for any r) and the wheel's unit
+    tangent t at C along the wrap."""
     u = _frame(A, k, B)
     v = jnp.cross(k, u)
     cg, sg = jnp.cos(gamma)[:, None], jnp.sin(gamma)[:, None]
@@ -162,8 +163,9 @@ def _geometry(A, k, r, B, gamma, phi):
     n = cg * v - sg * u  # k x e
     cp, sp = jnp.cos(phi)[:, None], jnp.sin(phi)[:, None]
     M = A + r[:, None] * e
-    C = M + r[:, None] * (cp * e + sp * k)
-    return C, M, n, cp * k - sp * e
+    radial = cp * e + sp * k
+    C = M + r[:, None] * radial
+    return C, M, n, radial, cp * k - sp * e
 
 
 def _evaluate(y, theta, up):
@@ -171,11 +173,11 @@ def _evaluate(y, theta, up):
     cable's end force at C and the wheel tangent there."""
     A, k, r, B, L, cable = theta
     gamma, phi, L_free = y[:, 0], y[:, 1], y[:, 2]
-    C, M, n, t = _geometry(A, k, r, B, gamma, phi)
+    C, _, n, radial, t = _geometry(A, k, r, B, gamma, phi)
     _, f_C, _ = cable_forces_3d(C, B, L_free, cable, up=up)
     T = jnp.sqrt(jnp.sum(f_C * f_C, axis=-1))
     in_plane = jnp.sum(f_C * n, axis=-1) / T
-    tangency = jnp.sum(f_C * (C - M), axis=-1) / (r * T)
+    tangency = jnp.sum(f_C * radial, axis=-1) / T
     EA = cable.EA
     beta = phi - jnp.pi
     length = (L_free + r * beta * EA / (EA + T) - L) / L
@@ -322,7 +324,7 @@ def pulley_geometry(
     theta = (A, k, r, B, L, cable)
     y, ok = _solve(theta, y0, up, tol)
     gamma, phi, L_free = y[:, 0], y[:, 1], y[:, 2]
-    C, M, _, _ = _geometry(A, k, r, B, gamma, phi)
+    C, M, _, _, _ = _geometry(A, k, r, B, gamma, phi)
     f_on_B, _, _ = cable_forces_3d(C, B, L_free, cable, up=up)
     return PulleyGeometry(
         exit_points=C,
