@@ -42,10 +42,10 @@ class CableRobot:
             is ``lengths[i] + length_offsets[i]`` for commanded (encoder) ``lengths``.
         g: gravitational acceleration acting on the platform, m/s^2 (use the same value
             as ``cable.g``).
-        pulleys: optional ``Pulleys`` (swivelling pulleys of radius r at the exit points;
-            ``anchors`` are then the points where the cables meet the wheels and the lengths
-            include the wrapped arcs); ``None`` (default) for fixed exit points. Irvine cable
-            model only.
+        pulleys: optional ``Pulleys`` (swivelling pulleys of radius r at the exit points,
+            swivel axes of any direction; ``anchors`` are then the points where the cables
+            meet the wheels on the axes and the lengths include the wrapped arcs); ``None``
+            (default) for fixed exit points. Irvine cable model only.
 
     Examples:
         The small lab robot of ``jaxcable.cdpr.examples``, or one of your own:
