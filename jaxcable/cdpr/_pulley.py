@@ -15,10 +15,12 @@ wraps the wheel from A by the angle beta and leaves it at
 
 tangentially. The free span from C to B is the Irvine cable (15.1), solved in the vertical
 plane through C and B (``jaxcable.cable_forces_3d``, section 8 of docs/theory.md), and its
-end force ``f_C`` on C lies along its end tangent. Leaving tangentially means that tangent
-is in the wheel plane and perpendicular to the radius ``C - M``. The commanded length runs
-from A: the wrapped arc (``r beta`` stretched by the tension at C, the pulley being
-frictionless) plus the free span. For each cable the three unknowns
+end force on C, ``f_C = Fx e_h + (Fz - w L_free) up`` with ``(Fx, Fz)`` of (15.4) and
+``e_h`` the horizontal unit vector from C towards B, lies along its end tangent. Leaving
+tangentially means that tangent is in the wheel plane and perpendicular to the radius
+``C - M``. The commanded length runs from A: the wrapped arc (``r beta`` stretched by the
+tension at C, the pulley being frictionless and the weight of the wrapped cable carried by
+the wheel) plus the free span. For each cable the three unknowns
 ``(gamma, phi, L_free)`` (swivel angle, position of C on the wheel, unstrained free length)
 solve
 
