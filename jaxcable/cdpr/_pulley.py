@@ -128,8 +128,9 @@ def check_pulleys(caller: str, pulleys: Pulleys, up=None) -> None:
                 f"{caller}: pulleys.axis must have shape (3,) or (m, 3), got {k.shape}"
             )
         k = k.reshape(-1, 3)
-        if not np.all(np.isfinite(k)) or not np.allclose(np.linalg.norm(k, axis=1), 1.0, atol=1e-9):
-            raise ValueError(f"{caller}: pulleys.axis must be unit vectors, got {k}")
+        norm = np.linalg.norm(k, axis=1)
+        if not np.all(np.isfinite(k)) or not np.allclose(norm, 1.0, rtol=0, atol=1e-6):
+            raise ValueError(f"{caller}: pulleys.axis must be unit vectors (norm 1), got {k}")
 
 
 def _frame(A, k, B):
