@@ -10,13 +10,25 @@ back, so library users opt in with one line::
     import jaxcable
     jaxcable.enable_compilation_cache()  # ~/.cache/jaxcable/jax, or $XDG_CACHE_HOME/...
 
+While that cache is on, jaxcable also keeps the programs it compiles for eager calls and
+for the command line's chunks in the same directory (``programs/``), as portable StableHLO
+(``jax.export``) keyed by the JAX and jaxlib versions, jaxcable's own source, the backend,
+the argument shapes and dtypes, the options and the compiler options. A later process
+loads such a program instead of tracing and lowering the Python code again; XLA compiles
+it (or loads it from JAX's cache) as any other program. A program that cannot be read or
+loaded is traced again, as without the store.
+
 Importing this module imports nothing of JAX.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+import pickle
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 #: Environment variable naming the cache directory of ``default_cache_dir``.
 CACHE_ENV = "JAXCABLE_CACHE_DIR"
@@ -49,7 +61,9 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path:
     True, and nothing else (JAX's own thresholds for what is worth caching stay as they
     are). The directory is created if needed. Nothing of this happens at
     ``import jaxcable``; call it once, before the first solve. To undo it, call
-    ``jax.config.update("jax_enable_compilation_cache", False)``.
+    ``jax.config.update("jax_enable_compilation_cache", False)``. jaxcable's store of
+    exported programs (``programs/`` in ``path``, see the module docstring) is used while
+    JAX's cache is on and still in ``path``.
 
     Examples:
         >>> import tempfile
@@ -64,11 +78,188 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path:
     """
     import jax
 
+    global _ENABLED_DIR
     directory = Path(default_cache_dir() if path is None else path).expanduser()
     directory.mkdir(parents=True, exist_ok=True)
     jax.config.update("jax_compilation_cache_dir", str(directory))
     jax.config.update("jax_enable_compilation_cache", True)
+    _ENABLED_DIR = str(directory)
     return directory
+
+
+def store_programs_in(directory: str) -> None:
+    """Keep jaxcable's exported programs beside JAX's cache in ``directory`` (the one JAX
+    is configured with already; the command line's case), while that cache is on."""
+    global _ENABLED_DIR
+    _ENABLED_DIR = str(directory)
+
+
+#: The directory ``enable_compilation_cache`` last set (None: never called).
+_ENABLED_DIR: str | None = None
+#: Version of the stored programs' format (part of every key).
+_FORMAT = 1
+#: Programs loaded or exported in this process, by key (bounded, oldest dropped first).
+_LOADED: dict[str, Any] = {}
+_MAX_LOADED = 64
+
+
+def program_dir() -> Path | None:
+    """The folder of stored programs, while the cache that ``enable_compilation_cache``
+    turned on is still JAX's cache and still enabled; else None (no store)."""
+    if _ENABLED_DIR is None:
+        return None
+    import jax
+
+    config = jax.config
+    if not config.jax_enable_compilation_cache or config.jax_compilation_cache_dir != _ENABLED_DIR:
+        return None
+    return Path(_ENABLED_DIR) / "programs"
+
+
+def _source_fingerprint() -> str:
+    """A hash of jaxcable's own Python source (a changed module changes every key)."""
+    global _FINGERPRINT
+    if _FINGERPRINT is None:
+        root = Path(__file__).resolve().parent
+        digest = hashlib.sha256()
+        for file in sorted(root.rglob("*.py")):
+            digest.update(str(file.relative_to(root)).encode())
+            digest.update(file.read_bytes())
+        _FINGERPRINT = digest.hexdigest()
+    return _FINGERPRINT
+
+
+_FINGERPRINT: str | None = None
+
+
+def _key(name: str, static: str, args: Sequence[Any], compiler_options: tuple) -> str:
+    import jax
+    import jaxlib
+
+    leaves, tree = jax.tree.flatten(args)
+    config = jax.config
+    client = jax.local_devices()[0].client  # not jax.extend, whose import is slow
+    parts = (
+        _FORMAT,
+        jax.__version__,
+        jaxlib.__version__,
+        _source_fingerprint(),
+        client.platform,
+        client.platform_version,
+        config.jax_enable_x64,
+        config.jax_default_matmul_precision,
+        config.jax_numpy_dtype_promotion,
+        config.jax_numpy_rank_promotion,
+        config.jax_enable_checks,
+        name,
+        static,
+        str(tree),
+        tuple(str(jax.typeof(leaf)) for leaf in leaves),
+        compiler_options,
+    )
+    return hashlib.sha256(repr(parts).encode()).hexdigest()[:40]
+
+
+def stored_program(
+    name: str,
+    make: Callable[[], Callable],
+    args: Sequence[Any],
+    *,
+    static: str = "",
+    compiler_options: tuple = (),
+):
+    """The compiled program of ``make()`` (a ``jax.jit`` function) for ``args`` (arrays or
+    ``jax.ShapeDtypeStruct``), through the store of exported programs, or None where the
+    store is off (``program_dir``) or failed (the caller then traces as usual).
+
+    ``name`` and ``static`` (a stable text of everything else the program depends on,
+    e.g. its options) are part of the key. A stored program is loaded without calling
+    ``make``; else ``make()`` is exported (traced and lowered once) and stored. Either
+    way the program compiled is that export, called under ``jax.jit`` with
+    ``compiler_options``: the same program run to run, compiled by XLA (or loaded from
+    JAX's cache) like any other, and raising here, synchronously, if it cannot be."""
+    folder = program_dir()
+    if folder is None:
+        return None
+    try:
+        key = _key(name, static, args, compiler_options)
+    except Exception:  # e.g. a JAX without one of the names read: no store
+        return None
+    program = _LOADED.get(key)
+    if program is not None:
+        return program
+    import jax
+
+    path = folder / f"{name}-{key}.jaxexport"
+    exported = _read(path)
+    if exported is None:
+        try:
+            exported = jax.export.export(make(), platforms=(jax.default_backend(),))(*args)
+        except Exception:
+            return None
+        _write(path, exported)
+    try:
+        callee = _without_lapack(exported)
+        program = jax.jit(callee.call, compiler_options=dict(compiler_options) or None)
+        program = program.lower(*args).compile()
+    except Exception:
+        return None
+    if len(_LOADED) >= _MAX_LOADED:
+        _LOADED.pop(next(iter(_LOADED)))
+    _LOADED[key] = program
+    return program
+
+
+def _without_lapack(exported):
+    """``exported`` made callable without JAX's LAPACK set-up, where its program calls
+    no LAPACK function (jaxcable's programs do not): calling an export prepares LAPACK
+    on CPU, which imports SciPy's linear algebra, a good part of a stored program's start.
+    Its platform is then named a neutral one, with the platform check waived for it."""
+    import dataclasses
+
+    import jax
+
+    if exported.platforms != ("cpu",) or b"lapack" in exported.mlir_module_serialized:
+        return exported
+    waived = jax.export.DisabledSafetyCheck.platform()
+    return dataclasses.replace(
+        exported,
+        platforms=("any",),
+        disabled_safety_checks=(*exported.disabled_safety_checks, waived),
+    )
+
+
+def _read(path: Path):
+    """The ``jax.export.Exported`` stored at ``path``, or None (absent or unreadable)."""
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    try:
+        import jax
+
+        exported = pickle.loads(data)
+        return exported if isinstance(exported, jax.export.Exported) else None
+    except Exception:  # a file of another version, or cut short: export again
+        return None
+
+
+def _write(path: Path, exported) -> None:
+    """Store ``exported`` at ``path`` atomically (a failure to write only costs speed)."""
+    import dataclasses
+
+    try:
+        # Its derivative rule is a closure (not picklable); stored programs are only called.
+        data = pickle.dumps(dataclasses.replace(exported, _get_vjp=None))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            temporary.write_bytes(data)
+            os.replace(temporary, path)
+        finally:
+            temporary.unlink(missing_ok=True)
+    except Exception:
+        return
 
 
 __all__ = ["CACHE_ENV", "default_cache_dir", "enable_compilation_cache"]

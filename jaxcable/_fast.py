@@ -177,38 +177,80 @@ def _identity(*values):
 LEAN_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
-@functools.cache
 def _lean_options(backend: str) -> tuple:
-    """``LEAN_COMPILER_OPTIONS`` as items where ``backend`` is CPU and this XLA knows them,
-    else empty (checked once per backend with a trivial program)."""
-    if backend != "cpu":
-        return ()
-    try:
-        jax.jit(jnp.negative, compiler_options=LEAN_COMPILER_OPTIONS).lower(1.0).compile()
-    except Exception:  # an XLA without the option: the default emitters
+    """``LEAN_COMPILER_OPTIONS`` as items where ``backend`` is CPU and this XLA knows them
+    (``lean_jit`` finds out at its first compilation), else empty."""
+    if backend != "cpu" or _LEAN_REFUSED:
         return ()
     return tuple(sorted(LEAN_COMPILER_OPTIONS.items()))
+
+
+#: Set when XLA refused ``LEAN_COMPILER_OPTIONS`` (an XLA without them): default emitters.
+_LEAN_REFUSED = False
+
+
+def _refused(err: Exception) -> bool:
+    """Whether ``err`` is XLA refusing an unknown compiler option (raised at compilation,
+    before anything runs)."""
+    return "compile option" in str(err)
 
 
 def lean_jit(fn, **jit_kwargs):
     """``jax.jit(fn, **jit_kwargs)``, whose programs are built with
     ``LEAN_COMPILER_OPTIONS`` on the CPU backend (where XLA knows them): for small eager
     calls, whose time is mostly compilation. Under an outer ``jit`` (a tracer) it is
-    ``fn`` inlined into that program, as any ``jax.jit``."""
+    ``fn`` inlined into that program, as any ``jax.jit``.
+
+    While jaxcable's compilation cache is on (``jaxcable._cache.program_dir``), its
+    programs go through the store of exported programs (``_cache.stored_program``), so a
+    later process does not trace them again."""
     default = jax.jit(fn, **jit_kwargs)
     lean = {}
+    static = tuple(jit_kwargs.get("static_argnums", ()))
+    name = getattr(fn, "__name__", "program").strip("_") or "program"
 
     @functools.wraps(fn)
     def call(*args, **kwargs):
+        global _LEAN_REFUSED
         options = _lean_options(jax.default_backend())
         # Under an outer trace, compiler options are refused (they belong to the outer jit).
-        if not options or not _all_concrete((args, kwargs)):
+        if not options or kwargs or not _all_concrete(args):
             return default(*args, **kwargs)
-        if options not in lean:
-            lean[options] = jax.jit(fn, **jit_kwargs, compiler_options=dict(options))
-        return lean[options](*args, **kwargs)
+        try:
+            program = _stored(fn, name, args, static, options)
+            if program is not None:
+                return program(*(a for i, a in enumerate(args) if i not in static))
+            if options not in lean:
+                lean[options] = jax.jit(fn, **jit_kwargs, compiler_options=dict(options))
+            return lean[options](*args)
+        except Exception as err:
+            if not _refused(err):
+                raise
+            _LEAN_REFUSED = True
+            return default(*args)
 
     return call
+
+
+def _stored(fn, name, args, static, options):
+    """``fn`` for ``args`` from the store of exported programs, or None (store off)."""
+    from ._cache import program_dir, stored_program
+
+    if program_dir() is None:
+        return None
+    fixed = {i: args[i] for i in static}
+    dynamic = [a for i, a in enumerate(args) if i not in static]
+
+    def make():
+        def program(*values):
+            values = iter(values)
+            return fn(*(fixed[i] if i in fixed else next(values) for i in range(len(args))))
+
+        return jax.jit(program)
+
+    return stored_program(
+        name, make, dynamic, static=repr(tuple(fixed.items())), compiler_options=options
+    )
 
 
 def _all_concrete(args) -> bool:

@@ -885,14 +885,27 @@ def _float_results(results: dict[str, np.ndarray]) -> tuple[str, ...]:
     return (*FLOAT_RESULTS, "laid_length") if "laid_length" in results else FLOAT_RESULTS
 
 
+#: Chunks of fewer rows are formatted in Python unless pyarrow is imported already:
+#: importing it costs more than it saves on them (the bytes are the same either way).
+ARROW_MIN_ROWS = 20_000
+
+
+def _use_arrow(rows: int) -> bool:
+    """Whether to format ``rows`` result rows with pyarrow (installed, and worth it)."""
+    if rows < ARROW_MIN_ROWS and "pyarrow" not in sys.modules:
+        return False
+    try:
+        import pyarrow  # noqa: F401
+        import pyarrow.compute  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def _result_text(results: dict[str, np.ndarray]) -> list[list[str]]:
     """Result columns as text; floats in the shortest text that reads back to the same
     number of their dtype (``repr`` for float64)."""
-    try:
-        import pyarrow  # noqa: F401
-    except ImportError:
-        pass
-    else:
+    if _use_arrow(len(results["status"])):
         return [column.to_pylist() for column in _result_arrays(results)]
     floats = _float_results(results)
     text = {}
@@ -970,12 +983,12 @@ def _joined_lines(text: list[str], results: dict[str, np.ndarray], delimiter: st
     """Each line of ``text`` (fields joined by ``delimiter``, no quoting needed), the
     delimiter and its result cells, each line ended by ``\n``, as UTF-8 bytes (a
     buffer): whole columns joined by pyarrow when installed."""
-    try:
-        import pyarrow as pa
-        import pyarrow.compute as pc
-    except ImportError:
+    if not _use_arrow(len(text)):
         lines = map(delimiter.join, zip(text, *_result_text(results), strict=True))
         return ("\n".join(lines) + "\n").encode("utf-8", "surrogateescape")
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
     large = pa.large_string()
     columns = [pa.array(text, large), *_result_arrays(results)]
     rows = pc.binary_join_element_wise(*columns, pa.scalar(delimiter, large))

@@ -207,12 +207,23 @@ class Pipeline:
             specs = [
                 jax.ShapeDtypeStruct(next(rep) if s else (width,), self.dtype) for s in self.scalar
             ]
-            fn = self._build().lower(*specs).compile()
+            fn = self._stored(specs) or self._build().lower(*specs).compile()
             self.compile_seconds += time.perf_counter() - start
             if len(_EXECUTABLES) >= _MAX_EXECUTABLES:
                 _EXECUTABLES.pop(next(iter(_EXECUTABLES)))
             _EXECUTABLES[key] = fn
         return fn
+
+    def _stored(self, specs) -> Callable | None:
+        # solve's own kernels on one device, while the cache is on: from the store of
+        # exported programs (jaxcable._cache), untraced in later processes.
+        if self._program is not None or self.n_dev != 1:
+            return None
+        from ._cache import stored_program
+
+        mesh, options, scalar, fields = self._key
+        static = repr((mesh.axis_names, mesh.devices.shape, options, scalar, fields))
+        return stored_program("chunk", self._build, specs, static=static)
 
     def prepare(self, rows: int) -> None:
         """Compile (or load) the program for a chunk of ``rows`` rows now."""

@@ -52,6 +52,7 @@ import contextlib
 import dataclasses
 import errno
 import functools
+import gc
 import itertools
 import json
 import math
@@ -154,9 +155,10 @@ def _use_cache(enabled: bool) -> None:
     if not enabled:
         jax.config.update("jax_enable_compilation_cache", False)
         return
-    from ._cache import CACHE_ENV, enable_compilation_cache
+    from ._cache import CACHE_ENV, enable_compilation_cache, store_programs_in
 
     if jax.config.jax_compilation_cache_dir and not os.environ.get(CACHE_ENV):
+        store_programs_in(jax.config.jax_compilation_cache_dir)
         return
     try:
         enable_compilation_cache()
@@ -391,6 +393,22 @@ def _file_id(path: str, stream) -> tuple[int, int] | None:
     return (st.st_dev, st.st_ino) if stat.S_ISREG(st.st_mode) else None
 
 
+#: CSV files of fewer bytes skip the pyarrow reader (the same rows and messages either way).
+_FAST_CSV_BYTES = 1 << 20
+
+
+def _file_size(path: str) -> int:
+    """The size of regular file ``path`` in bytes; -1 for standard input, another kind of
+    file or an error (left to the reader to report)."""
+    if path == "-":
+        return -1
+    try:
+        info = os.stat(path)
+    except OSError:
+        return -1
+    return info.st_size if stat.S_ISREG(info.st_mode) else -1
+
+
 def _check_not_same_file(in_path: str, out_path: str) -> None:
     """Refuse an output that is the input file, also behind ``-`` (`< t.csv`, `>> t.csv`):
     the input would be read while it is replaced."""
@@ -468,7 +486,11 @@ def _solve_table(args: argparse.Namespace) -> int:
     flags = _material_flags(args)
     seabed = _seabed_flags(args)
     chunk_size = args.chunk_size
-    reader = open_reader(args.input, in_fmt, delimiter=args.delimiter, chunk_size=chunk_size)
+    # A small CSV file is read by the exact reader: importing pyarrow costs more there.
+    fast = not (0 <= _file_size(args.input) < _FAST_CSV_BYTES)
+    reader = open_reader(
+        args.input, in_fmt, delimiter=args.delimiter, chunk_size=chunk_size, fast=fast
+    )
     writer = progress = None
     try:
         # Per-row seabed columns replace their options (and, like them, imply a seabed).
@@ -495,6 +517,7 @@ def _solve_table(args: argparse.Namespace) -> int:
         first = next(chunks, None)
         if first is not None:
             pipeline.prepare(first.size)
+        _resume_gc()
         writer = open_writer(
             out_path,
             out_fmt,
@@ -878,6 +901,19 @@ def _version() -> str:
         return "0+unknown"
 
 
+class _VersionAction(argparse.Action):
+    """argparse's ``version`` action, the version looked up only when asked for (reading
+    the installed packages' metadata is slow)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kwargs):
+        kwargs.setdefault("help", "show program's version number and exit")
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser._print_message(f"{parser.prog} {_version()}\n", sys.stdout)
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="jaxcable",
@@ -885,7 +921,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=_MAIN_EPILOG,
         formatter_class=_Formatter,
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     paper = sub.add_parser(
         "paper",
@@ -1092,6 +1128,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     args = build_parser().parse_args(argv)
     previous = _catch_signals()
+    # Start-up (importing JAX, loading programs) allocates much and frees little: no
+    # cyclic garbage collection until the first chunk is ready (_resume_gc).
+    collecting = gc.isenabled()
+    gc.disable()
+    _GC_HELD[:] = [collecting]
     try:
         return args.func(args)
     except UsageError as e:
@@ -1116,8 +1157,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"jaxcable {args.command}: error:{name} {e.strerror or e}", file=sys.stderr)
         return 2
     finally:
+        _resume_gc()
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+
+
+#: Whether the cyclic garbage collector was on when ``main`` paused it (empty: not paused).
+_GC_HELD: list[bool] = []
+
+
+def _resume_gc() -> None:
+    """Turn the garbage collector back on if ``main`` turned it off (once)."""
+    if _GC_HELD and _GC_HELD.pop():
+        gc.enable()
 
 
 def _silence_stdout() -> None:
