@@ -22,6 +22,10 @@ included) and divides by an anchor timed in the same run on the same machine:
   resident memory for that file and for one a quarter of its size (flat memory: the
   two peaks are close).
 
+The timings run in rounds, each round running every one of them once in turn (anchors
+included), and each row is the median over the rounds, so that a change in the machine's
+load reaches a timing and its anchor alike.
+
 Writes ``out/benchmarks/latency.md`` and ``latency.json`` (git-ignored; ``--out FOLDER``
 elsewhere, ``--update-results`` the committed ``benchmarks/results/``).
 
@@ -36,6 +40,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -83,14 +88,27 @@ _MOORPY = (
 )
 
 
-def run(argv, env=None, ok=(0,)) -> tuple[float, str]:
-    """Run ``argv`` to its end: (wall seconds, stdout); an exit code not in ``ok`` raises."""
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def run(argv, env=None, ok=(0,)) -> tuple[float, str, float]:
+    """Run ``argv`` to its end: (wall seconds, stdout, CPU seconds of the process); an exit
+    code not in ``ok`` raises."""
+    cpu = _children_cpu()
     start = time.perf_counter()
     proc = subprocess.run(argv, env=env, capture_output=True, cwd=ROOT, stdin=subprocess.DEVNULL)
     wall = time.perf_counter() - start
+    cpu = _children_cpu() - cpu
     if proc.returncode not in ok:
         raise RuntimeError(f"{argv[:4]} failed ({proc.returncode}): {proc.stderr.decode()[-2000:]}")
-    return wall, proc.stdout.decode()
+    return wall, proc.stdout.decode(), cpu
+
+
+def _cpu_median(results) -> float | None:
+    cpu = [r[2] for r in results]
+    return None if None in cpu else float(np.median(cpu))
 
 
 def run_peak(argv, env=None) -> tuple[float, float, str]:
@@ -105,10 +123,6 @@ def run_peak(argv, env=None) -> tuple[float, float, str]:
     if proc.returncode not in (0, 1):
         raise RuntimeError(f"{argv[:4]} failed ({proc.returncode}): {err.decode()[-2000:]}")
     return wall, usage.ru_maxrss / 1024, err.decode()
-
-
-def median(fn, repeats: int) -> float:
-    return float(np.median([fn() for _ in range(repeats)]))
 
 
 def write_csv(path: str, n: int, seed: int = 0) -> None:
@@ -156,49 +170,63 @@ def main(argv=None) -> str:
 
     if args.only_big:
         skip |= {"numba", "moorpy", "small"}
-    numba = None
-    if "numba" not in skip and available("numba"):
-        numba = median(lambda: run([PY, "-c", _NUMBA.format(here=HERE)])[0], repeats)
     anchor = "numba: import + JIT + first call"
-
+    # Every timing below is one job; the jobs run in rounds (each round runs every job once,
+    # in turn), so that a change of the machine's load reaches the anchors and the timings
+    # alike. Each row is the median over the rounds.
+    jobs = {}
+    if "numba" not in skip and available("numba"):
+        jobs["numba"] = lambda: run([PY, "-c", _NUMBA.format(here=HERE)])
     if "small" not in skip:
-        cold = median(lambda: run([PY, "-c", _FIRST_SOLVE.format(cache="")], cold_env)[0], repeats)
-        rows.append(("cold first solve, new interpreter", cold, anchor, numba))
+        jobs["cold"] = lambda: run([PY, "-c", _FIRST_SOLVE.format(cache="")], cold_env)
         run([PY, "-c", _FIRST_SOLVE.format(cache=enable)], base)  # fills the cache
-        warm = median(lambda: run([PY, "-c", _FIRST_SOLVE.format(cache=enable)], base)[0], repeats)
-        rows.append(("first solve, persistent cache warm", warm, anchor, numba))
-        for n, what in (
-            (37, "a new shape (37 cables)"),
-            (1000, "a new shape above 256 (1,000 cables)"),
-        ):
+        jobs["warm"] = lambda: run([PY, "-c", _FIRST_SOLVE.format(cache=enable)], base)
+        for n in (37, 1000):
             # No persistent cache: the new shape's program is not on disk from an earlier run.
             code = _NEW_SHAPE.format(cache="", n=n)
-            shape = median(
-                lambda code=code: float(run([PY, "-c", code], cold_env)[1].split()[-1]), repeats
+            jobs[f"shape{n}"] = lambda code=code: (
+                float(run([PY, "-c", code], cold_env)[1].split()[-1]),
+                None,
+                None,
             )
-            rows.append((f"{what}, warm process, no cache", shape, anchor, numba))
-
-        numpy_import = median(lambda: run([PY, "-c", "import numpy"], base)[0], repeats)
-        jax_import = median(lambda: run([PY, "-c", "import jax.numpy"], base)[0], repeats)
-        rows.append(
-            ('python -c "import jax.numpy"', jax_import, 'python -c "import numpy"', numpy_import)
-        )
-        helptime = median(lambda: run([PY, "-m", "jaxcable.cli", "--help"], base)[0], repeats)
-        rows.append(("jaxcable --help", helptime, 'python -c "import numpy"', numpy_import))
-
+        jobs["numpy"] = lambda: run([PY, "-c", "import numpy"], base)
+        jobs["jax"] = lambda: run([PY, "-c", "import jax.numpy"], base)
+        jobs["help"] = lambda: run([PY, "-m", "jaxcable.cli", "--help"], base)
         small = os.path.join(work, "small.csv")
         write_csv(small, rows_small, seed=1)
         cli = [PY, "-m", "jaxcable.cli", "solve", "-i", small, *steel]
         run(cli, cli_env, ok=(0, 1))  # fills the CLI's cache
-        csv_time = median(lambda: run(cli, cli_env, ok=(0, 1))[0], repeats)
-        moorpy = None
+        jobs["csv"] = lambda: run(cli, cli_env, ok=(0, 1))
         if "moorpy" not in skip and available("moorpy"):
             moorpy_env = dict(base, PYTHONBREAKPOINT="0")
             code = _MOORPY.format(here=HERE, path=small)
-            moorpy = median(lambda: run([PY, "-c", code], moorpy_env)[0], repeats)
-        rows.append(
-            (f"{rows_small:,}-row CSV through the CLI, cache warm", csv_time, "MoorPy loop", moorpy)
+            jobs["moorpy"] = lambda: run([PY, "-c", code], moorpy_env)
+    times = {name: [] for name in jobs}
+    for _ in range(repeats):
+        for name, job in jobs.items():
+            times[name].append(job())
+    # Medians of the wall times and of the CPU times (user + system of the process, less
+    # sensitive to the other load of a shared machine); None where a job was skipped.
+    t = {name: (float(np.median([r[0] for r in v])), _cpu_median(v)) for name, v in times.items()}
+    none = (None, None)
+
+    def row(what, job, name, anchor_job):
+        rows.append((what, *t[job], name, *t.get(anchor_job, none)))
+
+    if "small" not in skip:
+        row("cold first solve, new interpreter", "cold", anchor, "numba")
+        row("first solve, persistent cache warm", "warm", anchor, "numba")
+        row("a new shape (37 cables), warm process, no cache", "shape37", anchor, "numba")
+        row(
+            "a new shape above 256 (1,000 cables), warm process, no cache",
+            "shape1000",
+            anchor,
+            "numba",
         )
+        numpy_name = 'python -c "import numpy"'
+        row('python -c "import jax.numpy"', "jax", numpy_name, "numpy")
+        row("jaxcable --help", "help", numpy_name, "numpy")
+        row(f"{rows_small:,}-row CSV through the CLI, cache warm", "csv", "MoorPy loop", "moorpy")
 
     big = {}
     if "big" not in skip:
@@ -222,13 +250,14 @@ def main(argv=None) -> str:
     ]
     if rows:
         lines += [
-            "| what | jaxcable (s) | anchor | anchor (s) | ratio |",
-            "| --- | ---: | --- | ---: | ---: |",
+            "| what | jaxcable (s) | anchor | anchor (s) | ratio | CPU ratio |",
+            "| --- | ---: | --- | ---: | ---: | ---: |",
         ]
-    for what, t, name, a in rows:
-        ratio = "" if a is None else f"{t / a:.2f}x"
+    for what, wall, cpu, name, a, a_cpu in rows:
+        ratio = "" if a is None else f"{wall / a:.2f}x"
+        cpu_ratio = "" if cpu is None or a_cpu is None else f"{cpu / a_cpu:.2f}x"
         anchor_s = "skipped" if a is None else f"{a:.2f}"
-        lines.append(f"| {what} | {t:.2f} | {name} | {anchor_s} | {ratio} |")
+        lines.append(f"| {what} | {wall:.2f} | {name} | {anchor_s} | {ratio} | {cpu_ratio} |")
     if big:
         lines += [
             "",
@@ -246,7 +275,15 @@ def main(argv=None) -> str:
         f.write(text)
     record = {
         "rows": [
-            {"what": w, "seconds": t, "anchor": n, "anchor_seconds": a} for w, t, n, a in rows
+            {
+                "what": w,
+                "seconds": t,
+                "cpu_seconds": c,
+                "anchor": n,
+                "anchor_seconds": a,
+                "anchor_cpu_seconds": a_c,
+            }
+            for w, t, c, n, a, a_c in rows
         ],
         "big_csv": {str(k): v for k, v in big.items()},
         "quick": args.quick,

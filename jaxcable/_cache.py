@@ -16,7 +16,8 @@ for the command line's chunks in the same directory (``programs/``), as portable
 the argument shapes and dtypes, the options and the compiler options. A later process
 loads such a program instead of tracing and lowering the Python code again; XLA compiles
 it (or loads it from JAX's cache) as any other program. A program that cannot be read or
-loaded is traced again, as without the store.
+loaded is traced again, as without the store. The files are Python pickles: like JAX's
+own cache, the directory must be writable by its user only.
 
 Importing this module imports nothing of JAX.
 """

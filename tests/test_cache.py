@@ -57,19 +57,25 @@ def test_store_follows_the_cache_jaxcable_turned_on(store):
     assert _cache.program_dir() is None
 
 
-def test_stored_programs_give_the_traced_bits(store):
+def test_stored_programs_give_the_traced_bits(store, monkeypatch):
+    exports = []
+    export = jax.export.export
+    monkeypatch.setattr(jax.export, "export", lambda *a, **k: exports.append(1) or export(*a, **k))
     s = paper_set(200, seed=3)
     args = (s.x, s.z, s.L, STEEL)
     stored = _fields(jaxcable.solve(*args))  # exported and stored
     files = sorted(store.glob("*.jaxexport"))
-    assert len(files) == 1
+    assert len(files) == 1 and len(exports) == 1
     _cache._LOADED.clear()
-    loaded = _fields(jaxcable.solve(*args))  # read back from the file
-    for file in files:  # unreadable programs (cut short, or not one): traced again
+    loaded = _fields(jaxcable.solve(*args))  # read back from the file, not traced
+    assert len(exports) == 1
+    for file in files:  # an unreadable program (here cut short): traced again
         file.write_bytes(file.read_bytes()[:100])
     _cache._LOADED.clear()
     again = _fields(jaxcable.solve(*args))
-    assert sorted(store.glob("*.jaxexport")) == files  # stored anew
+    assert len(exports) == 2 and sorted(store.glob("*.jaxexport")) == files  # stored anew
+    _cache._LOADED.clear()
+    assert _cache._read(files[0]) is not None
     jax.config.update("jax_enable_compilation_cache", False)  # the store off: traced
     traced = _fields(jaxcable.solve(*args))
     for other in (loaded, again, traced):
@@ -85,30 +91,34 @@ def test_programs_stored_by_another_process(tmp_path):
     env.update(JAX_PLATFORMS="cpu", JAXCABLE_CACHE_DIR=str(tmp_path / "cache"))
     code = textwrap.dedent(
         f"""
-        import sys
         import jax
         jax.config.update("jax_enable_x64", True)
         import numpy as np
         import jaxcable
-        if sys.argv[1] == "load":
-            def refuse(*args, **kwargs):
-                raise AssertionError("traced again")
-            jax.export.export = refuse
+        exports = []
+        export = jax.export.export
+        def counted(*args, **kwargs):
+            exports.append(1)
+            return export(*args, **kwargs)
+        jax.export.export = counted
         jaxcable.enable_compilation_cache({str(tmp_path / "cache")!r})
         x = np.linspace(0.5, 7.5, 40)
         s = jaxcable.solve(x, -2.0, 8.0, jaxcable.Cable(mu=0.079, E=100e9, A=1.2566e-5))
         print(np.asarray(s.Fx).tobytes().hex(), np.asarray(s.Fz).tobytes().hex())
+        print("exported", len(exports))
         """
     )
     out = [
         subprocess.run(
-            [sys.executable, "-c", code, mode], env=env, capture_output=True, text=True, cwd=ROOT
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, cwd=ROOT
         )
-        for mode in ("store", "load")
+        for _ in range(2)
     ]
     for run in out:
         assert run.returncode == 0, run.stderr[-2000:]
-    assert out[0].stdout == out[1].stdout
+    first, second = (run.stdout.splitlines() for run in out)
+    assert first[-1] == "exported 1" and second[-1] == "exported 0"  # loaded, not traced
+    assert first[0] == second[0]
     csv = tmp_path / "in.csv"
     s = paper_set(300, seed=4)
     csv.write_text(
@@ -118,7 +128,8 @@ def test_programs_stored_by_another_process(tmp_path):
             for a, b, c in zip(s.x.tolist(), s.z.tolist(), s.L.tolist(), strict=True)
         )
     )
-    cli = [sys.executable, "-m", "jaxcable.cli", "solve", "-i", str(csv), "-q"]
+    steel = ["--mu", "0.079", "--E", "100e9", "--A", "1.2566e-5"]
+    cli = [sys.executable, "-m", "jaxcable.cli", "solve", "-i", str(csv), *steel, "-q"]
     runs = [subprocess.run(cli, env=env, capture_output=True, cwd=ROOT) for _ in range(2)]
     assert [r.returncode for r in runs] == [0, 0], runs[-1].stderr[-2000:]
     assert runs[0].stdout == runs[1].stdout and runs[1].stderr == b""
