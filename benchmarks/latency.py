@@ -30,7 +30,7 @@ Writes ``out/benchmarks/latency.md`` and ``latency.json`` (git-ignored; ``--out 
 elsewhere, ``--update-results`` the committed ``benchmarks/results/``).
 
     python benchmarks/latency.py                  # full run
-    python benchmarks/latency.py --quick          # small sizes, a smoke test
+    python benchmarks/latency.py --quick          # a smoke test (small sizes, fewer rows)
     python benchmarks/latency.py --only-big       # only the big CSV's rows/s and memory
 """
 
@@ -141,7 +141,11 @@ def write_csv(path: str, n: int, seed: int = 0) -> None:
 
 def main(argv=None) -> str:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help="small sizes, one repeat")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="a smoke test: small sizes, one repeat, no cold or new-shape rows, one big file",
+    )
     p.add_argument("--repeats", type=int, default=3, help="runs per timing (median)")
     p.add_argument("--rows", type=int, default=1_000_000, help="rows of the big CSV")
     p.add_argument("--skip", default="", help="comma-separated: numba,moorpy,big")
@@ -178,10 +182,11 @@ def main(argv=None) -> str:
     if "numba" not in skip and available("numba"):
         jobs["numba"] = lambda: run([PY, "-c", _NUMBA.format(here=HERE)])
     if "small" not in skip:
-        jobs["cold"] = lambda: run([PY, "-c", _FIRST_SOLVE.format(cache="")], cold_env)
+        if not args.quick:
+            jobs["cold"] = lambda: run([PY, "-c", _FIRST_SOLVE.format(cache="")], cold_env)
         run([PY, "-c", _FIRST_SOLVE.format(cache=enable)], base)  # fills the cache
         jobs["warm"] = lambda: run([PY, "-c", _FIRST_SOLVE.format(cache=enable)], base)
-        for n in (37, 1000):
+        for n in () if args.quick else (37, 1000):
             # No persistent cache: the new shape's program is not on disk from an earlier run.
             code = _NEW_SHAPE.format(cache="", n=n)
             jobs[f"shape{n}"] = lambda code=code: (
@@ -214,15 +219,17 @@ def main(argv=None) -> str:
         rows.append((what, *t[job], name, *t.get(anchor_job, none)))
 
     if "small" not in skip:
-        row("cold first solve, new interpreter", "cold", anchor, "numba")
+        if not args.quick:
+            row("cold first solve, new interpreter", "cold", anchor, "numba")
         row("first solve, persistent cache warm", "warm", anchor, "numba")
-        row("a new shape (37 cables), warm process, no cache", "shape37", anchor, "numba")
-        row(
-            "a new shape above 256 (1,000 cables), warm process, no cache",
-            "shape1000",
-            anchor,
-            "numba",
-        )
+        if not args.quick:
+            row("a new shape (37 cables), warm process, no cache", "shape37", anchor, "numba")
+            row(
+                "a new shape above 256 (1,000 cables), warm process, no cache",
+                "shape1000",
+                anchor,
+                "numba",
+            )
         numpy_name = 'python -c "import numpy"'
         row('python -c "import jax.numpy"', "jax", numpy_name, "numpy")
         row("jaxcable --help", "help", numpy_name, "numpy")
@@ -230,11 +237,12 @@ def main(argv=None) -> str:
 
     big = {}
     if "big" not in skip:
-        for n in (rows_big // 4, rows_big):
+        for n in (rows_big,) if args.quick else (rows_big // 4, rows_big):
             path = os.path.join(work, f"big{n}.csv")
             write_csv(path, n, seed=2)
             command = [PY, "-m", "jaxcable.cli", "solve", "-i", path, *steel[:-1], "-o", os.devnull]
-            run_peak(command, cli_env)  # compiles the widths of this file
+            if not args.quick:
+                run_peak(command, cli_env)  # compiles the widths of this file
             wall, rss, err = run_peak(command, cli_env)
             rate = float(err.split("s, ")[1].split(" rows/s")[0].replace(",", ""))
             big[n] = {"wall_s": wall, "rows_per_s_wall": n / wall, "rows_per_s": rate, "rss": rss}

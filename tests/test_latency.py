@@ -20,7 +20,7 @@ def test_latency_smoke(tmp_path):
             str(ROOT / "benchmarks" / "latency.py"),
             "--quick",
             "--rows",
-            "2000",
+            "120",
             "--skip",
             "numba,moorpy",
             "--out",
@@ -34,11 +34,8 @@ def test_latency_smoke(tmp_path):
     assert run.returncode == 0, run.stderr[-3000:]
     md = (tmp_path / "latency.md").read_text()
     assert md == run.stdout
-    assert "| jaxcable --help |" in md and "cold first solve" in md
+    assert "| jaxcable --help |" in md and "first solve, persistent cache warm" in md
     record = json.loads((tmp_path / "latency.json").read_text())
-    assert [r["what"] for r in record["rows"]][:2] == [
-        "cold first solve, new interpreter",
-        "first solve, persistent cache warm",
-    ]
+    assert [r["what"] for r in record["rows"]][0] == "first solve, persistent cache warm"
     assert record["rows"][0]["anchor_seconds"] is None  # numba skipped
-    assert set(record["big_csv"]) == {"500", "2000"}
+    assert set(record["big_csv"]) == {"120"}  # the 100-row file's chunk width: no compile
