@@ -24,6 +24,7 @@ Importing this module imports nothing of JAX.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import pickle
@@ -178,7 +179,8 @@ def stored_program(
     ``make``; else ``make()`` is exported (traced and lowered once) and stored. Either
     way the program compiled is that export, called under ``jax.jit`` with
     ``compiler_options``: the same program run to run, compiled by XLA (or loaded from
-    JAX's cache) like any other, and raising here, synchronously, if it cannot be."""
+    JAX's cache) like any other, here, before anything runs (a stored program that does
+    not compile is deleted, and None returned)."""
     folder = program_dir()
     if folder is None:
         return None
@@ -193,9 +195,10 @@ def stored_program(
 
     path = folder / f"{name}-{key}.jaxexport"
     exported = _read(path)
-    if exported is None:
+    stored = exported is not None
+    if not stored:
         try:
-            exported = jax.export.export(make(), platforms=(jax.default_backend(),))(*args)
+            exported = jax.export.export(make())(*args)  # for the default backend
         except Exception:
             return None
         _write(path, exported)
@@ -204,6 +207,9 @@ def stored_program(
         program = jax.jit(callee.call, compiler_options=dict(compiler_options) or None)
         program = program.lower(*args).compile()
     except Exception:
+        if stored:  # exported again by the next call
+            with contextlib.suppress(OSError):
+                path.unlink()
         return None
     if len(_LOADED) >= _MAX_LOADED:
         _LOADED.pop(next(iter(_LOADED)))

@@ -2,7 +2,9 @@
 cache that jaxcable turned on is JAX's, the same bits as the traced programs, loaded by
 another process without tracing, and any unreadable program traced again."""
 
+import dataclasses
 import os
+import pickle
 import subprocess
 import sys
 import textwrap
@@ -74,11 +76,15 @@ def test_stored_programs_give_the_traced_bits(store, monkeypatch):
     _cache._LOADED.clear()
     again = _fields(jaxcable.solve(*args))
     assert len(exports) == 2 and sorted(store.glob("*.jaxexport")) == files  # stored anew
+    # A readable program that does not compile: traced, and the file deleted.
+    junk = dataclasses.replace(_cache._read(files[0]), mlir_module_serialized=b"not StableHLO")
+    files[0].write_bytes(pickle.dumps(junk))
     _cache._LOADED.clear()
-    assert _cache._read(files[0]) is not None
+    broken = _fields(jaxcable.solve(*args))
+    assert not files[0].exists() and len(exports) == 2
     jax.config.update("jax_enable_compilation_cache", False)  # the store off: traced
     traced = _fields(jaxcable.solve(*args))
-    for other in (loaded, again, traced):
+    for other in (loaded, again, broken, traced):
         _assert_same_bits(stored, other)
 
 
