@@ -170,3 +170,16 @@ def test_lean_compiler_options_only_where_xla_runs_on_cpu():
     assert float(negate(2.0)) == -2.0
     # Under an outer jit it is inlined (compiler options on a nested jit would raise).
     assert float(jax.jit(lambda x: negate(x) * 3.0)(2.0)) == -6.0
+
+
+def test_lean_jit_falls_back_where_xla_refuses_the_options(monkeypatch):
+    """An XLA that does not know the lean options refuses them at the first compilation
+    (before anything runs): that call, and every later one, uses the default emitters."""
+    monkeypatch.setattr(_fast, "LEAN_COMPILER_OPTIONS", {"xla_cpu_no_such_option_here": True})
+    monkeypatch.setattr(_fast, "_LEAN_REFUSED", False)
+    if jax.default_backend() != "cpu":
+        pytest.skip("the lean options are for XLA on CPU")
+    halve = _fast.lean_jit(lambda x: x / 2.0)
+    assert float(halve(np.float64(3.0))) == 1.5
+    assert _fast._LEAN_REFUSED and _fast._lean_options("cpu") == ()
+    assert float(halve(np.float64(5.0))) == 2.5
