@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 
 import jax
+import pytest
 
 jax.config.update("jax_enable_x64", True)
 
@@ -28,10 +29,58 @@ jax.config.update(
 )
 
 
+#: The files that take longest in all, longest first, for the default set and the slow set
+#: (from the durations CI lists). Each xdist worker takes the next file when it is done
+#: with one, in this order and then the other files (those with the most tests first), so
+#: the files left for the end are short and the workers finish together; by the number of
+#: tests alone a file of a few long tests could start last and keep one worker busy alone.
+HEAVIEST_FIRST = {
+    "not slow": (
+        "tests/test_solve.py",
+        "tests/test_spatial.py",
+        "tests/test_cdpr.py",
+        "tests/test_batch.py",
+        "tests/test_cli.py",
+        "tests/test_profile.py",
+    ),
+    "slow": (
+        "tests/test_benchmarks.py",
+        "tests/test_cdpr_pulley.py",
+        "tests/test_examples.py",
+        "tests/test_length.py",
+        "tests/test_psi.py",
+        "tests/test_cdpr.py",
+        "tests/test_cdpr_inverse.py",
+        "tests/test_seabed.py",
+        "tests/test_spatial.py",
+        "tests/test_cdpr_workspace.py",
+        "tests/test_batch.py",
+        "tests/test_latency.py",
+    ),
+}
+
+
 def pytest_configure(config):
     """``pytest -n N`` (pytest-xdist) hands each worker whole files (``--dist loadfile``)
     unless ``--dist`` is given: a file's tests share their compiled programs, which a
-    worker then traces and compiles once instead of each worker doing it for its share."""
+    worker then traces and compiles once instead of each worker doing it for its share.
+    The files go out in the order of ``pytest_collection_modifyitems`` below."""
     given = any(a.startswith("--dist") for a in config.invocation_params.args)
     if getattr(config.option, "dist", "no") == "load" and not given:
         config.option.dist = "loadfile"
+        config.option.loadscopereorder = False
+
+
+@pytest.hookimpl(trylast=True)  # after ``-m`` has deselected the other set
+def pytest_collection_modifyitems(config, items):
+    """Files in ``HEAVIEST_FIRST`` order for the selected set, then by test count."""
+    first = HEAVIEST_FIRST.get((config.getoption("markexpr", "") or "").strip(), ())
+    counts: dict[str, int] = {}
+    for item in items:
+        counts[item.nodeid.split("::")[0]] = counts.get(item.nodeid.split("::")[0], 0) + 1
+
+    def key(item):
+        path = item.nodeid.split("::")[0]
+        return (0, first.index(path)) if path in first else (1, -counts[path])
+
+    items.sort(key=key)

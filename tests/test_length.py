@@ -13,9 +13,48 @@ from jaxcable import Cable, Status, testsets
 
 STEEL = Cable(mu=0.079, E=100e9, A=4e-6 * np.pi)
 
-solve = jax.jit(jaxcable.solve)
-min_tension = jax.jit(jaxcable.min_tension)
-length_info = jax.jit(lambda x, z, T, c: jaxcable.length_for_tension(x, z, T, c, return_info=True))
+#: Lanes of every jitted call below. Each new input shape costs a compilation of the nested
+#: loops (the larger part of this file's time), so every call pads its inputs to this many
+#: lanes, or runs in blocks of it, and each function compiles once (lanes are independent:
+#: tests/test_lanes.py).
+LANES = 512
+
+
+def _in_lanes(fn):
+    """``fn`` (jitted) on inputs broadcast to 1-D and padded to ``LANES`` lanes by
+    repeating the last one; results sliced back to the inputs' broadcast shape."""
+    jitted = jax.jit(fn)
+
+    def call(*args):
+        leaves, tree = jax.tree.flatten(args)
+        shape = np.broadcast_shapes(*(np.shape(a) for a in leaves))
+        n = int(np.prod(shape))
+        flat = [np.broadcast_to(np.asarray(a, np.float64), shape).reshape(-1) for a in leaves]
+        blocks = []
+        for start in range(0, n, LANES):
+            part = [a[start : start + LANES] for a in flat]
+            part = [np.pad(a, (0, LANES - a.size), mode="edge") for a in part]
+            out = jitted(*jax.tree.unflatten(tree, part))
+            blocks.append(jax.tree.map(np.asarray, out))
+        return jax.tree.map(lambda *v: np.concatenate(v)[:n].reshape(shape), *blocks)
+
+    return call
+
+
+solve = _in_lanes(jaxcable.solve)
+_min_info = _in_lanes(lambda x, z, c: jaxcable.min_tension(x, z, c, return_info=True))
+length_info = _in_lanes(
+    lambda x, z, T, c: jaxcable.length_for_tension(x, z, T, c, return_info=True)
+)
+slack_info = _in_lanes(
+    lambda x, z, T, c: jaxcable.length_for_tension(x, z, T, c, branch="slack", return_info=True)
+)
+
+
+def min_tension(x, z, cable):
+    """``(T_min, L_star)`` of ``jaxcable.min_tension`` (the one compiled program, with info)."""
+    info = _min_info(x, z, cable)
+    return info.T_min, info.L_star
 
 
 def _taut_branch_sets(n, seed):
@@ -137,7 +176,7 @@ def test_out_of_range_tension():
 
 @pytest.mark.slow
 def test_derivatives_match_finite_differences():
-    """grad of L in (x, z, T, mu, E) against central differences of the eager function."""
+    """grad of L in (x, z, T, mu, E) against central differences of length_for_tension."""
     args = np.array([3.0, -2.0, 40.0, 0.079, 1e6])
 
     def L_of(a):
@@ -145,14 +184,12 @@ def test_derivatives_match_finite_differences():
 
     grad_fn = jax.jit(jax.grad(L_of))
     grad = np.asarray(grad_fn(jnp.asarray(args)))
-    L_jit = jax.jit(L_of)
-    for i in range(args.size):
-        h = 1e-5 * abs(args[i])
-        up, down = args.copy(), args.copy()
-        up[i] += h
-        down[i] -= h
-        fd = (float(L_jit(up)) - float(L_jit(down))) / (2 * h)
-        np.testing.assert_allclose(grad[i], fd, rtol=1e-6, atol=1e-12)
+    # The perturbed inputs, one lane each (up in i, then down in i), in one batched call.
+    h = 1e-5 * np.abs(args)
+    a = np.concatenate([args + np.diag(h), args - np.diag(h)])
+    L = length_info(a[:, 0], a[:, 1], a[:, 2], Cable(a[:, 3], a[:, 4], 1.0)).L
+    fd = (L[: args.size] - L[args.size :]) / (2 * h)
+    np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-12)
     # Second order through the same implicit rule: forward over reverse along T.
     h = 1e-4 * args[2]
     e2 = np.eye(5)[2]
@@ -181,11 +218,10 @@ README_STEEL = Cable(mu=0.079, E=100e9, A=1.2566e-5)
 def test_huge_tension_is_found_or_not_converged_never_blamed_on_T_min(T):
     """Old code: T >= 1e14 N raised "T must exceed T_min = 2.29 N" (INVALID_INPUT under
     jit), and T = 1e300 leaked solve's "L must be finite and > 0"."""
-    for call in (
-        jaxcable.length_for_tension,
-        jax.jit(jaxcable.length_for_tension, static_argnames="return_info"),
+    for info in (
+        jaxcable.length_for_tension(5.0, -2.0, T, README_STEEL, return_info=True),
+        length_info(5.0, -2.0, T, README_STEEL),  # under jit
     ):
-        info = call(5.0, -2.0, T, README_STEEL, return_info=True)
         status = int(info.status)
         assert status in (Status.OK, Status.NOT_CONVERGED), status
         if status == Status.OK:
@@ -222,9 +258,7 @@ def test_slack_branch_round_trips_across_regimes():
     _, L_star = (np.asarray(v) for v in min_tension(x, z, cable))
     keep = L > 1.01 * L_star  # cables on the slack side: their own tension is the target
     T = np.asarray(solve(x, z, L, cable).T)
-    info = jax.jit(lambda *a: jaxcable.length_for_tension(*a, branch="slack", return_info=True))(
-        x[keep], z[keep], T[keep], Cable(mu[keep], E[keep], A[keep], g[keep])
-    )
+    info = slack_info(x[keep], z[keep], T[keep], Cable(mu[keep], E[keep], A[keep], g[keep]))
     assert np.all(np.asarray(info.status) == Status.OK)
     np.testing.assert_allclose(np.asarray(info.L), L[keep], rtol=1e-8)
     for i in np.flatnonzero(keep)[:3]:
@@ -242,11 +276,7 @@ def test_slack_branch_round_trips_across_regimes():
 def test_slack_branch_out_of_range_and_bad_branch():
     with pytest.raises(ValueError, match="T must exceed the minimum end tension"):
         jaxcable.length_for_tension(5.0, -2.0, 1.0, README_STEEL, branch="slack")
-    info = jax.jit(
-        lambda T: jaxcable.length_for_tension(
-            5.0, -2.0, T, README_STEEL, branch="slack", return_info=True
-        )
-    )(1.0)
+    info = slack_info(5.0, -2.0, 1.0, README_STEEL)  # under jit
     assert int(info.status) == Status.OUT_OF_RANGE and np.isnan(float(info.L))
     with pytest.raises(ValueError, match="branch must be one of"):
         jaxcable.length_for_tension(5.0, -2.0, 3.0, README_STEEL, branch="long")
@@ -255,7 +285,6 @@ def test_slack_branch_out_of_range_and_bad_branch():
 @pytest.mark.slow
 def test_min_tension_reports_a_status():
     """min_tension(return_info=True): NaN lanes say why (old code: bare NaN)."""
-    f = jax.jit(lambda x: jaxcable.min_tension(x, -2.0, README_STEEL, return_info=True))
-    info = f(jnp.array([5.0, -1.0]))
+    info = _min_info(np.array([5.0, -1.0]), -2.0, README_STEEL)  # under jit
     assert [int(v) for v in info.status] == [Status.OK, Status.INVALID_INPUT]
     assert np.isnan(float(info.T_min[1])) and float(info.T_min[0]) > 0
