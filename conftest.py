@@ -29,35 +29,29 @@ jax.config.update(
 )
 
 
-#: The files that take longest in all, longest first, for the default set and the slow set
-#: (from the durations CI lists). Each xdist worker takes the next file when it is done
-#: with one, in this order and then the other files (those with the most tests first), so
-#: the files left for the end are short and the workers finish together; by the number of
-#: tests alone a file of a few long tests could start last and keep one worker busy alone.
-HEAVIEST_FIRST = {
-    "not slow": (
-        "tests/test_solve.py",
-        "tests/test_spatial.py",
-        "tests/test_cdpr.py",
-        "tests/test_batch.py",
-        "tests/test_cli.py",
-        "tests/test_profile.py",
-    ),
-    "slow": (
-        "tests/test_benchmarks.py",
-        "tests/test_cdpr_pulley.py",
-        "tests/test_examples.py",
-        "tests/test_length.py",
-        "tests/test_psi.py",
-        "tests/test_cdpr.py",
-        "tests/test_cdpr_inverse.py",
-        "tests/test_seabed.py",
-        "tests/test_spatial.py",
-        "tests/test_cdpr_workspace.py",
-        "tests/test_batch.py",
-        "tests/test_latency.py",
-    ),
-}
+#: The files that take longest in all (fast and slow tests, as CI runs them), longest first,
+#: from the durations CI lists. Each xdist worker takes the next file when it is done with
+#: one, in this order and then the other files (those with the most tests first), so the
+#: files left for the end are short and the workers finish together; by the number of tests
+#: alone a file of a few long tests could start last and keep one worker busy alone.
+HEAVIEST_FIRST = (
+    "tests/test_benchmarks.py",
+    "tests/test_cdpr_pulley.py",
+    "tests/test_cdpr.py",
+    "tests/test_examples.py",
+    "tests/test_length.py",
+    "tests/test_psi.py",
+    "tests/test_spatial.py",
+    "tests/test_solve.py",
+    "tests/test_cdpr_inverse.py",
+    "tests/test_seabed.py",
+    "tests/test_batch.py",
+    "tests/test_cdpr_workspace.py",
+    "tests/test_cli.py",
+    "tests/test_profile.py",
+    "tests/test_moorpy.py",
+    "tests/test_latency.py",
+)
 
 
 def pytest_configure(config):
@@ -73,11 +67,12 @@ def pytest_configure(config):
 
 @pytest.hookimpl(trylast=True)  # after ``-m`` has deselected the other set
 def pytest_collection_modifyitems(config, items):
-    """Files in ``HEAVIEST_FIRST`` order for the selected set, then by test count."""
-    first = HEAVIEST_FIRST.get((config.getoption("markexpr", "") or "").strip(), ())
+    """Files in ``HEAVIEST_FIRST`` order, then the others by their number of tests."""
+    first = HEAVIEST_FIRST
     counts: dict[str, int] = {}
     for item in items:
-        counts[item.nodeid.split("::")[0]] = counts.get(item.nodeid.split("::")[0], 0) + 1
+        path = item.nodeid.split("::")[0]
+        counts[path] = counts.get(path, 0) + 1
 
     def key(item):
         path = item.nodeid.split("::")[0]
