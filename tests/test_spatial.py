@@ -22,7 +22,38 @@ def _total(P, B, L, up):
     return jnp.sum(f_B * f_B) + jnp.sum(f_P)
 
 
-grad_total = jax.jit(jax.grad(_total, argnums=1))
+#: Lanes of the batched calls of the slow tests below: each input shape costs a compilation,
+#: so their calls pad the arrays' first axis to this many lanes and share one program per
+#: function and signature (lanes are independent: tests/test_lanes.py).
+LANES = 288
+
+
+def _in_lanes(fn):
+    """``fn`` (jitted) with every array argument padded along its first axis to ``LANES``
+    by repeating its last row; results cut back to the inputs' number of rows."""
+    jitted = jax.jit(fn)
+
+    def call(*args):
+        leaves, tree = jax.tree.flatten(args)
+        n = max(np.shape(a)[0] for a in leaves if np.ndim(a))
+        assert n <= LANES
+
+        def pad(a):
+            if not np.ndim(a):
+                return a
+            return np.pad(np.asarray(a), [(0, LANES - n)] + [(0, 0)] * (np.ndim(a) - 1), "edge")
+
+        out = jitted(*jax.tree.unflatten(tree, [pad(a) for a in leaves]))
+        return jax.tree.map(lambda v: np.asarray(v)[:n], out)
+
+    return call
+
+
+forces_3d_n = _in_lanes(jaxcable.cable_forces_3d)
+solve_n = _in_lanes(jaxcable.solve)
+stiffness_n = _in_lanes(jaxcable.stiffness)
+stiffness_3d_n = _in_lanes(jaxcable.stiffness_3d)
+grad_total_n = _in_lanes(jax.grad(_total, argnums=1))
 
 
 def random_frames(rng, n):
@@ -65,15 +96,15 @@ def test_agrees_with_rotated_planar_solve():
     x_ref = np.sqrt(np.sum(dh * dh, axis=1))
     e_ref = (dh / x_ref[:, None]).astype(np.float64)
     x_ref, z_ref = x_ref.astype(np.float64), z_ref.astype(np.float64)
-    sol = solve(x_ref, z_ref, s["L"], cable)
+    sol = solve_n(x_ref, z_ref, s["L"], cable)
     want_B = -(np.asarray(sol.Fx)[:, None] * e_ref + np.asarray(sol.Fz)[:, None] * up)
     want_P = np.asarray(sol.Fx)[:, None] * e_ref + np.asarray(sol.Fz_O)[:, None] * up
 
-    f_B, f_P, sol3 = forces_3d(P, B, s["L"], cable, up * scale)
+    f_B, f_P, sol3 = forces_3d_n(P, B, s["L"], cable, up * scale)
     assert np.all(np.asarray(sol3.converged))
     # Rounding of the 3-D geometry moves (x, z) by a few ulp of |P| + |B|; the force moves
     # by the stiffness times that: scale the tolerance by it.
-    K = np.abs(np.asarray(stiffness(x_ref, z_ref, s["L"], cable))).max(axis=(1, 2))
+    K = np.abs(np.asarray(stiffness_n(x_ref, z_ref, s["L"], cable))).max(axis=(1, 2))
     size = np.abs(P).max(axis=1) + np.abs(B).max(axis=1)
     tol = 64 * EPS64 * (np.linalg.norm(want_B, axis=1) + c_w(cable) * s["L"] + K * size)
     assert np.all(np.linalg.norm(np.asarray(f_B) - want_B, axis=1) <= tol)
@@ -104,11 +135,11 @@ def test_vertical_limit(slack):
     up[: n // 3] = np.array([0.0, 0.0, 1.0])
     e[: n // 3] = np.array([1.0, 0.0, 0.0])
     B = P + offset[:, None] * e + z[:, None] * up
-    f_B, f_P, sol3 = forces_3d(P, B, L, STEEL, up)
+    f_B, f_P, sol3 = forces_3d_n(P, B, L, STEEL, up)
     assert np.all(np.isfinite(np.asarray(f_B))) and np.all(np.asarray(sol3.converged))
     z3 = np.sum((B - P) * up, axis=1)
     x_planar = np.maximum(offset, 1e-40 * L)
-    sol = solve(x_planar, z3, L, STEEL)
+    sol = solve_n(x_planar, z3, L, STEEL)
     wL = float(STEEL.w) * L  # the scale of the vertical forces (Fz can cancel to ~0)
     for got, want in ((sol3.Fz, sol.Fz), (sol3.Fz_O, sol.Fz_O)):
         got, want = np.asarray(got), np.asarray(want)
@@ -120,15 +151,15 @@ def test_vertical_limit(slack):
     # lateral stiffness Fx/x, which is below (tension / chord) for a stretched cable and
     # below w/2 for a slack one (Fx/x = w / (2 (eps + psi))).
     B_off = B + 1e-9 * e
-    f_B_off = np.asarray(forces_3d(P, B_off, L, STEEL, up)[0])
+    f_B_off = np.asarray(forces_3d_n(P, B_off, L, STEEL, up)[0])
     change = np.linalg.norm(f_B_off - np.asarray(f_B), axis=1)
     tension = np.maximum(np.linalg.norm(np.asarray(f_B), axis=1), np.linalg.norm(f_P, axis=1))
     assert np.all(change <= 2e-9 * (tension / np.abs(z) + float(STEEL.w)))
     # Finite derivatives: the stiffness, and reverse mode through the 3-D map.
-    J = np.asarray(stiffness_3d(P, B, L, STEEL, up))
+    J = np.asarray(stiffness_3d_n(P, B, L, STEEL, up))
     assert np.all(np.isfinite(J))
 
-    grad = np.asarray(grad_total(P, B, L, up))
+    grad = np.asarray(grad_total_n(P, B, L, up))
     assert np.all(np.isfinite(grad))
 
 
@@ -143,7 +174,9 @@ def test_vertical_limit_float32():
     assert np.all(np.isfinite(np.asarray(f_B))) and np.all(np.asarray(sol.converged))
     J = stiffness_3d(P, B, L, cable)
     assert J.dtype == jnp.float32 and np.all(np.isfinite(np.asarray(J)))
-    ref = solve(np.array([1e-40, 1e-9, 1e-40]), np.array([-2.0, -2.0, 3.0]), np.full(3, 2.5), STEEL)
+    ref = solve_n(
+        np.array([1e-40, 1e-9, 1e-40]), np.array([-2.0, -2.0, 3.0]), np.full(3, 2.5), STEEL
+    )
     np.testing.assert_allclose(np.asarray(sol.Fz), np.asarray(ref.Fz), rtol=1e-5)
 
 
@@ -187,7 +220,7 @@ def test_stiffness_finite_differences_and_symmetry():
         for f in ("x", "z", "L", "mu", "E", "A", "g")
     }
     cable = Cable(mu=s["mu"], E=s["E"], A=s["A"], g=s["g"])
-    K = np.asarray(stiffness(s["x"], s["z"], s["L"], cable))
+    K = np.asarray(stiffness_n(s["x"], s["z"], s["L"], cable))
     assert K.shape == (s["x"].shape[0], 2, 2)
     # Steps well inside the scales on which the forces vary: x (slack, near-vertical) and
     # the chord's distance from L (near-taut).
@@ -195,7 +228,7 @@ def test_stiffness_finite_differences_and_symmetry():
     h = 1e-3 * np.minimum(np.minimum(s["x"], s["L"]), np.maximum(gap, 1e-7 * s["L"]))
 
     def F(x, z):
-        sol = solve(x, z, s["L"], cable)
+        sol = solve_n(x, z, s["L"], cable)
         return np.stack([np.asarray(sol.Fx), np.asarray(sol.Fz)], axis=-1)
 
     # Fourth-order central differences (Richardson) in x and in z.
@@ -233,22 +266,22 @@ def test_stiffness_3d_finite_differences_and_planar_form():
     z = rng.uniform(-4.0, 2.0, n)
     L = np.hypot(x, z) * rng.uniform(1.0, 1.3, n)
     B = P + x[:, None] * e + z[:, None] * up
-    J = np.asarray(stiffness_3d(P, B, L, STEEL, up))
+    J = np.asarray(stiffness_3d_n(P, B, L, STEEL, up))
     # Central differences of the force on B.
     h = 1e-6
     fd = np.empty_like(J)
     for j in range(3):
         step = np.zeros(3)
         step[j] = h
-        plus = np.asarray(forces_3d(P, B + step, L, STEEL, up)[0])
-        minus = np.asarray(forces_3d(P, B - step, L, STEEL, up)[0])
+        plus = np.asarray(forces_3d_n(P, B + step, L, STEEL, up)[0])
+        minus = np.asarray(forces_3d_n(P, B - step, L, STEEL, up)[0])
         fd[:, :, j] = (plus - minus) / (2 * h)
     scale = np.abs(J).max(axis=(1, 2))[:, None, None]
     assert np.all(np.abs(J - fd) <= 1e-6 * scale)
     np.testing.assert_allclose(J, np.swapaxes(J, 1, 2), rtol=0, atol=1e-9 * scale.max())
     # The closed form of the docstring from the planar stiffness.
-    K = np.asarray(stiffness(x, z, L, STEEL))
-    Fx = np.asarray(solve(x, z, L, STEEL).Fx)
+    K = np.asarray(stiffness_n(x, z, L, STEEL))
+    Fx = np.asarray(solve_n(x, z, L, STEEL).Fx)
 
     def outer(a, b):
         return a[:, :, None] * b[:, None, :]
@@ -269,7 +302,7 @@ def test_broadcasting_vmap_and_batch_agree():
     P = rng.uniform(-1, 1, (4, 3))
     B = rng.uniform(-1, 1, (4, 3)) + np.array([3.0, 0.0, -2.0])
     L = np.full(4, 4.5)
-    f_B, f_P, _ = forces_3d(P, B, L, STEEL)
+    f_B, f_P, _ = forces_3d_n(P, B, L, STEEL)
     # One exit point for all four, a scalar L, and the material as arrays: same answers.
     f_B1, _, _ = forces_3d(P[0], B, 4.5, Cable(np.full(4, 0.079), 100e9, STEEL.A))
     single = jax.jit(jax.vmap(lambda p, b: jaxcable.cable_forces_3d(p, b, 4.5, STEEL)[0]))
@@ -291,10 +324,10 @@ def test_invalid_input():
         jaxcable.cable_forces_3d(np.zeros(2), np.ones(3), 2.0, STEEL)
     # Traced: the bad lane is NaN with INVALID_INPUT, the other lane is unaffected.
     B = np.array([[1.0, 0.0, -1.0], [1.0, np.nan, -1.0]])
-    f_B, _, sol = forces_3d(np.zeros((2, 3)), B, np.array([2.0, 2.0]), STEEL)
+    f_B, _, sol = forces_3d_n(np.zeros((2, 3)), B, np.array([2.0, 2.0]), STEEL)
     assert np.all(np.isfinite(np.asarray(f_B[0]))) and np.all(np.isnan(np.asarray(f_B[1])))
     assert [jaxcable.status_word(c) for c in np.asarray(sol.status)] == ["ok", "invalid_input"]
-    J = stiffness_3d(np.zeros((2, 3)), B, np.array([2.0, 2.0]), STEEL)
+    J = stiffness_3d_n(np.zeros((2, 3)), B, np.array([2.0, 2.0]), STEEL)
     assert np.all(np.isfinite(np.asarray(J[0]))) and np.all(np.isnan(np.asarray(J[1])))
 
 
