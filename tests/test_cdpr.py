@@ -183,15 +183,20 @@ def test_tension_correction_predicts_equilibrium_tensions():
     L = _lengths(robot, target)
     eq = EQ(robot, L, target)
     assert bool(eq.converged)
-    T_eq = cdpr.cable_tensions(robot, eq.pose, L)
+    # Jitted (each compiled once for both offsets): eager calls of these transformed
+    # functions cost more in op-by-op dispatch than their compilations.
+    tensions, linearisation, stiffness = (
+        jax.jit(f) for f in (cdpr.cable_tensions, cdpr.pose_linearisation, cdpr.platform_stiffness)
+    )
+    T_eq = tensions(robot, eq.pose, L)
     remaining = []
     for scale in (1e-4, 1e-5):  # m and rad
         off = eq.pose + scale * jnp.array([1.0, -0.5, 0.7, 0.3, -0.2, 0.4])
-        W = cdpr.wrench(robot, off, L)
-        compliance, S = cdpr.pose_linearisation(robot, off[None], L[None])
-        K = cdpr.platform_stiffness(robot, off, L)
+        W = WRENCH(robot, off, L)
+        compliance, S = linearisation(robot, off[None], L[None])
+        K = stiffness(robot, off, L)
         np.testing.assert_allclose(compliance[0] @ K, np.eye(6), atol=1e-9)
-        T_off = cdpr.cable_tensions(robot, off, L)
+        T_off = tensions(robot, off, L)
         change = float(jnp.max(jnp.abs(T_off - T_eq)))
         remaining.append(float(jnp.max(jnp.abs(T_off + S[0] @ W - T_eq))))
         assert remaining[-1] < 1e-2 * change
