@@ -1,5 +1,6 @@
 """solve_batched: chunked == unchunked bit for bit, sharded == one device, round trips."""
 
+import functools
 import os
 import subprocess
 import sys
@@ -27,10 +28,17 @@ def _mixed_set(n_each=40, seed=3):
 _solve_jit = jax.jit(jc.solve)
 
 
-def test_chunked_equals_unchunked_bit_for_bit():
+@functools.cache
+def _whole():
+    """``_mixed_set()`` and its unchunked ``jit(solve)``, shared by the tests below (a
+    cable's bits do not depend on its batch, so any prefix is the solve of that prefix)."""
     geo, cable = _mixed_set()
+    return geo, cable, _solve_jit(geo["x"], geo["z"], geo["L"], cable)
+
+
+def test_chunked_equals_unchunked_bit_for_bit():
+    geo, cable, whole = _whole()
     n = geo["x"].size
-    whole = _solve_jit(geo["x"], geo["z"], geo["L"], cable)
     # 64 does not divide n: the last chunk is padded.
     assert n % 64 != 0
     chunked = solve_batched(geo["x"], geo["z"], geo["L"], cable, chunk_size=64)
@@ -66,14 +74,13 @@ def test_last_chunk_padded_to_an_eighth_of_a_chunk(monkeypatch):
         return real(self, width, *rest)
 
     monkeypatch.setattr(Pipeline, "_executable", spy)
-    geo, cable = _mixed_set()
+    geo, cable, whole = _whole()
     n = 2 * 64 + 10
     args = (geo["x"][:n], geo["z"][:n], geo["L"][:n])
     sol = solve_batched(*args, jax.tree.map(lambda a: a[:n], cable), chunk_size=64)
     assert widths == [64, 64, 16]
-    whole = _solve_jit(*args, jax.tree.map(lambda a: a[:n], cable))
     for name in FIELDS:
-        np.testing.assert_array_equal(getattr(sol, name), np.asarray(getattr(whole, name)))
+        np.testing.assert_array_equal(getattr(sol, name), np.asarray(getattr(whole, name))[:n])
 
 
 def test_broadcast_shapes_and_python_scalars_follow_solve():
