@@ -104,20 +104,6 @@ def test_poses_where_a_cable_would_push_are_out_of_range_not_unconverged():
     assert ws.margin[0] < -T_MIN and ws.margin[1] < -T_MIN and ws.margin[2] > 0
 
 
-def test_solve_small_matches_numpy_and_pivots():
-    """The unrolled elimination of the sweep's 6 x 6 systems against NumPy's LU, with a
-    matrix whose leading entry is zero (no solution without a row swap)."""
-    from jaxcable.cdpr._newton import solve_small
-
-    rng = np.random.default_rng(3)
-    M = rng.normal(size=(6, 6))
-    M[0, 0] = 0.0
-    b = rng.normal(size=6)
-    np.testing.assert_allclose(
-        solve_small(jnp.asarray(M), jnp.asarray(b)), np.linalg.solve(M, b), rtol=1e-10, atol=1e-12
-    )
-
-
 @pytest.mark.slow
 def test_explicit_solver_lengths_give_back_the_pose():
     """Round trip: the lengths the sweep's solver returns, given to the forward

@@ -33,7 +33,7 @@ from .._inputs import is_concrete
 from .._options import check_tol
 from .._solution import Status
 from ._equilibrium import default_equilibrium_tol, wrench_scale
-from ._newton import damped_newton, solve_small
+from ._newton import damped_newton
 from ._robot import (
     UP,
     CableRobot,
@@ -96,7 +96,7 @@ def _structure(u, arm):
 def _closed_form(A, w_ext, t_ref):
     """``(t, lambda)``: the ``t`` closest to ``t_ref`` with ``A t + w_ext = 0``,
     ``t = t_ref + A^T lambda``, ``lambda = -(A A^T)^{-1} (w_ext + A t_ref)``."""
-    lam = -solve_small(A @ A.T, w_ext + A @ t_ref)
+    lam = -jnp.linalg.solve(A @ A.T, (w_ext + A @ t_ref)[:, None])[:, 0]
     return t_ref + A.T @ lam, lam
 
 

@@ -1,13 +1,17 @@
-"""The damped Newton loop of the cable-robot solvers (forward equilibrium, inverse kinetostatics).
+"""The damped Newton loop of the cable-robot solvers (forward equilibrium, inverse kinetostatics,
+the workspace's explicit inverse).
 
 One ``lax.while_loop`` with a single evaluation site: each pass evaluates the residual and its
-Jacobian at the trial point ``z + alpha step``; if the residual norm dropped (Armijo,
-``c = 1e-4``) the trial is accepted and the next Newton step ``-J^-1 r``, scaled by the
-caller's ``cap``, is taken from it with ``alpha = 1``; otherwise ``alpha`` is halved, at most
-``HALVINGS - 1`` times. The first pass evaluates ``z0`` (the norm starts at inf). A lane stops
-when the norm meets ``tol``, when its count reaches ``max_count``, when the line search is
-exhausted or a step is not finite (``stalled``), or when the caller's ``stop`` says the lane
-is decided (at an accepted iterate after the start). The loop has no derivative of its own:
+Newton step at the trial point ``z + alpha step``. With the line search (the default), if the
+residual norm dropped (Armijo, ``c = 1e-4``) the trial is accepted and the next Newton step
+``-J^-1 r``, scaled by the caller's ``cap``, is taken from it with ``alpha = 1``; otherwise
+``alpha`` is halved, at most ``HALVINGS - 1`` times. Without it every trial is accepted (the
+caller's step already keeps the iterate in its domain). The first pass evaluates ``z0`` (the
+norm starts at inf). A lane stops when the norm meets ``tol``, when its count reaches
+``max_count``, when the line search is exhausted or a step is not finite (``stalled``), or when
+the caller's ``stop`` says the lane is decided (at an accepted iterate after the start). A loop
+can be continued from the state it returned (``start``), and ``damped_newton_batch`` runs a
+batch of lanes with the slow ones gathered into groups. The loop has no derivative of its own:
 callers wrap it in ``jaxcable._implicit.implicit_root``.
 """
 
@@ -37,6 +41,17 @@ class NewtonState(NamedTuple):
     stopped: jax.Array  # the caller's ``stop`` decided the lane
 
 
+def _check_count(count):
+    if count not in ("steps", "passes"):
+        raise ValueError(f"count must be 'steps' or 'passes', got {count!r}")
+
+
+def running(s: NewtonState, tol: float, max_count: int, count: str) -> jax.Array:
+    """True where ``damped_newton`` with these settings would take another pass from ``s``."""
+    n = s.steps if count == "steps" else s.passes
+    return (s.norm > tol) & (n < max_count) & ~s.stalled & ~s.stopped
+
+
 def damped_newton(
     evaluate: Callable[[jax.Array], tuple[jax.Array, jax.Array, Any]],
     z0: jax.Array,
@@ -44,11 +59,15 @@ def damped_newton(
     tol: float,
     max_count: int,
     count: str,
-    cap: Callable[[jax.Array], jax.Array],
+    cap: Callable[[jax.Array], jax.Array] | None = None,
     stop: Callable[[jax.Array, jax.Array, Any], jax.Array] | None = None,
+    line_search: bool = True,
+    jacobian: bool = True,
+    start: NewtonState | None = None,
 ) -> NewtonState:
     """Damped Newton from ``z0`` on ``evaluate(z) -> (r, dr/dz, aux)`` (1-D ``r`` and ``z``
-    of one length, dimensionless ``r``; ``aux`` anything the caller's ``stop`` reads).
+    of one length, dimensionless ``r``; ``aux`` anything the caller's ``stop`` reads), or
+    on ``evaluate(z) -> (r, step, aux)`` with ``jacobian=False``.
 
     Arguments:
         evaluate: residual, Jacobian and the caller's ``aux`` at a point.
@@ -56,10 +75,17 @@ def damped_newton(
         tol: stop when ``|r| <= tol``.
         max_count: most ``count``s: ``"steps"`` (accepted Newton steps) or ``"passes"``
             (evaluations, line-search trials included: a bound on the cost under ``vmap``).
-        cap: factor (<= 1) applied to a fresh Newton step, from the step itself.
+        cap: optional factor (<= 1) applied to a fresh Newton step, from the step itself
+            (default 1).
         stop: optional ``stop(z, r, aux) -> bool`` at each accepted iterate after the start
             (``z0`` is only a guess): True ends the lane
             (the caller classifies it afterwards from ``stopped``).
+        line_search: halve a step until the norm drops (Armijo); False: accept every
+            trial (the caller's steps must keep the iterate where ``evaluate`` is defined).
+        jacobian: ``evaluate``'s second output is ``dr/dz``; False: it is the Newton step
+            itself (e.g. from a block elimination).
+        start: continue from a state this function returned (``z0`` is then ignored): the
+            iterates are those of one call with the larger ``max_count``.
 
     Returns:
         The final ``NewtonState``.
@@ -75,24 +101,27 @@ def damped_newton(
         >>> print(f"{float(s.z[0]):.6f}")
         1.414214
     """
-    if count not in ("steps", "passes"):
-        raise ValueError(f"count must be 'steps' or 'passes', got {count!r}")
+    _check_count(count)
     dtype = z0.dtype
     min_alpha = 0.5 ** (HALVINGS - 1)
 
     def cond(s):
-        n = s.steps if count == "steps" else s.passes
-        return (s.norm > tol) & (n < max_count) & ~s.stalled & ~s.stopped
+        return running(s, tol, max_count, count)
 
     def body(s):
         trial = s.z + s.alpha * s.step
         r, J, aux = evaluate(trial)
         norm = jnp.sqrt(r @ r)
         norm = jnp.where(jnp.isfinite(norm), norm, jnp.inf)
-        accept = norm <= (1.0 - 1e-4 * s.alpha) * s.norm
-        step = -jnp.linalg.solve(J, r)
+        if line_search:
+            accept = norm <= (1.0 - 1e-4 * s.alpha) * s.norm
+        else:
+            accept = jnp.ones((), bool)
+        step = -jnp.linalg.solve(J, r) if jacobian else J
         finite = jnp.all(jnp.isfinite(step))
         step = jnp.where(finite, step, 0.0)
+        if cap is not None:
+            step = step * cap(step)
         first = jnp.isinf(s.norm)
         stopped = s.stopped
         if stop is not None:
@@ -101,7 +130,7 @@ def damped_newton(
             z=jnp.where(accept, trial, s.z),
             r=jnp.where(accept, r, s.r),
             norm=jnp.where(accept, norm, s.norm),
-            step=jnp.where(accept, step * cap(step), s.step),
+            step=jnp.where(accept, step, s.step),
             alpha=jnp.where(accept, 1.0, 0.5 * s.alpha).astype(dtype),
             steps=s.steps + (accept & ~first).astype(jnp.int32),
             passes=s.passes + 1,
@@ -109,6 +138,8 @@ def damped_newton(
             stopped=stopped,
         )
 
+    if start is not None:
+        return jax.lax.while_loop(cond, body, start)
     init = NewtonState(
         z=z0,
         r=jnp.zeros_like(z0),
@@ -123,23 +154,76 @@ def damped_newton(
     return jax.lax.while_loop(cond, body, init)
 
 
-def solve_small(M, b):
-    """``M^-1 b`` for one small square ``M`` by Gauss-Jordan elimination with partial
-    pivoting, unrolled, rows picked and swapped by masks rather than by index (under
-    ``vmap`` this stays vector arithmetic across the batch, where a batched LAPACK call
-    factors one small matrix at a time and indexed updates become scatters)."""
-    n = M.shape[0]
-    A = jnp.concatenate([M, b[:, None]], axis=1)
-    rows = jnp.arange(n)
-    for k in range(n):
-        col = jnp.where(rows >= k, jnp.abs(A[:, k]), -1.0)
-        pick = rows == jnp.argmax(col)
-        here = rows == k
-        pivot_row = jnp.sum(jnp.where(pick[:, None], A, 0.0), axis=0)
-        # Swap rows k and p (k's row goes to p), then eliminate column k elsewhere.
-        A = jnp.where(pick[:, None], A[k][None, :], A)
-        pivot_row = pivot_row / pivot_row[k]
-        factor = jnp.where(here, 0.0, A[:, k])
-        A = A - factor[:, None] * pivot_row[None, :]
-        A = jnp.where(here[:, None], pivot_row[None, :], A)
-    return A[:, n]
+def damped_newton_batch(
+    evaluate: Callable[[Any, jax.Array], tuple[jax.Array, jax.Array, Any]],
+    data: Any,
+    z0: jax.Array,
+    *,
+    first: int,
+    group: int,
+    tol: float,
+    max_count: int,
+    count: str,
+    **options: Any,
+) -> NewtonState:
+    """``damped_newton`` on every lane of a batch, the slow lanes gathered into groups.
+
+    Lane ``k`` solves ``evaluate(data_k, z) -> (r, J or step, aux)`` from ``z0[k]`` (``data``
+    a pytree of arrays with the lanes on their leading axis). Under ``vmap`` a loop runs
+    until its slowest lane is done, so all lanes first get at most ``first`` counts; the
+    lanes still running are then continued, ``group`` at a time (gathered, iterated up to
+    ``max_count``, scattered back), until none is left. Each lane's iterates are those of
+    ``damped_newton`` with ``max_count`` alone; ``options`` are its other keywords.
+
+    Returns:
+        The final ``NewtonState`` of every lane (leading axis the lanes).
+
+    Examples:
+        Square roots, ``z^2 / a - 1 = 0``: every lane needs more than three passes
+        (line-search trials included) and is finished in a group of one, with the
+        iterates of a lone ``damped_newton``:
+
+        >>> import jax, jax.numpy as jnp
+        >>> from jaxcable.cdpr._newton import damped_newton, damped_newton_batch
+        >>> ev = lambda a, z: (z * z / a - 1.0, jnp.diag(2.0 * z / a), None)
+        >>> a = jnp.array([[2.0], [3.0], [1e6]])
+        >>> kw = dict(tol=1e-6, max_count=30, count="passes")
+        >>> s = damped_newton_batch(ev, a, jnp.ones((3, 1)), first=3, group=1, **kw)
+        >>> [round(float(v), 4) for v in s.z[:, 0]], [int(k) for k in s.passes]
+        ([1.4142, 1.7321, 1000.0], [5, 5, 13])
+        >>> int(damped_newton(lambda z: ev(a[2], z), jnp.ones(1), **kw).passes)
+        13
+    """
+    _check_count(count)
+    n = z0.shape[0]
+    group = max(1, min(group, n))
+
+    def lane(d, z, begin, limit):
+        def ev(z):
+            return evaluate(d, z)
+
+        kw = dict(tol=tol, max_count=limit, count=count, **options)
+        return damped_newton(ev, z, start=begin, **kw)
+
+    s = jax.vmap(lambda d, z: lane(d, z, None, min(first, max_count)))(data, z0)
+    if first >= max_count:
+        return s
+    going = running(s, tol, max_count, count)
+    order = jnp.argsort(~going, stable=True)  # lanes still running first
+    left = jnp.sum(going)
+
+    def take(tree, idx):
+        return jax.tree_util.tree_map(lambda x: x[idx], tree)
+
+    def cond(c):
+        return c[0] * group < left
+
+    def body(c):
+        g, s = c
+        # The last group may start earlier (a slice stays in bounds): those lanes are done.
+        idx = jax.lax.dynamic_slice(order, (g * group,), (group,))
+        done = jax.vmap(lambda d, b: lane(d, b.z, b, max_count))(take(data, idx), take(s, idx))
+        s = jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b), s, done)
+        return g + 1, s
+
+    return jax.lax.while_loop(cond, body, (jnp.zeros((), left.dtype), s))[1]

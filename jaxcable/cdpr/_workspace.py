@@ -25,7 +25,7 @@ from jax.typing import ArrayLike
 from .._pipeline import BATCH_AXIS, Pipeline, batch_mesh, check_mesh
 from .._solution import Status
 from ._equilibrium import default_equilibrium_tol
-from ._explicit import checked_inverse
+from ._explicit import checked_batch
 from ._inverse import check_limits, inverse_kinetostatics, straight_tensions
 from ._robot import CableRobot, rotation_matrix
 
@@ -64,11 +64,9 @@ class Workspace:
     iterations: np.ndarray
 
 
-def _explicit_wrench(robot, pose, w, t_min, t_max, t_ref, max_steps):
-    """One wrench of ``_one_pose`` by ``_explicit.checked_inverse``, classified as
-    ``inverse_kinetostatics`` classifies its solution."""
-    tol = default_equilibrium_tol(pose.dtype)
-    _, t, wanted, norm, pushed, steps, t_s = checked_inverse(robot, pose, w, t_ref, tol, max_steps)
+def _classify(t, wanted, norm, pushed, tol, t_min, t_max):
+    """Margin and status of one explicit solve, as ``inverse_kinetostatics`` classifies its
+    solution."""
     solved = norm <= tol
     margin = jnp.min(jnp.minimum(t - t_min, t_max - t))
     wanted_margin = jnp.min(jnp.minimum(wanted - t_min, t_max - wanted))
@@ -79,46 +77,76 @@ def _explicit_wrench(robot, pose, w, t_min, t_max, t_ref, max_steps):
         jnp.where(margin >= 0, Status.OK, Status.OUT_OF_RANGE),
         jnp.where(pushes, Status.OUT_OF_RANGE, Status.NOT_CONVERGED),
     ).astype(jnp.int8)
-    return margin, status, t_s, jnp.max(t), steps
+    return margin, status
 
 
-def _one_pose(robot, pose, wrenches, t_min, t_max, t_ref, max_steps):
-    def per_wrench(w):
-        if robot.pulleys is None:
-            margin, status, t_s, t_top, steps = _explicit_wrench(
-                robot, pose, w, t_min, t_max, t_ref, max_steps
-            )
-        else:
-            sol = inverse_kinetostatics(
-                robot, pose, t_min, t_max, external=w, reference=t_ref, max_steps=max_steps
-            )
-            p, R = pose[:3], rotation_matrix(pose[3:])
-            t_s = straight_tensions(robot, p, R, w, t_ref)[0]
-            margin, status, t_top, steps = (
-                sol.margin,
-                sol.status,
-                jnp.max(sol.tensions),
-                sol.iterations,
-            )
-        m_s = jnp.min(jnp.minimum(t_s - t_min, t_max - t_s))
-        m_s = jnp.where(jnp.isfinite(m_s), m_s, -jnp.inf)
-        return margin, status, m_s, t_top, steps
-
-    margin, status, m_s, t_max, steps = jax.vmap(per_wrench)(wrenches)
+def _worst(margin, status, m_s, t_top, steps):
+    """Per pose, over its wrenches (the last axis): the smallest margins, the worst status,
+    the largest tension and the most steps."""
     worst = jnp.where(
-        jnp.any(status == Status.NOT_CONVERGED),
+        jnp.any(status == Status.NOT_CONVERGED, axis=-1),
         Status.NOT_CONVERGED,
-        jnp.where(jnp.any(status == Status.OUT_OF_RANGE), Status.OUT_OF_RANGE, Status.OK),
+        jnp.where(jnp.any(status == Status.OUT_OF_RANGE, axis=-1), Status.OUT_OF_RANGE, Status.OK),
     ).astype(jnp.int8)
-    return jnp.min(margin), worst, jnp.min(m_s), jnp.max(t_max), jnp.max(steps)
+    return (
+        jnp.min(margin, axis=-1),
+        worst,
+        jnp.min(m_s, axis=-1),
+        jnp.max(t_top, axis=-1),
+        jnp.max(steps, axis=-1),
+    )
+
+
+def _straight_margin(t_s, t_min, t_max):
+    m_s = jnp.min(jnp.minimum(t_s - t_min, t_max - t_s))
+    return jnp.where(jnp.isfinite(m_s), m_s, -jnp.inf)
+
+
+def _explicit_poses(robot, poses, wrenches, t_min, t_max, t_ref, max_steps, first_steps):
+    """The workspace outputs of ``poses`` (n, 6) by ``_explicit.checked_batch``: one lane per
+    pose and wrench, the lanes still running after ``first_steps`` finished in groups of
+    an eighth of the batch."""
+    n, k = poses.shape[0], wrenches.shape[0]
+    tol = default_equilibrium_tol(poses.dtype)
+    lane_poses = jnp.repeat(poses, k, axis=0)
+    lane_wrenches = jnp.tile(wrenches, (n, 1))
+    group = max(1, (n * k) // _GROUP_SHARE)
+    _, t, wanted, norm, pushed, steps, t_s = checked_batch(
+        robot, lane_poses, lane_wrenches, t_ref, tol, max_steps, first_steps, group
+    )
+    margin, status = jax.vmap(lambda *a: _classify(*a, tol, t_min, t_max))(t, wanted, norm, pushed)
+    m_s = jax.vmap(lambda t: _straight_margin(t, t_min, t_max))(t_s)
+    out = (margin, status, m_s, jnp.max(t, axis=-1), steps)
+    return _worst(*(v.reshape(n, k) for v in out))
+
+
+def _pulley_pose(robot, pose, wrenches, t_min, t_max, t_ref, max_steps):
+    """The workspace outputs of one pose of a robot with pulleys, by
+    ``inverse_kinetostatics`` per wrench."""
+
+    def per_wrench(w):
+        sol = inverse_kinetostatics(
+            robot, pose, t_min, t_max, external=w, reference=t_ref, max_steps=max_steps
+        )
+        p, R = pose[:3], rotation_matrix(pose[3:])
+        t_s = straight_tensions(robot, p, R, w, t_ref)[0]
+        m_s = _straight_margin(t_s, t_min, t_max)
+        return sol.margin, sol.status, m_s, jnp.max(sol.tensions), sol.iterations
+
+    return _worst(*jax.vmap(per_wrench)(wrenches))
 
 
 #: Per-pose outputs of the workspace kernel, in order.
 _FIELDS = ("margin", "status", "margin_straight", "max_tension", "iterations")
 
 
+#: Lanes still running after the first steps are finished in groups of 1/_GROUP_SHARE of
+#: the chunk's lanes.
+_GROUP_SHARE = 8
+
+
 @lru_cache(maxsize=16)
-def _program(treedef, max_steps: int):
+def _program(treedef, max_steps: int, first_steps: int):
     """The pipeline's kernel builder for a robot of structure ``treedef`` (hashable by
     value through the cache: equal arguments give the same builder, hence one compilation
     per chunk width). Inputs: the robot's leaves, the wrench set and the three tension
@@ -131,8 +159,10 @@ def _program(treedef, max_steps: int):
             *leaves, wrenches, lo, hi, ref = args[:n_rep]
             robot = jax.tree_util.tree_unflatten(treedef, leaves)
             poses = jnp.stack(args[n_rep:], axis=-1)
+            if robot.pulleys is None:
+                return _explicit_poses(robot, poses, wrenches, lo, hi, ref, max_steps, first_steps)
             one = partial(
-                _one_pose,
+                _pulley_pose,
                 robot,
                 wrenches=wrenches,
                 t_min=lo,
@@ -151,12 +181,12 @@ def _program(treedef, max_steps: int):
     return build
 
 
-def _stream(mesh, treedef, max_steps, replicated, poses, chunk, dtype):
+def _stream(mesh, treedef, max_steps, first_steps, replicated, poses, chunk, dtype):
     """The workspace kernel over ``poses`` through the host pipeline: a dict of NumPy arrays
     by ``_FIELDS``."""
     scalar = (True,) * len(replicated) + (False,) * 6
     pipeline = Pipeline(
-        mesh, (), dtype, scalar, _FIELDS, chunk, program=_program(treedef, max_steps)
+        mesh, (), dtype, scalar, _FIELDS, chunk, program=_program(treedef, max_steps, first_steps)
     )
     columns = [*replicated, *(np.ascontiguousarray(poses[:, j]) for j in range(6))]
     out = {f: [] for f in _FIELDS}
@@ -284,12 +314,7 @@ def wrench_feasible_workspace(
     leaves, treedef = jax.tree_util.tree_flatten(robot)
     replicated = [np.asarray(v, dtype) for v in (*leaves, wrenches, lo, hi, ref)]
     first = min(first_steps, max_steps)
-    res = _stream(mesh, treedef, first, replicated, poses, chunk, dtype)
-    again = np.nonzero(res["status"] == Status.NOT_CONVERGED)[0]
-    if first < max_steps and again.size:
-        redo = _stream(mesh, treedef, max_steps, replicated, poses[again], chunk, dtype)
-        for f in _FIELDS:
-            res[f][again] = redo[f]
+    res = _stream(mesh, treedef, max_steps, first, replicated, poses, chunk, dtype)
     status = res["status"].astype(np.int8)
     return Workspace(
         feasible=status == Status.OK,
