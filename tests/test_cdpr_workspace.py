@@ -43,11 +43,9 @@ def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
     robot = cdpr.examples.building_robot()
     poses = _poses()
     wrenches = np.array([[0.0] * 6, [300.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0, 0, 0, 0, 0, 200.0]])
-    # Chunks of 4 (the docstring's width): two calls, the last one padded; one pass of 10
-    # evaluations.
-    ws = cdpr.wrench_feasible_workspace(
-        robot, poses, T_MIN, T_MAX, wrenches=wrenches, chunk=4, first_steps=10
-    )
+    # Chunks of 4 (the docstring's width): two calls, the last one padded; 12 lanes per
+    # chunk (poses x wrenches), those running after 3 steps finished in groups of one.
+    ws = cdpr.wrench_feasible_workspace(robot, poses, T_MIN, T_MAX, wrenches=wrenches, chunk=4)
     assert ws.feasible.shape == ws.margin.shape == ws.feasible_straight.shape == (5,)
     for k, pose in enumerate(poses):
         margins, codes, solved = [], [], []
@@ -79,6 +77,31 @@ def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
         (dict(t_min=-1.0), "t_min"),
     ],
 )
+def _sqrt_lane(a, z):
+    """Square root of ``a`` as the root of ``z^2 / a - 1``, Jacobian included."""
+    return z * z / a - 1.0, jnp.diag(2.0 * z / a), None
+
+
+def test_newton_batch_gives_each_lane_its_lone_iterates():
+    """The grouped batch loop of the workspace against one ``damped_newton`` per lane: lanes
+    of very different lengths (the slow ones finished in groups, the last group
+    overlapping finished lanes), the same iterates, counts and roots (written rule:
+    ``z = sqrt(a)``)."""
+    from jaxcable.cdpr._newton import damped_newton, damped_newton_batch
+
+    a = jnp.asarray([[2.0], [1e6], [3.0], [4e4], [5.0], [0.25], [1e4]])
+    z0 = jnp.ones((7, 1))
+    kw = dict(tol=1e-12, max_count=60, count="steps")
+    lone = [damped_newton(lambda z, a=a[k]: _sqrt_lane(a, z), z0[k], **kw) for k in range(7)]
+    for first, group in [(2, 3), (4, 1)]:
+        s = damped_newton_batch(_sqrt_lane, a, z0, first=first, group=group, **kw)
+        for k in range(7):
+            assert int(s.steps[k]) == int(lone[k].steps)
+            assert int(s.passes[k]) == int(lone[k].passes)
+            np.testing.assert_array_equal(s.z[k], lone[k].z)
+        np.testing.assert_allclose(s.z[:, 0], np.sqrt(np.asarray(a[:, 0])), rtol=1e-14)
+
+
 def test_invalid_arguments_raise(kwargs, match):
     robot = cdpr.examples.lab_robot()
     args = dict(poses=np.zeros((3, 6)), t_min=1.0, t_max=10.0) | kwargs

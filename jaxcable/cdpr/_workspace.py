@@ -6,8 +6,10 @@ feasible for a wrench set when it is feasible for every wrench of the set. The s
 verdict at the same pose uses the closed form with chord directions (Pott's closed-form
 tension distribution). Without pulleys the distribution is found by Newton in explicit
 unknowns (``_explicit``: end tensions, lengths and multipliers, no cable solve inside the
-iteration) and checked against the cable model; with pulleys by ``inverse_kinetostatics``
-itself. Poses stream through the package's host pipeline (``_pipeline``), so millions of
+iteration) and checked against the cable model, one lane per pose and wrench; the lanes a
+chunk's first few steps leave running are finished in groups (``_newton.damped_newton_batch``),
+so a chunk does not wait for its slowest pose. With pulleys the distribution is found by
+``inverse_kinetostatics`` itself. Poses stream through the package's host pipeline (``_pipeline``), so millions of
 poses run in bounded memory.
 """
 
@@ -105,7 +107,7 @@ def _straight_margin(t_s, t_min, t_max):
 def _explicit_poses(robot, poses, wrenches, t_min, t_max, t_ref, max_steps, first_steps):
     """The workspace outputs of ``poses`` (n, 6) by ``_explicit.checked_batch``: one lane per
     pose and wrench, the lanes still running after ``first_steps`` finished in groups of
-    an eighth of the batch."""
+    ``1 / _GROUP_SHARE`` of the lanes."""
     n, k = poses.shape[0], wrenches.shape[0]
     tol = default_equilibrium_tol(poses.dtype)
     lane_poses = jnp.repeat(poses, k, axis=0)
@@ -142,7 +144,7 @@ _FIELDS = ("margin", "status", "margin_straight", "max_tension", "iterations")
 
 #: Lanes still running after the first steps are finished in groups of 1/_GROUP_SHARE of
 #: the chunk's lanes.
-_GROUP_SHARE = 8
+_GROUP_SHARE = 16
 
 
 @lru_cache(maxsize=16)
@@ -207,9 +209,9 @@ def wrench_feasible_workspace(
     *,
     wrenches: ArrayLike | None = None,
     reference: ArrayLike | None = None,
-    chunk: int = 512,
+    chunk: int = 2048,
     max_steps: int = 10,
-    first_steps: int | None = None,
+    first_steps: int = 3,
     mesh: Mesh | None = None,
 ) -> Workspace:
     """Static (wrench-) feasibility of many poses with sagging cables, and with straight ones.
@@ -229,8 +231,12 @@ def wrench_feasible_workspace(
     of ``inverse_kinetostatics``'s equations, with the forces of ``cable_forces`` for the
     found lengths, meets the forward solver's tolerance (``default_equilibrium_tol``). An
     iterate after the start at which the closest distribution asks a cable for a tension
-    <= 0 decides the pose ``OUT_OF_RANGE``, as in ``inverse_kinetostatics``. With pulleys,
-    ``inverse_kinetostatics`` itself is called per pose.
+    <= 0 decides the pose ``OUT_OF_RANGE``, as in ``inverse_kinetostatics``. Under
+    ``vmap`` a loop runs until its slowest lane is done, so every pose and wrench of a
+    chunk first gets ``first_steps`` Newton steps, and the few still running are then
+    continued (from where they are, not from the start) in groups of a sixteenth of the
+    chunk, up to ``max_steps``: the same iterates as one loop of ``max_steps``, in one
+    compiled program. With pulleys, ``inverse_kinetostatics`` itself is called per pose.
 
     Poses stream from host memory through the package's one host pipeline
     (``jaxcable._pipeline``): chunks of at most ``chunk`` poses, the last one padded by
@@ -246,18 +252,14 @@ def wrench_feasible_workspace(
         wrenches: (k, 6) wrench set, force (N) and moment about the platform origin (N m),
             all of which must be feasible; default one zero wrench (gravity only).
         reference: (m,) or scalar reference tensions (default ``(t_min + t_max) / 2``).
-        chunk: most poses per compiled call (default 512).
+        chunk: most poses per compiled call (default 2048).
         max_steps: most Newton steps of each distribution's solve (model evaluations of
             ``inverse_kinetostatics`` with pulleys); a pose whose solve needs more is
             ``NOT_CONVERGED``, not feasible.
-        first_steps: optional evaluations of a first pass over all poses (default
-            ``None``: one pass of ``max_steps``). A pose the first pass leaves
-            ``NOT_CONVERGED`` is solved again from the start with ``max_steps`` in a second
-            pass over those poses only (a batch waits for its slowest pose). The second
-            pass compiles a program for its own width, so it pays only for long streams
-            with a small undecided share. A pose the first pass leaves unsolved with a
-            cable asked to push is decided ``OUT_OF_RANGE`` there (see
-            ``InverseSolution.status``).
+        first_steps: Newton steps every pose and wrench of a chunk gets before the ones
+            still running are gathered into groups and continued to ``max_steps`` (default
+            3; ``first_steps >= max_steps``: one loop over the whole chunk). Changes the
+            cost, not the answers. Robots without pulleys.
         mesh: 1-D ``"batch"`` mesh of this process's devices (default all of them,
             ``jaxcable._pipeline.batch_mesh()``).
 
