@@ -9,11 +9,13 @@ then timed; median of interleaved rounds, so the three share the machine's drift
 * the forward ``equilibrium`` from a start 1 cm off, for the lengths the inverse returned.
 
 Then ``wrench_feasible_workspace`` over ``--poses`` random poses in a box around the
-robot's workspace, in one pass of at most ten Newton steps per pose (the default) and in
-two passes (``first_steps=5``): time per pose, extrapolated to 1e6 poses, the ratio to the
-straight-cable workspace (closed form with chord directions, the same poses and chunks,
-timed in the same run), and the fractions of feasible, infeasible and not converged poses,
-with the straight-cable verdict beside them.
+robot's workspace, with the default ``first_steps=3`` (every pose of a chunk gets three
+Newton steps, the ones still running are finished in groups) and with one loop of at most
+ten steps over the whole chunk (``first_steps=10``): warm time per pose (the sweep run a
+second time), extrapolated to 1e6 poses, the ratio to the straight-cable workspace (closed
+form with chord directions, the same poses and chunks, timed in the same run), the
+fractions of feasible, infeasible and not converged poses with the straight-cable verdict
+beside them, and the compilation time apart (the first sweep's time less the warm one).
 
     python benchmarks/cdpr.py                      # one core, about 3 minutes (compilation)
     python benchmarks/cdpr.py --poses 4096 --quick # smoke test
@@ -26,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import time
 
@@ -40,17 +43,19 @@ def _parse(argv):
     p.add_argument("--rounds", type=int, default=31, help="rounds of the interleaved timing")
     p.add_argument("--poses", type=int, default=32768, help="poses of the workspace sweep")
     p.add_argument("--chunk", type=int, default=2048, help="poses per compiled call")
+    p.add_argument("--sweeps", type=int, default=3, help="warm runs of each workspace sweep")
     p.add_argument("--quick", action="store_true", help="few rounds (smoke test)")
     p.add_argument("--all-cores", action="store_true", help="do not pin to one core")
     _common.add_output_options(p, "cdpr.md")
     a = p.parse_args(argv)
     if a.quick:
-        a.rounds = 2
+        a.rounds, a.sweeps = 2, 1
     return a
 
 
 def main(argv=None) -> str:
     a = _parse(argv)
+    load_start = os.getloadavg()[0]
     _timing.setup(one_core=not a.all_cores)
     import jax
     import jax.numpy as jnp
@@ -125,26 +130,38 @@ def main(argv=None) -> str:
             [np.asarray(straight_ws(poses[s : s + chunk])) for s in range(0, n, chunk)]
         )
 
-    t0 = time.perf_counter()
-    straight_sweep()
-    straight_first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    m_straight = straight_sweep()
-    straight_time = time.perf_counter() - t0
-    # One pass of max_steps Newton steps for every pose (the default), against two passes
-    # (first_steps=5, then the undecided poses again).
+    # The default (three steps for every lane, the rest in groups) against one loop of
+    # max_steps over each whole chunk, and the straight-cable sweep. The first run of each
+    # compiles (every chunk width it meets); then --sweeps interleaved warm runs, median.
     variants = {
-        "one pass (max_steps=10)": dict(first_steps=10),
-        "two passes (first_steps=5)": dict(first_steps=5),
+        "grouped (first_steps=3, default)": dict(first_steps=3),
+        "one loop per chunk (first_steps=10)": dict(first_steps=10),
     }
-    ws_rows, sweeps = [], {}
-    for name, kw in variants.items():
+    runs = {
+        name: (
+            lambda kw=kw: cdpr.wrench_feasible_workspace(
+                robot, poses, t_min, t_max, chunk=chunk, **kw
+            )
+        )
+        for name, kw in variants.items()
+    }
+    runs["straight"] = straight_sweep
+    first, results, warm = {}, {}, {name: [] for name in runs}
+    for name, run in runs.items():
         t0 = time.perf_counter()
-        cdpr.wrench_feasible_workspace(robot, poses[:chunk], t_min, t_max, chunk=chunk, **kw)
-        first = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        ws = cdpr.wrench_feasible_workspace(robot, poses, t_min, t_max, chunk=chunk, **kw)
-        sweep = sweeps[name] = time.perf_counter() - t0
+        results[name] = run()
+        first[name] = time.perf_counter() - t0
+    for _ in range(a.sweeps):
+        for name, run in runs.items():
+            t0 = time.perf_counter()
+            run()
+            warm[name].append(time.perf_counter() - t0)
+    warm = {name: statistics.median(v) for name, v in warm.items()}
+    m_straight, straight_time = results["straight"], warm["straight"]
+    straight_first = first["straight"] - straight_time
+    ws_rows = []
+    for name in variants:
+        ws, sweep = results[name], warm[name]
         per_pose = sweep / n
         counts = np.bincount(ws.status, minlength=4) / n
         assert np.array_equal(ws.feasible_straight, m_straight >= 0)
@@ -160,7 +177,7 @@ def main(argv=None) -> str:
                 f"{counts[1]:.4f}",
                 f"{ws.feasible_straight.mean():.3f}",
                 f"{int((ws.feasible != ws.feasible_straight).sum())}",
-                f"{first:.0f} s",
+                f"{first[name] - sweep:.0f} s",
             ]
         )
     ws_rows.append(
@@ -183,21 +200,23 @@ def main(argv=None) -> str:
             "# Cable robots: inverse kinetostatics and workspace",
             f"Machine: {_timing.machine()}. "
             f"Command: `python benchmarks/cdpr.py --rounds {a.rounds} --poses {a.poses} "
-            f"--chunk {a.chunk}`{' --all-cores' if a.all_cores else ''}.",
+            f"--chunk {a.chunk} --sweeps {a.sweeps}`{' --all-cores' if a.all_cores else ''}. "
+            f"Load average (1 min) {load_start:.1f} at the start, "
+            f"{os.getloadavg()[0]:.1f} at the end.",
             "## One inverse step (8-cable building robot, one pose, warm)",
             "Median of interleaved rounds; ratios to the straight-cable closed form timed in "
             "the same run (target: the exact inverse <= 10x).",
             _timing.markdown_table(["call", "time", "ratio", "note"], rows),
             "## Workspace sweep",
             f"`wrench_feasible_workspace` on {n} random poses, tension limits "
-            f"[{t_min:g}, {t_max:g}] N, gravity only, chunks of {chunk} poses; the first "
-            "(compiling) call on one chunk is excluded and listed last. Fractions of the poses "
-            "by status: feasible (OK), infeasible (OUT_OF_RANGE: the closest distribution "
+            f"[{t_min:g}, {t_max:g}] N, gravity only, chunks of {chunk} poses. Time: median "
+            f"of {a.sweeps} warm runs of the whole sweep, interleaved with the other rows; "
+            "compilation: the first run's time less the warm one (listed last). Fractions of "
+            "the poses by status: feasible (OK), infeasible (OUT_OF_RANGE: the closest "
+            "distribution "
             "leaves the limits or asks a cable to push), not converged; then the straight-cable "
-            "feasible fraction and the poses whose sag and straight verdicts differ. The "
-            "two-pass time includes "
-            "compiling the second pass's width, which the first call does not cover. The ratio is "
-            "to the straight-cable workspace over the same poses and chunks, timed in the "
+            "feasible fraction and the poses whose sag and straight verdicts differ. The ratio "
+            "is to the straight-cable workspace over the same poses and chunks, timed in the "
             "same run (target: 1e6 poses in under a minute, 60 us per pose).",
             _timing.markdown_table(
                 [
@@ -211,7 +230,7 @@ def main(argv=None) -> str:
                     "not converged",
                     "feasible, straight",
                     "verdicts that differ",
-                    "first call",
+                    "compilation",
                 ],
                 ws_rows,
             ),

@@ -316,9 +316,11 @@ def checked_batch(robot, poses, externals, t_ref, tol, max_steps, first, group):
         group=group,
         **_options(tol, max_steps),
     )
-    lengths = jax.vmap(partial(_lengths, robot))(s.z)
+    # The check is its own program part: fused with the iteration it compiles far longer.
+    z = jax.lax.optimization_barrier(s.z)
+    lengths = jax.vmap(partial(_lengths, robot))(z)
     t, wanted, norm = jax.vmap(lambda p, w, ts, L, lam: _check(robot, p, w, t_ref, ts, L, lam))(
-        poses, externals, lanes.t_scale, lengths, s.z[:, 3 * m :]
+        poses, externals, lanes.t_scale, lengths, z[:, 3 * m :]
     )
     return lengths, t, wanted, norm, s.stopped, s.steps, t0
 
