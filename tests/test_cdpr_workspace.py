@@ -67,16 +67,6 @@ def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
     assert ws.feasible.any() and not ws.feasible.all()
 
 
-@pytest.mark.parametrize(
-    "kwargs, match",
-    [
-        (dict(poses=np.zeros((3, 5))), "poses"),
-        (dict(wrenches=np.zeros(6)), "wrenches"),
-        (dict(chunk=0), "chunk"),
-        (dict(first_steps=0), "first_steps"),
-        (dict(t_min=-1.0), "t_min"),
-    ],
-)
 def _sqrt_lane(a, z):
     """Square root of ``a`` as the root of ``z^2 / a - 1``, Jacobian included."""
     return z * z / a - 1.0, jnp.diag(2.0 * z / a), None
@@ -102,6 +92,16 @@ def test_newton_batch_gives_each_lane_its_lone_iterates():
         np.testing.assert_allclose(s.z[:, 0], np.sqrt(np.asarray(a[:, 0])), rtol=1e-14)
 
 
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(poses=np.zeros((3, 5))), "poses"),
+        (dict(wrenches=np.zeros(6)), "wrenches"),
+        (dict(chunk=0), "chunk"),
+        (dict(first_steps=0), "first_steps"),
+        (dict(t_min=-1.0), "t_min"),
+    ],
+)
 def test_invalid_arguments_raise(kwargs, match):
     robot = cdpr.examples.lab_robot()
     args = dict(poses=np.zeros((3, 6)), t_min=1.0, t_max=10.0) | kwargs
