@@ -171,9 +171,10 @@ def damped_newton_batch(
     Lane ``k`` solves ``evaluate(data_k, z) -> (r, J or step, aux)`` from ``z0[k]`` (``data``
     a pytree of arrays with the lanes on their leading axis). Under ``vmap`` a loop runs
     until its slowest lane is done, so all lanes first get at most ``first`` counts; the
-    lanes still running are then continued, ``group`` at a time (gathered, iterated up to
-    ``max_count``, scattered back), until none is left. Each lane's iterates are those of
-    ``damped_newton`` with ``max_count`` alone; ``options`` are its other keywords.
+    lanes still running are then continued, ``group`` at a time (gathered, largest residual
+    first, iterated up to ``max_count``, scattered back), until none is left. Each lane's
+    iterates are those of ``damped_newton`` with ``max_count`` alone; ``options`` are its
+    other keywords.
 
     Returns:
         The final ``NewtonState`` of every lane (leading axis the lanes).
@@ -209,7 +210,8 @@ def damped_newton_batch(
     if first >= max_count:
         return s
     going = running(s, tol, max_count, count)
-    order = jnp.argsort(~going, stable=True)  # lanes still running first
+    # Running lanes first, largest residual first: the slowest lanes tend to share groups.
+    order = jnp.argsort(jnp.where(going, -s.norm, jnp.inf), stable=True)
     left = jnp.sum(going)
 
     def take(tree, idx):

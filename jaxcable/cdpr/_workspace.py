@@ -7,10 +7,10 @@ verdict at the same pose uses the closed form with chord directions (Pott's clos
 tension distribution). Without pulleys the distribution is found by Newton in explicit
 unknowns (``_explicit``: end tensions, lengths and multipliers, no cable solve inside the
 iteration) and checked against the cable model, one lane per pose and wrench; the lanes a
-chunk's first few steps leave running are finished in groups (``_newton.damped_newton_batch``),
-so a chunk does not wait for its slowest pose. With pulleys the distribution is found by
-``inverse_kinetostatics`` itself. Poses stream through the package's host pipeline (``_pipeline``), so millions of
-poses run in bounded memory.
+chunk's first few steps leave running are finished in groups
+(``_newton.damped_newton_batch``), so a chunk does not wait for its slowest pose. With
+pulleys the distribution is found by ``inverse_kinetostatics`` itself. Poses stream through
+the package's host pipeline (``_pipeline``), so millions of poses run in bounded memory.
 """
 
 from __future__ import annotations
