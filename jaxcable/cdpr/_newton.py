@@ -9,15 +9,15 @@ residual norm dropped (Armijo, ``c = 1e-4``) the trial is accepted and the next 
 caller's step already keeps the iterate in its domain). The first pass evaluates ``z0`` (the
 norm starts at inf). A lane stops when the norm meets ``tol``, when its count reaches
 ``max_count``, when the line search is exhausted or a step is not finite (``stalled``), or when
-the caller's ``stop`` says the lane is decided (at an accepted iterate after the start). A loop
-can be continued from the state it returned (``start``), and ``damped_newton_batch`` runs a
-batch of lanes with the slow ones gathered into groups. The loop has no derivative of its own:
-callers wrap it in ``jaxcable._implicit.implicit_root``.
+the caller's ``stop`` says the lane is decided (at an accepted iterate after the start).
+``damped_newton_batch`` runs a batch of lanes with the slow ones gathered into groups. The
+loop has no derivative of its own: callers wrap it in ``jaxcable._implicit.implicit_root``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 from typing import Any, NamedTuple
 
 import jax
@@ -63,7 +63,6 @@ def damped_newton(
     stop: Callable[[jax.Array, jax.Array, Any], jax.Array] | None = None,
     line_search: bool = True,
     jacobian: bool = True,
-    start: NewtonState | None = None,
 ) -> NewtonState:
     """Damped Newton from ``z0`` on ``evaluate(z) -> (r, dr/dz, aux)`` (1-D ``r`` and ``z``
     of one length, dimensionless ``r``; ``aux`` anything the caller's ``stop`` reads), or
@@ -84,8 +83,6 @@ def damped_newton(
             trial (the caller's steps must keep the iterate where ``evaluate`` is defined).
         jacobian: ``evaluate``'s second output is ``dr/dz``; False: it is the Newton step
             itself (e.g. from a block elimination).
-        start: continue from a state this function returned (``z0`` is then ignored): the
-            iterates are those of one call with the larger ``max_count``.
 
     Returns:
         The final ``NewtonState``.
@@ -103,43 +100,14 @@ def damped_newton(
     """
     _check_count(count)
     dtype = z0.dtype
-    min_alpha = 0.5 ** (HALVINGS - 1)
+    options = dict(cap=cap, stop=stop, line_search=line_search, jacobian=jacobian)
 
     def cond(s):
         return running(s, tol, max_count, count)
 
     def body(s):
-        trial = s.z + s.alpha * s.step
-        r, J, aux = evaluate(trial)
-        norm = jnp.sqrt(r @ r)
-        norm = jnp.where(jnp.isfinite(norm), norm, jnp.inf)
-        if line_search:
-            accept = norm <= (1.0 - 1e-4 * s.alpha) * s.norm
-        else:
-            accept = jnp.ones((), bool)
-        step = -jnp.linalg.solve(J, r) if jacobian else J
-        finite = jnp.all(jnp.isfinite(step))
-        step = jnp.where(finite, step, 0.0)
-        if cap is not None:
-            step = step * cap(step)
-        first = jnp.isinf(s.norm)
-        stopped = s.stopped
-        if stop is not None:
-            stopped = accept & ~first & stop(trial, r, aux)
-        return NewtonState(
-            z=jnp.where(accept, trial, s.z),
-            r=jnp.where(accept, r, s.r),
-            norm=jnp.where(accept, norm, s.norm),
-            step=jnp.where(accept, step, s.step),
-            alpha=jnp.where(accept, 1.0, 0.5 * s.alpha).astype(dtype),
-            steps=s.steps + (accept & ~first).astype(jnp.int32),
-            passes=s.passes + 1,
-            stalled=(~accept & (s.alpha <= min_alpha)) | (accept & ~finite),
-            stopped=stopped,
-        )
+        return newton_pass(evaluate, s, **options)
 
-    if start is not None:
-        return jax.lax.while_loop(cond, body, start)
     init = NewtonState(
         z=z0,
         r=jnp.zeros_like(z0),
@@ -152,6 +120,43 @@ def damped_newton(
         stopped=jnp.zeros((), bool),
     )
     return jax.lax.while_loop(cond, body, init)
+
+
+def newton_pass(
+    evaluate, s: NewtonState, *, cap=None, stop=None, line_search=True, jacobian=True
+) -> NewtonState:
+    """One pass of ``damped_newton``'s loop from ``s`` (see there): evaluate the trial
+    point, accept it or halve the step, and take the next capped Newton step."""
+    dtype = s.z.dtype
+    min_alpha = 0.5 ** (HALVINGS - 1)
+    trial = s.z + s.alpha * s.step
+    r, J, aux = evaluate(trial)
+    norm = jnp.sqrt(r @ r)
+    norm = jnp.where(jnp.isfinite(norm), norm, jnp.inf)
+    if line_search:
+        accept = norm <= (1.0 - 1e-4 * s.alpha) * s.norm
+    else:
+        accept = jnp.ones((), bool)
+    step = -jnp.linalg.solve(J, r) if jacobian else J
+    finite = jnp.all(jnp.isfinite(step))
+    step = jnp.where(finite, step, 0.0)
+    if cap is not None:
+        step = step * cap(step)
+    first = jnp.isinf(s.norm)
+    stopped = s.stopped
+    if stop is not None:
+        stopped = accept & ~first & stop(trial, r, aux)
+    return NewtonState(
+        z=jnp.where(accept, trial, s.z),
+        r=jnp.where(accept, r, s.r),
+        norm=jnp.where(accept, norm, s.norm),
+        step=jnp.where(accept, step, s.step),
+        alpha=jnp.where(accept, 1.0, 0.5 * s.alpha).astype(dtype),
+        steps=s.steps + (accept & ~first).astype(jnp.int32),
+        passes=s.passes + 1,
+        stalled=(~accept & (s.alpha <= min_alpha)) | (accept & ~finite),
+        stopped=stopped,
+    )
 
 
 def damped_newton_batch(
@@ -172,7 +177,8 @@ def damped_newton_batch(
     a pytree of arrays with the lanes on their leading axis). Under ``vmap`` a loop runs
     until its slowest lane is done, so all lanes first get at most ``first`` counts; the
     lanes still running are then continued, ``group`` at a time (gathered, largest residual
-    first, iterated up to ``max_count``, scattered back), until none is left. Each lane's
+    first, iterated up to ``max_count`` by single passes of one flat loop, with no loop
+    inside another, scattered back), until none is left. Each lane's
     iterates are those of ``damped_newton`` with ``max_count`` alone; ``options`` are its
     other keywords.
 
@@ -198,34 +204,48 @@ def damped_newton_batch(
     _check_count(count)
     n = z0.shape[0]
     group = max(1, min(group, n))
+    kw = dict(tol=tol, count=count, **options)
 
-    def lane(d, z, begin, limit):
-        def ev(z):
-            return evaluate(d, z)
+    def lane(d, z):
+        return damped_newton(partial(evaluate, d), z, max_count=min(first, max_count), **kw)
 
-        kw = dict(tol=tol, max_count=limit, count=count, **options)
-        return damped_newton(ev, z, start=begin, **kw)
-
-    s = jax.vmap(lambda d, z: lane(d, z, None, min(first, max_count)))(data, z0)
+    s = jax.vmap(lane)(data, z0)
     if first >= max_count:
         return s
     going = running(s, tol, max_count, count)
     # Running lanes first, largest residual first: the slowest lanes tend to share groups.
     order = jnp.argsort(jnp.where(going, -s.norm, jnp.inf), stable=True)
-    left = jnp.sum(going)
+    groups = (jnp.sum(going) + group - 1) // group
 
     def take(tree, idx):
         return jax.tree_util.tree_map(lambda x: x[idx], tree)
 
+    def load(g, s):
+        # The last group may start earlier (a slice stays in bounds): those lanes are done.
+        idx = jax.lax.dynamic_slice(order, (jnp.minimum(g, groups - 1) * group,), (group,))
+        return idx, take(data, idx), take(s, idx)
+
+    def one_pass(d, b):
+        go = running(b, tol, max_count, count)
+        after = newton_pass(partial(evaluate, d), b, **options)
+        return jax.tree_util.tree_map(lambda x, y: jnp.where(go, x, y), after, b)
+
+    # One flat loop of single passes over the current group (no loop inside a loop); a
+    # finished group is scattered back and the next one gathered.
     def cond(c):
-        return c[0] * group < left
+        return c[0] < groups
 
     def body(c):
-        g, s = c
-        # The last group may start earlier (a slice stays in bounds): those lanes are done.
-        idx = jax.lax.dynamic_slice(order, (g * group,), (group,))
-        done = jax.vmap(lambda d, b: lane(d, b.z, b, max_count))(take(data, idx), take(s, idx))
-        s = jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b), s, done)
-        return g + 1, s
+        g, idx, d, b, s = c
+        b = jax.vmap(one_pass)(d, b)
 
-    return jax.lax.while_loop(cond, body, (jnp.zeros((), left.dtype), s))[1]
+        def swap(c):
+            g, idx, d, b, s = c
+            s = jax.tree_util.tree_map(lambda x, y: x.at[idx].set(y), s, b)
+            return (g + 1, *load(g + 1, s), s)
+
+        done = ~jnp.any(running(b, tol, max_count, count))
+        return jax.lax.cond(done, swap, lambda c: c, (g, idx, d, b, s))
+
+    g0 = jnp.zeros((), groups.dtype)
+    return jax.lax.while_loop(cond, body, (g0, *load(g0, s), s))[-1]
