@@ -14,8 +14,8 @@ with ``(x_i, z_i)`` the end B relative to the exit point P in the cable's vertic
 (``e_i`` the horizontal unit vector from P toward B) and ``A`` the structure matrix of the
 unit forces ``f_i / t_i``. Its root is the root of ``inverse_kinetostatics``'s equations
 (the lengths there are ``L_i`` minus the winch offsets). Newton on these ``3 m + 6``
-equations needs no inner solve; its Jacobian is assembled from one forward-mode pass per
-unknown kind, cable ``i``'s rows depending on cable ``i``'s unknowns only.
+equations needs no inner solve; its Jacobian is assembled from the analytic partials of
+(15.1), cable ``i``'s rows depending on cable ``i``'s unknowns (and ``lambda``) only.
 
 The iteration is ``_newton.damped_newton`` without its line search (every step is accepted;
 the step itself is shortened so that no horizontal tension or length crosses zero and no
@@ -247,13 +247,6 @@ def _options(tol, max_steps):
     )
 
 
-def _evaluate_lane(robot):
-    def evaluate(lane, y):
-        return _evaluate(robot, lane, y)
-
-    return evaluate
-
-
 def _lengths(robot, z):
     """Commanded lengths of one lane's unknowns (offsets excluded)."""
     m = robot.num_cables
@@ -269,7 +262,7 @@ def explicit_inverse(robot, pose, external, t_ref, tol, max_steps):
     start asked a cable for a tension <= 0 (the lane is then decided and stopped there, as
     ``inverse_kinetostatics`` does), and the Newton steps taken. A lane stops when the
     scaled residual of the explicit equations is below a tenth of ``tol``, or after
-    ``max_steps`` steps (a batch under ``vmap`` costs at most that many)."""
+    ``max_steps`` steps."""
     m = robot.num_cables
     lane, y0, t0 = explicit_start(robot, pose, external, t_ref)
     s = damped_newton(lambda y: _evaluate(robot, lane, y), y0, **_options(tol, max_steps))
@@ -309,7 +302,7 @@ def checked_batch(robot, poses, externals, t_ref, tol, max_steps, first, group):
     m = robot.num_cables
     lanes, y0, t0 = jax.vmap(lambda p, w: explicit_start(robot, p, w, t_ref))(poses, externals)
     s = damped_newton_batch(
-        _evaluate_lane(robot),
+        partial(_evaluate, robot),
         lanes,
         y0,
         first=first,
