@@ -209,7 +209,7 @@ def wrench_feasible_workspace(
     *,
     wrenches: ArrayLike | None = None,
     reference: ArrayLike | None = None,
-    chunk: int = 2048,
+    chunk: int | None = None,
     max_steps: int = 10,
     first_steps: int = 3,
     mesh: Mesh | None = None,
@@ -252,7 +252,8 @@ def wrench_feasible_workspace(
         wrenches: (k, 6) wrench set, force (N) and moment about the platform origin (N m),
             all of which must be feasible; default one zero wrench (gravity only).
         reference: (m,) or scalar reference tensions (default ``(t_min + t_max) / 2``).
-        chunk: most poses per compiled call (default 2048).
+        chunk: most poses per compiled call (default 2048, or 512 for robots with
+            pulleys, whose per-pose solve nests loops; see the changelog's known problems).
         max_steps: most Newton steps of each distribution's solve (model evaluations of
             ``inverse_kinetostatics`` with pulleys); a pose whose solve needs more is
             ``NOT_CONVERGED``, not feasible.
@@ -282,6 +283,8 @@ def wrench_feasible_workspace(
         >>> [jaxcable.Status(int(s)).word for s in ws.status]
         ['ok', 'ok', 'out_of_range']
     """
+    if chunk is None:
+        chunk = 2048 if robot.pulleys is None else 512
     if not (isinstance(chunk, int) and chunk >= 1):
         raise ValueError(f"wrench_feasible_workspace: chunk must be a positive int, got {chunk!r}")
     if first_steps is None:
