@@ -21,6 +21,7 @@ from jax.typing import ArrayLike
 
 from ._cable import Cable
 from ._engine import DIRECT, Evaluation, bracketed_root, default_tol
+from ._fast import FAST
 from ._implicit import implicit_root
 from ._solution import Status
 
@@ -103,21 +104,54 @@ class SeabedSolution:
         return jnp.hypot(self.Fx_O, self.Fz_O)
 
 
+_LOG_2 = float(np.log(2.0))
+
+
+@jax.custom_jvp
+def asinh(t):
+    """``asinh(t)``, elementwise, to a few ulp: ``log1p(|t| + t^2 / (1 + sqrt(1 + t^2)))``
+    in the package's vector ``log1p`` (XLA's inverse hyperbolic sine is a scalar call on
+    CPU); for ``|t| >= 1`` it is ``log 2 + log1p(p/2 - 1/2)``, with ``p/2`` written so that
+    nothing overflows."""
+    a = jnp.abs(t)
+    small = a < 1.0  # double where: each branch sees a harmless argument
+    s = jnp.where(small, a, 0.0)
+    inv = 1.0 / jnp.where(small, 1.0, a)
+    half = 0.5 * a + 0.5 * a / (inv + jnp.sqrt(inv * inv + 1.0))
+    p = jnp.where(small, s + s * s / (1.0 + jnp.sqrt(1.0 + s * s)), half - 0.5)
+    return jnp.sign(t) * (FAST.log1p(p) + jnp.where(small, 0.0, _LOG_2))
+
+
+@asinh.defjvp
+def _asinh_jvp(primals, tangents):
+    (t,), (dt,) = primals, tangents
+    return asinh(t), dt / jnp.hypot(1.0, t)
+
+
 # ---------------------------------------------------------------------------------------
 # The touchdown model in normalised units: lengths / L, forces / (w L), e = w L / EA.
 # ---------------------------------------------------------------------------------------
+
+
+def _hanging(h, height, e):
+    """``(v, p)`` of a part that leaves the seabed horizontally and rises ``height``
+    (over ``L``) with horizontal tension ``h``: its vertical tension ``v`` (over ``w L``)
+    at the top, the root of the quadratic (M6) in ``u = sqrt(1 + (v/h)^2) - 1`` taken
+    without cancellation, and ``p = u + v/h >= 0``, so that ``asinh(v/h) = log1p(p)``."""
+    a = 0.5 * h * h * e
+    b = h * (1.0 + h * e)
+    up = height > 0  # at 0 the square root's derivative is infinite: "double where"
+    rise = jnp.where(up, height, 1.0)
+    u = 2.0 * rise / (b + jnp.sqrt(b * b + 4.0 * a * rise))
+    q = jnp.sqrt(u * (u + 2.0))  # v / h
+    return jnp.where(up, h * q, 0.0), jnp.where(up, u + q, 0.0)
 
 
 def hanging_weight(h, height, e):
     """Vertical tension ``v`` (over ``w L``) at the top of a part that leaves the seabed
     horizontally and rises ``height`` (over ``L``) with horizontal tension ``h``: the root
     of the quadratic (M6) in ``u = sqrt(1 + (v/h)^2) - 1``, taken without cancellation."""
-    a = 0.5 * h * h * e
-    b = h * (1.0 + h * e)
-    up = height > 0  # at 0 the square root's derivative is infinite: "double where"
-    rise = jnp.where(up, height, 1.0)
-    u = 2.0 * rise / (b + jnp.sqrt(b * b + 4.0 * a * rise))
-    return jnp.where(up, h * jnp.sqrt(u * (u + 2.0)), 0.0)
+    return _hanging(h, height, e)[0]
 
 
 def hanging_weight_slack(height, e):
@@ -140,15 +174,60 @@ def reach(h, theta):
     """Horizontal reach ``x/L`` of a line with a laid part and horizontal tension ``h``,
     eq. (M4) (its hanging parts from (M6)); ``theta = (x_n, hA, hB, e, c)``."""
     _, hA, hB, e, c = theta
-    vA = hanging_weight(h, hA, e)
-    vB = hanging_weight(h, hB, e)
+    vA, pA = _hanging(h, hA, e)
+    vB, pB = _hanging(h, hB, e)
     laid = 1.0 - vA - vB
-    arcs = h * (jnp.arcsinh(vA / h) + jnp.arcsinh(vB / h))
+    # asinh(vA/h) + asinh(vB/h) as one logarithm of a sum of non-negative terms, in the
+    # package's vector log1p (XLA's inverse hyperbolic sine is a scalar call on CPU).
+    arcs = h * FAST.log1p(pA + pB + pA * pB)
     return laid + arcs + e * (h * (vA + vB) + _laid_integral(h, laid, c)), laid
 
 
 def _residual(h, theta, opts):
     return reach(h, theta)[0] - theta[0]
+
+
+def _reach_over_slack(t, params):
+    """``(D, h)`` of a line with its anchor on the seabed, parametrised by ``t``, half the
+    angle ``asinh(v/h)`` at the ``(x, z)`` end: ``D`` is its reach less the reach of the
+    slack line (``h = 0``, eq. (M4) with (M6)), ``h`` its horizontal tension.
+
+    With ``k = coth t`` the suspended part's height (M6) is ``z = v / k + e v^2 / 2``, a
+    quadratic in ``v``, and ``h = v / sinh(2 t)``; everything is closed-form in ``t``.
+    ``params = (z, e, c, v_slack)``."""
+    z, e, c, v_slack = params
+    y = jnp.exp(-2.0 * t)
+    k = (1.0 + y) / (1.0 - y)
+    v = 2.0 * z * k / (1.0 + jnp.sqrt(1.0 + 2.0 * e * z * k * k))
+    h = 2.0 * v * y / ((1.0 - y) * (1.0 + y))
+    return (v_slack - v) + 2.0 * h * t + e * (h * v + _laid_integral(h, 1.0 - v, c)), h
+
+
+def touchdown_guess(x_n, z_n, e, c, v_slack, steps: int = 3):
+    """Guess of the root ``h`` of (M5) for a line with its anchor on the seabed.
+
+    In ``t`` (``_reach_over_slack``), ``log D`` is close to linear at both ends: about
+    ``-2 t / 3`` for taut lines and ``log(4 t) - 2 t`` near slack (inextensible line:
+    ``D / z = 1 - coth t + t / sinh^2 t``). The start ``t0 = (p + log1p(2 p)) / 2`` with
+    ``p = -log(D / z)`` follows both ends of the inextensible line; ``steps`` Newton
+    updates of ``log D(t) = log D`` then bring in the stretch and friction. ``t`` stays
+    at or above the touchdown switch (``v = 1``). Arguments: reach and height of the end
+    over ``L``, ``e = w L / EA``, friction, and the slack line's hanging weight
+    (``hanging_weight_slack``); rooted lanes have ``x_n > 1 - v_slack``.
+    """
+    target = jnp.log(x_n - (1.0 - v_slack))
+    p = jnp.maximum(jnp.log(z_n) - target, 0.0)
+    low = jnp.arctanh(jnp.clip(z_n - 0.5 * e, 0.0, 0.5))
+    t = jnp.maximum(0.5 * (p + jnp.log1p(2.0 * p)), low)
+    params = (z_n, e, c, v_slack)
+    for _ in range(steps):
+        (D, _), (dD, _) = jax.jvp(
+            lambda u: _reach_over_slack(u, params), (t,), (jnp.ones_like(t),)
+        )
+        ok = (D > 0) & (dD < 0)
+        step = (jnp.log(jnp.where(ok, D, 1.0)) - target) * D / jnp.where(ok, dD, -1.0)
+        t = jnp.where(ok, jnp.clip(t - step, low, 300.0), t)
+    return _reach_over_slack(t, params)[1]
 
 
 class SeabedOptions(NamedTuple):
@@ -168,9 +247,17 @@ def _seabed_loop(theta, opts: SeabedOptions):
             value, laid = reach(y, params)
             return value - params[0], laid
 
-        (value, laid), (slope, _) = jax.jvp(g, (h,), (jnp.ones_like(h),))
+        def g1(y):
+            (value, laid), (slope, _) = jax.jvp(g, (y,), (jnp.ones_like(y),))
+            return value, laid, slope
+
+        if order >= 2:  # the curvature too: Halley's updates (see bracketed_root)
+            (value, laid, slope), (_, _, curvature) = jax.jvp(g1, (h,), (jnp.ones_like(h),))
+        else:
+            (value, laid, slope), curvature = g1(h), None
         scale = 1.0 + params[0] + jnp.abs(laid)
-        return Evaluation(value, slope, value > 0, jnp.abs(value) <= noise * scale)
+        at_noise = jnp.abs(value) <= noise * scale
+        return Evaluation(value, slope, value > 0, at_noise, curvature)
 
     h0, guess_params = theta[-1], theta[:-1]
     h, iterations, done = bracketed_root(
@@ -227,15 +314,38 @@ def line_forces(x, z, L, w, EA, friction, depth, *, tol=None, max_iter=60, optio
     wa = jnp.abs(w)
     sign = jnp.where(up, -1.0, 1.0).astype(x.dtype)
     options = dict(tol=tol, max_iter=min(max_iter, 25)) if options is None else options
-    sus = solve(x, sign * z, L, Cable(mu=wa, E=EA, A=1.0, g=1.0), **options)
     W = wa * L
     e = W / EA
-    h_s, vb_s, vo_s = sus.Fx / W, sus.Fz / W, sus.Fz_O / W
     x_n, d_n = x / L, depth / L
     hA, hB = d_n, (z + depth) / L
+    # With the anchor on the seabed, contact is known without the suspended solve: the
+    # suspended line meets the seabed at A (its vertical tension there 0) at the reach of
+    # (15.1) with V = w L, whose tension follows from the height in closed form.
+    rise = z / L - 0.5 * e
+    known = ~up & (depth == 0) & (rise > 0) & (rise < 1)
+    r = jnp.where(known, rise, 0.5)
+    h_switch = (1.0 - r) * (1.0 + r) / (2.0 * r)
+    landed = known & (x_n < h_switch * (asinh(1.0 / h_switch) + e))
+    # The suspended solve for the other lanes (stand-ins where landed), skipped when
+    # every lane has landed.
+    one = jnp.ones_like(x)
+    inputs = tuple(
+        jnp.where(landed, b * one, a)
+        for a, b in ((x, 0.8), (sign * z, 0.4), (L, 1.0), (wa, 1.0), (EA, 1e3))
+    )
+
+    def suspended(xs, zs, Ls, ws, EAs):
+        sol = solve(xs, zs, Ls, Cable(mu=ws, E=EAs, A=1.0, g=1.0), **options)
+        return sol.Fx, sol.Fz, sol.Fz_O, sol.status.astype(jnp.int8)
+
+    def skipped(xs, *_):
+        return one, one, -one, jnp.zeros(xs.shape, jnp.int8)
+
+    Fx_s, Fz_s, Fz_O_s, status_s = jax.lax.cond(jnp.any(~landed), suspended, skipped, *inputs)
+    h_s, vb_s, vo_s = Fx_s / W, Fz_s / W, Fz_O_s / W
     below = (vo_s < 0) & (vb_s > 0)
     drop = low_point_drop(jnp.where(below, h_s, 1.0), jnp.where(below, vo_s, -1.0), e)
-    contact = ~up & below & (drop > d_n)
+    contact = landed | (~up & ~landed & below & (drop > d_n))
     # Friction acts only with the anchor on the seabed (the laid part then ends at O).
     c = jnp.where(depth > 0, 0.0, friction)
     vA0, vB0 = hanging_weight_slack(hA, e), hanging_weight_slack(hB, e)
@@ -243,11 +353,17 @@ def line_forces(x, z, L, w, EA, friction, depth, *, tol=None, max_iter=60, optio
     slack = contact & (x_n <= laid0)
     rooted = contact & ~slack
     # Stand-in lanes for the root (a valid touchdown case), so no NaN enters it.
-    guess = jnp.where(rooted & jnp.isfinite(h_s) & (h_s > 0), h_s, 0.1)
     theta = tuple(
         jnp.where(rooted, a, jnp.asarray(b, x.dtype))
         for a, b in ((x_n, 0.9), (hA, 0.0), (hB, 0.3), (e, 1e-3), (c, 0.0))
     )
+    # With the anchor on the seabed a guess from the touchdown model; with a seabed below
+    # O (two hanging parts) the suspended solve's tension.
+    on_bed = rooted & (depth == 0)
+    v_slack = jnp.where(rooted, vB0, hanging_weight_slack(theta[2], theta[3]))
+    tight = touchdown_guess(theta[0], theta[2], theta[3], theta[4], v_slack)
+    guess = jnp.where(rooted & jnp.isfinite(h_s) & (h_s > 0), h_s, 0.1)
+    guess = jnp.where(on_bed & jnp.isfinite(tight) & (tight > 0), tight, guess)
     opts = SeabedOptions(tol, max_iter)
     h, iterations, status = seabed_root((*theta, jax.lax.stop_gradient(guess)), opts)
     vA = hanging_weight(h, theta[1], theta[3])
@@ -264,7 +380,7 @@ def line_forces(x, z, L, w, EA, friction, depth, *, tol=None, max_iter=60, optio
     Fx_O = W * pick(ha_r, zero, h_s)
     Fz_O = sign * W * pick(0.0 - vA, 0.0 - vA0, vo_s)
     laid = L * pick(laid_r, laid0, zero)
-    status = jnp.where(rooted, status, jnp.where(slack, Status.OK, sus.status))
+    status = jnp.where(rooted, status, jnp.where(slack, Status.OK, status_s))
     iterations = jnp.where(rooted, iterations, 0)
     return dict(
         Fx=Fx,
@@ -633,7 +749,7 @@ def _arc(H, V0, s, w, EA):
     vertical tension is ``V0`` (horizontal ``H >= 0``; ``H = 0`` is a vertical part)."""
     pos = H > 0
     Hs = jnp.where(pos, H, 1.0)
-    return _arc_from(H, V0, jnp.arcsinh(V0 / Hs), jnp.hypot(H, V0), s, w, EA)
+    return _arc_from(H, V0, asinh(V0 / Hs), jnp.hypot(H, V0), s, w, EA)
 
 
 def _arc_from(H, V0, asinh0, T0, s, w, EA):
@@ -642,7 +758,7 @@ def _arc_from(H, V0, asinh0, T0, s, w, EA):
     V = V0 + w * s
     pos = H > 0
     Hs = jnp.where(pos, H, 1.0)
-    dx = jnp.where(pos, (H / w) * (jnp.arcsinh(V / Hs) - asinh0), 0.0)
+    dx = jnp.where(pos, (H / w) * (asinh(V / Hs) - asinh0), 0.0)
     T = jnp.hypot(H, V)
     dz = (T - T0) / w
     return dx + H * s / EA, dz + (V0 * s + 0.5 * w * s * s) / EA, T
@@ -692,7 +808,7 @@ def line_points(x, z, L, w, EA, friction, depth, Fx, Fz, s, seabed=True):
     hanging = ~contact | (s < sA)
     pos = H > 0
     Hs = jnp.where(pos, H, 1.0)
-    asinh_O, T_O = jnp.arcsinh(V0 / Hs), jnp.hypot(H, V0)
+    asinh_O, T_O = asinh(V0 / Hs), jnp.hypot(H, V0)
     xA, _, _ = _arc_from(H, V0, asinh_O, T_O, sA, wa, EA)
     # Laid part: tension falls from H at sB by c w per metre toward O, not below 0.
     c = jnp.where(depth > 0, 0.0, friction)
