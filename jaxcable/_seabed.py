@@ -215,19 +215,28 @@ def touchdown_guess(x_n, z_n, e, c, v_slack, steps: int = 3):
     over ``L``, ``e = w L / EA``, friction, and the slack line's hanging weight
     (``hanging_weight_slack``); rooted lanes have ``x_n > 1 - v_slack``.
     """
-    target = jnp.log(x_n - (1.0 - v_slack))
+    excess = x_n - (1.0 - v_slack)
+    target = jnp.log(excess)
     p = jnp.maximum(jnp.log(z_n) - target, 0.0)
     low = jnp.arctanh(jnp.clip(z_n - 0.5 * e, 0.0, 0.5))
     t = jnp.maximum(0.5 * (p + jnp.log1p(2.0 * p)), low)
     params = (z_n, e, c, v_slack)
+    reach_over_slack = partial(_reach_over_slack, params=params)
     for _ in range(steps):
-        (D, _), (dD, _) = jax.jvp(
-            lambda u: _reach_over_slack(u, params), (t,), (jnp.ones_like(t),)
-        )
-        ok = (D > 0) & (dD < 0)
-        step = (jnp.log(jnp.where(ok, D, 1.0)) - target) * D / jnp.where(ok, dD, -1.0)
+        (D, _), (dD, _) = jax.jvp(reach_over_slack, (t,), (jnp.ones_like(t),))
+        ok = (D > 0) & (dD < 0) & (D < jnp.inf)
+        step = (FAST.log_rough(jnp.where(ok, D, 1.0)) - target) * D / jnp.where(ok, dD, -1.0)
         t = jnp.where(ok, jnp.clip(t - step, low, 300.0), t)
-    return _reach_over_slack(t, params)[1]
+    # Near slack D(t) cancels and the updates can run off: D is about h (log(2 z / h) - 1)
+    # there, and half of D / (2 + log(1 + 2 z / D)) is below h, a floor that keeps the
+    # root's bracket search short.
+    floor = 0.5 * excess / (2.0 + jnp.log1p(2.0 * z_n / excess))
+    h = jnp.maximum(_reach_over_slack(t, params)[1], floor)
+    # A line along the seabed (z = 0) is stretched by e times its laid integral (M3):
+    # closed-form, the exact root.
+    s = excess / e
+    flat = jnp.where(s >= 0.5 * c, s + 0.5 * c, jnp.sqrt(2.0 * c * s))
+    return jnp.where(z_n > 0, h, flat)
 
 
 class SeabedOptions(NamedTuple):

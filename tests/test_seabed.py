@@ -333,3 +333,40 @@ def test_profile_of_a_slack_line_rests_on_the_seabed(depth):
             want_T.append(w * r)
     np.testing.assert_allclose(np.asarray(zs), want_z, rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(np.asarray(T), want_T, rtol=1e-12, atol=1e-6)
+
+
+def test_vector_asinh_within_a_few_ulp_of_mpmath():
+    """``_seabed.asinh`` (the package's vector log1p) against mpmath, from tiny to huge
+    arguments of both signs, and its derivative ``1 / sqrt(1 + t^2)``."""
+    from jaxcable._seabed import asinh
+
+    t = np.array([1e-300, 1e-17, 3e-9, 0.01, 0.5, 0.999, 1.0, 1.001, 7.5, 3e4, 2e9, 1e160, 1e308])
+    t = np.concatenate([t, -t, [0.0]])
+    mp.mp.dps = 40
+    got = np.asarray(jax.jit(asinh)(jnp.asarray(t)))
+    ref = np.array([float(mp.asinh(mp.mpf(float(v)))) for v in t])
+    tiny = np.finfo(np.float64).tiny
+    assert np.all(np.abs(got - ref) <= 4 * np.spacing(np.maximum(np.abs(ref), tiny)))
+    t = t[np.abs(t) < 1e300]  # 1 / sqrt(1 + t^2) would be subnormal (flushed on CPU)
+    slope = np.asarray(jax.vmap(jax.grad(asinh))(jnp.asarray(t)))
+    ref_slope = np.array([float(1 / mp.sqrt(1 + mp.mpf(float(v)) ** 2)) for v in t])
+    np.testing.assert_allclose(slope, ref_slope, rtol=1e-15, atol=0)
+
+
+def test_a_line_does_not_depend_on_whether_its_batch_has_suspended_lines():
+    """With the anchor on the seabed, contact is decided in closed form and the suspended
+    solve runs only when some lane needs it: lines that touch down get the same bits in a
+    batch of touchdown lines (solve skipped) as next to a suspended one (solve run)."""
+    L, w, EA = 100.0, 981.0, 1e7
+    z = np.array([40.0, 40.0, 10.0, 40.0])
+    landed = np.array([80.0, 60.0, 95.0, 85.0])
+    mixed = np.array([80.0, 60.0, 95.0, 99.0])  # the last line is fully suspended
+    sea = jaxcable.Seabed(friction=np.array([0.5, 0.0, 3.0, 0.5]))
+    a = jaxcable.solve(landed, z, L, cable(w, EA), seabed=sea)
+    b = jaxcable.solve(mixed, z, L, cable(w, EA), seabed=sea)
+    assert np.all(np.asarray(a.touchdown)) and not bool(b.touchdown[3])
+    for name in ("Fx", "Fz", "Fx_O", "Fz_O", "laid_length", "iterations", "status"):
+        assert np.array_equal(np.asarray(getattr(a, name))[:3], np.asarray(getattr(b, name))[:3])
+    assert float(b.Fz_O[3]) > 0  # suspended: the plain solve's answer, anchor tension up
+    plain = jaxcable.solve(99.0, 40.0, L, cable(w, EA))
+    assert float(b.Fx[3]) == float(plain.Fx) and float(b.Fz[3]) == float(plain.Fz)
