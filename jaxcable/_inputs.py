@@ -23,6 +23,9 @@ from ._model import chord_excess
 #: finite. ``jaxcable._inputs`` holds the domain rule (``broken_rule``); the API and the CLI's
 #: row checks both use it.
 POSITIVE = ("x", "L", "mu", "E", "A", "g")
+#: Inputs that must be finite and >= 0: the seabed's friction coefficient and depth
+#: (``jaxcable.Seabed``).
+NON_NEGATIVE = ("friction", "depth")
 #: The floating dtypes jaxcable computes in.
 DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
@@ -36,7 +39,8 @@ def broken_rule(name: str, value: float, dtype=np.float64) -> str | None:
     """The domain rule that ``value`` of input ``name`` breaks in ``dtype``, or None.
 
     The rule, written once for the API and the CLI: every input is finite in ``dtype``
-    (after rounding to it), and those in ``POSITIVE`` are normal numbers > 0 there,
+    (after rounding to it), those in ``NON_NEGATIVE`` are >= 0, and those in ``POSITIVE``
+    are normal numbers > 0 there,
     i.e. at least ``np.finfo(dtype).smallest_normal`` (subnormal and zero lengths,
     positions ``x`` and material values are invalid; XLA on CPU flushes subnormals to zero,
     so eager calls and ``jit`` could not agree on them otherwise).
@@ -50,6 +54,8 @@ def rule(name: str, dtype=np.float64) -> str:
     if name in POSITIVE:
         tiny = float(np.finfo(dtype).smallest_normal)
         return f"must be finite and > 0 (a normal {np.dtype(dtype).name}, >= {tiny:.4g})"
+    if name in NON_NEGATIVE:
+        return "must be finite and >= 0"
     return f"must be finite in {np.dtype(dtype).name}"
 
 
@@ -61,6 +67,8 @@ def broken_lanes(name: str, host: np.ndarray, dtype) -> np.ndarray:
     bad = ~np.isfinite(values)
     if name in POSITIVE:
         bad |= ~(values >= np.finfo(dtype).smallest_normal)
+    elif name in NON_NEGATIVE:
+        bad |= ~(values >= 0)
     return bad
 
 
@@ -69,6 +77,8 @@ def valid_lanes(name: str, array: jax.Array) -> jax.Array:
     ok = jnp.isfinite(array)
     if name in POSITIVE:
         ok &= array >= np.finfo(array.dtype).smallest_normal
+    elif name in NON_NEGATIVE:
+        ok &= array >= 0
     return ok
 
 

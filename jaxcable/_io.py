@@ -35,6 +35,8 @@ INPUTS = GEOMETRY + MATERIAL
 #: Optional per-row columns of mooring lines on a seabed (``Seabed(friction, depth)``): each
 #: replaces its option (``--seabed-friction``, ``--seabed-depth``) row by row.
 SEABED_COLUMNS = ("friction", "seabed_depth")
+#: The input of the domain rule (``jaxcable._inputs``) behind a column of another name.
+_RULE_OF = {"seabed_depth": "depth"}
 #: The columns read as numbers (the solver inputs and the seabed columns).
 NUMERIC = INPUTS + SEABED_COLUMNS
 #: Inputs that must be > 0 (as in jaxcable.solve); every input must be finite. Named here
@@ -81,14 +83,11 @@ def _pyarrow():
 
 
 def _broken_cells(name: str, values) -> np.ndarray:
-    """Mask of the float64 ``values`` of column ``name`` that break its rule: that of
-    ``jaxcable.solve`` (``jaxcable._solve.broken_lanes``), or for the seabed columns
-    ``Seabed``'s (finite and >= 0)."""
-    from ._solve import broken_lanes
+    """Mask of the float64 ``values`` of column ``name`` that break its rule, the input
+    layer's (``jaxcable._inputs.broken_lanes``; ``seabed_depth`` is ``Seabed``'s depth)."""
+    from ._inputs import broken_lanes
 
-    if name in SEABED_COLUMNS:
-        return ~(np.isfinite(values) & (values >= 0))
-    return broken_lanes(name, values, np.float64)
+    return broken_lanes(_RULE_OF.get(name, name), values, np.float64)
 
 
 def broken_rule(name: str, value: float) -> str | None:
@@ -98,7 +97,9 @@ def broken_rule(name: str, value: float) -> str | None:
     if not _broken_cells(name, np.float64(value)):  # the rule decides; text below
         return None
     if name in SEABED_COLUMNS:
-        return "must be finite and >= 0"
+        from ._inputs import rule
+
+        return rule(_RULE_OF.get(name, name))
     if not math.isfinite(value):
         return "must be finite"
     if not value > 0:

@@ -527,17 +527,15 @@ class MooringInputs:
 
     @classmethod
     def prepare(cls, caller, x, z, L, cable, seabed, seabed_given=True) -> MooringInputs:
-        """Broadcast and check: the solve's domain rule (``prepare_inputs``), plus
-        ``friction >= 0``, ``depth >= 0``, the ``(x, z)`` end not below the seabed (with a
-        seabed) and a net weight that is not zero; ``ValueError`` for eager values that
-        break one, naming the argument."""
+        """Broadcast and check: the input layer's domain rule (``prepare_inputs``, which
+        holds ``friction >= 0`` and ``depth >= 0``), plus the ``(x, z)`` end not below the
+        seabed (with a seabed) and a net weight that is not zero; ``ValueError`` for eager
+        values that break one, naming the argument."""
         if not seabed_given:
             seabed = Seabed(0.0, 0.0)
         a, valid, material, sea, w = _prepare_line(caller, cable, seabed, x=x, z=z, L=L)
         inputs = cls(a["x"], a["z"], a["L"], material, sea, w, valid)
         rules = {
-            "friction": (a["friction"] >= 0, "must be >= 0"),
-            "depth": (a["depth"] >= 0, "must be >= 0"),
             "z": (
                 a["z"] >= -a["depth"] if seabed_given else jnp.isfinite(a["z"]),
                 "must be >= -seabed.depth (the end above the seabed)",
@@ -595,7 +593,6 @@ class ProfileInputs:
         a, valid, material, sea, w = _prepare_line(caller, cable, seabed, Fx=Fx, Fz=Fz, L=L, s=s)
         inputs = cls(a["Fx"], a["Fz"], a["L"], material, sea, a["s"], w, valid)
         valid &= (a["Fx"] >= 0) & (a["s"] >= 0) & (a["s"] <= a["L"]) & (inputs.w != 0)
-        valid &= (a["friction"] >= 0) & (a["depth"] >= 0)
         return dataclasses.replace(inputs, valid=valid)
 
     def sanitized(self) -> ProfileInputs:

@@ -213,10 +213,14 @@ def _seabed_flags(args: argparse.Namespace) -> tuple[float, float] | None:
     friction, depth = args.seabed_friction, args.seabed_depth
     if not (args.seabed or friction is not None or depth is not None):
         return None
-    values = {"--seabed-friction": friction, "--seabed-depth": depth}
-    for flag, value in values.items():
-        if value is not None and not (math.isfinite(value) and value >= 0):
-            raise UsageError(f"{flag} must be finite and >= 0, got {value!r}")
+    values = {
+        "--seabed-friction": ("friction", friction),
+        "--seabed-depth": ("seabed_depth", depth),
+    }
+    for flag, (column, value) in values.items():
+        rule = None if value is None else broken_rule(column, value)
+        if rule is not None:
+            raise UsageError(f"{flag} {rule}, got {value!r}")
     return (friction or 0.0, depth or 0.0)
 
 
