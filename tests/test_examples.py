@@ -25,6 +25,7 @@ FIGURE_NUMBERS = [
     ROOT / "examples" / "images" / "profile.json",
     ROOT / "examples" / "images" / "cdpr_calibration.json",
     ROOT / "examples" / "images" / "cdpr_workspace.json",
+    ROOT / "examples" / "images" / "cdpr_pulleys.json",
     ROOT / "examples" / "images" / "mooring_line.json",
     ROOT / "benchmarks" / "results" / "paper_times.json",
 ]
