@@ -179,18 +179,13 @@ def _catenary(a, nNodes):
     d_x, d_z, d_a = (tuple(t[i] for t in tangents) for i in range(3))
     fAH, fAV, fBH, fBV = forces
 
-    def matrix(d_first, d_second, i, j, sign):  # rows: forces i, j; columns: x, z motion
-        return sign * jnp.stack(
-            [
-                jnp.stack([d_first[i], d_second[i]], -1),
-                jnp.stack([d_first[j], d_second[j]], -1),
-            ],
-            -2,
-        )
-
-    stiffness_B = matrix(d_x, d_z, 2, 3, -1.0)
-    stiffness_A = matrix(d_x, d_a, 0, 1, 1.0)
-    stiffness_BA = matrix(d_x, d_a, 2, 3, 1.0)
+    # The three matrices as one array: XLA then reads the tangents in one pass.
+    k = jnp.stack(
+        [-d_x[2], -d_z[2], -d_x[3], -d_z[3], d_x[0], d_a[0], d_x[1], d_a[1]]
+        + [d_x[2], d_a[2], d_x[3], d_a[3]],
+        0,
+    )
+    k = jnp.moveaxis(k, 0, -1).reshape(fAH.shape + (3, 2, 2))
     W = s["W"]
     up = W < 0
     touch, slack = out["touchdown"], out["touchdown"] & (out["Fx"] == 0)
@@ -237,6 +232,8 @@ def _catenary(a, nNodes):
         mask = good.reshape(good.shape + (1,) * extra)
         return jnp.where(mask, value, jnp.nan)
 
+    k = clean(k, 3)
+
     info = dict(
         HF=clean(out["Fx"]),
         VF=clean(out["Fz"]),
@@ -245,9 +242,9 @@ def _catenary(a, nNodes):
         LBot=clean(out["laid_length"]),
         ProfileType=jnp.where(good, profile, -3).astype(jnp.int32),
         Zextreme=clean(z_extreme),
-        stiffnessA=clean(stiffness_A, 2),
-        stiffnessB=clean(stiffness_B, 2),
-        stiffnessBA=clean(stiffness_BA, 2),
+        stiffnessA=k[..., 1, :, :],
+        stiffnessB=k[..., 0, :, :],
+        stiffnessBA=k[..., 2, :, :],
         X=clean(xs, 1),
         Z=clean(zs, 1),
         s=clean(arc, 1),
