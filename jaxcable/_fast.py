@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import re
 
 import jax
 import jax.numpy as jnp
@@ -207,7 +208,9 @@ def lean_jit(fn, **jit_kwargs):
     default = jax.jit(fn, **jit_kwargs)
     lean = {}
     static = tuple(jit_kwargs.get("static_argnums", ()))
-    name = getattr(fn, "__name__", "program").strip("_") or "program"
+    # The function's full name keys its stored programs (two functions never share one).
+    qualified = f"{getattr(fn, '__module__', '')}.{getattr(fn, '__qualname__', 'program')}"
+    name = re.sub(r"\W+", "_", qualified).strip("_") or "program"
 
     @functools.wraps(fn)
     def call(*args, **kwargs):
