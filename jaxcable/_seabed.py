@@ -454,14 +454,9 @@ def _net(cable: Cable) -> jax.Array:
 
 
 def _cable_fields(cable: Cable) -> dict:
-    return dict(
-        mu=cable.mu,
-        E=cable.E,
-        A=cable.A,
-        g=cable.g,
-        rho_fluid=cable.rho_fluid,
-        A_displaced=cable.A_displaced,
-    )
+    """The fields of ``cable`` as inputs, in ``prepare_inputs``'s order (a dry cable's fluid
+    fields: ``_fluid``)."""
+    return dict(mu=cable.mu, E=cable.E, A=cable.A, g=cable.g, **_fluid(cable))
 
 
 #: Inputs broadcast after the material and the seabed (in ``prepare_inputs``'s order).
@@ -485,11 +480,7 @@ def _prepare_line(caller, cable, seabed, **geometry):
     a, valid = prepare_inputs(
         caller,
         **leading,
-        mu=cable.mu,
-        E=cable.E,
-        A=cable.A,
-        g=cable.g,
-        **_fluid(cable),
+        **_cable_fields(cable),
         friction=seabed.friction,
         depth=seabed.depth,
         **trailing,
