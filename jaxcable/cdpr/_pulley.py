@@ -111,12 +111,9 @@ class PulleyGeometry:
     centres: jax.Array
 
 
-def check_pulleys(caller: str, pulleys: Pulleys, up=None) -> None:
-    """``ValueError`` for radii that are not > 0 or swivel axes that are not unit vectors.
-
-    ``up`` is accepted for compatibility and not used: an axis may point in any direction.
-    """
-    del up
+def check_pulleys(caller: str, pulleys: Pulleys) -> None:
+    """``ValueError`` for radii that are not > 0 or swivel axes that are not unit vectors
+    (an axis may point in any direction)."""
     if is_concrete(pulleys.radius):
         r = np.asarray(pulleys.radius, float)
         if not np.all(np.isfinite(r) & (r > 0)):

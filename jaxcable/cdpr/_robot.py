@@ -204,7 +204,7 @@ def _forces_at(robot, p, R, lengths, cable_model):
     if robot.pulleys is not None:
         if cable_model != "irvine":
             raise ValueError("pulleys are modelled with cable_model='irvine' only")
-        check_pulleys("cable_forces", robot.pulleys, UP)
+        check_pulleys("cable_forces", robot.pulleys)
         f_on_B = pulley_geometry(P, B, L, robot.cable, robot.pulleys, up=UP).f_on_B
     elif cable_model == "irvine":
         f_on_B, _, _ = cable_forces_3d(P, B, L, robot.cable, up=UP)
