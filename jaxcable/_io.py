@@ -948,15 +948,6 @@ def _result_arrays(results: dict[str, np.ndarray]) -> list[Any]:
     return columns
 
 
-def _repr_text(values: np.ndarray) -> list[str]:
-    """``repr`` of each float64 of ``values`` (``_repr_array`` with pyarrow)."""
-    try:
-        return _repr_array(values).to_pylist()
-    except ImportError:
-        # float.__repr__ is repr for floats, without the builtin's dispatch per value.
-        return list(map(float.__repr__, values.tolist()))
-
-
 def _repr_array(values: np.ndarray) -> Any:
     """``repr`` of each float64 of ``values`` as a pyarrow ``large_string`` array: its cast
     to text (the same shortest digits) serves the values that ``repr`` writes in plain

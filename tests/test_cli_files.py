@@ -618,4 +618,4 @@ def test_float_cells_through_pyarrow_are_python_repr():
             [0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, 1e-4, -1e-4, 1e16, 9999999999999998.0],
         ]
     )
-    assert _io._repr_text(values) == [repr(v) for v in values.tolist()]
+    assert _io._repr_array(values).to_pylist() == [repr(v) for v in values.tolist()]
