@@ -36,7 +36,9 @@ def setup(one_core: bool = True, x64: bool = True, devices: int | None = None) -
     if one_core:
         if hasattr(os, "sched_setaffinity"):
             os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-        flags += " " + ONE_CORE_XLA
+        # Added once: a child of a pinned process inherits them, and JAX's cache key hashes
+        # the flags as listed, so a repeated flag would make every program a cache miss.
+        flags += "".join(f" {f}" for f in ONE_CORE_XLA.split() if f not in flags.split())
         os.environ["NUMBA_NUM_THREADS"] = "1"
         os.environ.setdefault("OMP_NUM_THREADS", "1")
     if devices:

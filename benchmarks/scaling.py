@@ -142,7 +142,9 @@ def main(argv=None) -> str:
     dev_rows = []
     single = None
     for d in sorted({1, a.devices}):
-        r = _spawn("chunked", n_dev, reps, devices=d, one_core=False)
+        # --quick: one device is the first table's process at max_n (a compilation less).
+        quick_one = a.quick and d == 1
+        r = first if quick_one else _spawn("chunked", n_dev, reps, devices=d, one_core=False)
         single = single or r["per_cable"]
         dev_rows.append(
             [str(r["devices"]), _timing.fmt_time(r["per_cable"]), f"{single / r['per_cable']:.2f}x"]

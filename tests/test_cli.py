@@ -607,7 +607,8 @@ def test_one_cable_summary(capsys):
     rc, out, _ = run([*argv, "--json"], capsys)
     assert rc == 0
     record = json.loads(out)
-    state = jc.cable_state(5.0, -2.0, 8.0, jc.Cable(*map(float, STEEL)))
+    # jitted whole: one program (eager, each of its operations compiles on its own)
+    state = jax.jit(jc.cable_state)(5.0, -2.0, 8.0, jc.Cable(*map(float, STEEL)))
     for name in (
         "Fx",
         "Fz",

@@ -18,15 +18,26 @@ def _sqrt(a, opts):
     return y, jnp.zeros(a.shape, jnp.int32)
 
 
+@jax.jit
+def _sqrt_derivatives(a):
+    """The root and its derivatives, jitted whole (one program; eager, each transformed
+    piece would compile on its own)."""
+
+    def f(a):
+        return _sqrt(a, None)[0]
+
+    one = jax.vmap(jax.grad(f))(a)
+    two = jax.vmap(jax.grad(jax.grad(f)))(a)
+    _, tangent = jax.jvp(f, (a,), (jnp.ones_like(a),))
+    return f(a), one, two, tangent
+
+
 def test_scalar_rule_gives_the_derivatives_of_the_square_root():
-    a = jnp.array([0.25, 2.0, 9.0])
-    y, _ = _sqrt(a, None)
+    a = np.array([0.25, 2.0, 9.0])
+    y, one, two, tangent = (np.asarray(v) for v in _sqrt_derivatives(a))
     np.testing.assert_allclose(y, np.sqrt(a), rtol=1e-15)
-    one = jax.vmap(jax.grad(lambda a: _sqrt(a, None)[0]))(a)
-    two = jax.vmap(jax.grad(jax.grad(lambda a: _sqrt(a, None)[0])))(a)
     np.testing.assert_allclose(one, 0.5 / np.sqrt(a), rtol=1e-14)
-    np.testing.assert_allclose(two, -0.25 * np.asarray(a) ** -1.5, rtol=1e-13)
-    _, tangent = jax.jvp(lambda a: _sqrt(a, None)[0], (a,), (jnp.ones_like(a),))
+    np.testing.assert_allclose(two, -0.25 * a**-1.5, rtol=1e-13)
     np.testing.assert_allclose(tangent, one, rtol=1e-15)
 
 
@@ -48,20 +59,28 @@ def _cubic(theta, opts):
     return y, jnp.int32(50), jnp.linalg.norm(_cubic_residual(y, theta, opts))
 
 
+@jax.jit
+def _cubic_derivatives(a, k, h):
+    """The root, dy/da forward and reverse, dy/dk, the second derivative and central
+    differences of the reverse Jacobian in a[0] with step h, jitted whole (one program)."""
+
+    def f(a, k):
+        return _cubic((a, k), None)[0]
+
+    jac = jax.jacrev(f)
+    second = jax.jacfwd(jac)(a, k)[:, :, 0]
+    fd = (jac(a.at[0].add(h), k) - jac(a.at[0].add(-h), k)) / (2 * h)
+    return f(a, k), jax.jacfwd(f)(a, k), jac(a, k), jax.jacfwd(f, 1)(a, k), second, fd
+
+
 def test_vector_rule_matches_the_inverse_jacobian_and_finite_differences():
-    a, k = jnp.array([1.0, -2.0, 0.5]), jnp.asarray(0.3)
-    y = np.asarray(_cubic((a, k), None)[0])
+    a, k = np.array([1.0, -2.0, 0.5]), np.float64(0.3)
+    out = (np.asarray(v) for v in _cubic_derivatives(a, k, 1e-5))
+    y, forward, reverse, dk, second, fd = out
     J = _M + np.diag(3 * 0.3 * y**2)
     expected = np.linalg.inv(J)  # dy/da
-    forward = jax.jacfwd(lambda a: _cubic((a, k), None)[0])(a)
-    reverse = jax.jacrev(lambda a: _cubic((a, k), None)[0])(a)
     np.testing.assert_allclose(forward, expected, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(reverse, expected, rtol=1e-12, atol=1e-14)
     # dy/dk = -J^-1 y^3, and the second derivative by central differences of dy/da.
-    dk = jax.jacfwd(lambda k: _cubic((a, k), None)[0])(k)
     np.testing.assert_allclose(dk, -expected @ y**3, rtol=1e-12)
-    h = 1e-5
-    second = jax.jacfwd(jax.jacrev(lambda a: _cubic((a, k), None)[0]))(a)[:, :, 0]
-    jac = jax.jacrev(lambda a: _cubic((a, k), None)[0])
-    fd = (jac(a.at[0].add(h)) - jac(a.at[0].add(-h))) / (2 * h)
     np.testing.assert_allclose(second, fd, rtol=1e-6, atol=1e-9)

@@ -23,6 +23,8 @@ from jaxcable.reference import reference_tension
 
 SETS = jaxcable.testsets.all_sets(2_000, seed=5)
 SOLVE = jax.jit(jaxcable.solve, static_argnames=("method",))
+# (15.1) jitted: one program per shape (eager, each of its operations compiles on its own).
+FORWARD = jax.jit(jaxcable.forward)
 
 
 @pytest.mark.slow
@@ -31,10 +33,10 @@ SOLVE = jax.jit(jaxcable.solve, static_argnames=("method",))
 def test_every_regime_converges_with_bounded_worst_case(name, method):
     s = SETS[name]
     sol = SOLVE(s.x, s.z, s.L, s.cable, method=method)
-    assert bool(jnp.all(sol.converged)), name
+    assert bool(np.all(np.asarray(sol.converged))), name
     worst = int(sol.iterations.max())
     assert worst <= (5 if name == "chapter" else 8), (name, worst)
-    x, z = jaxcable.forward(sol.Fx, sol.Fz, s.L, s.cable)
+    x, z = FORWARD(sol.Fx, sol.Fz, s.L, s.cable)
     err = np.maximum(np.abs(np.asarray(x) - s.x), np.abs(np.asarray(z) - s.z)) / s.L
     assert err.max() <= 1e-12, (name, err.max())
 
@@ -80,10 +82,10 @@ def test_property_converges_round_trips_and_gradients_are_finite(case):
     cable = jaxcable.Cable(w / 9.81, EA, 1.0)
     sol = SOLVE(x, z, L, cable, method="secant")
     assert bool(sol.converged) and int(sol.iterations) <= 8
-    xr, zr = jaxcable.forward(sol.Fx, sol.Fz, L, cable)
+    xr, zr = FORWARD(sol.Fx, sol.Fz, L, cable)
     assert abs(float(xr) - x) <= 1e-12 * L and abs(float(zr) - z) <= 1e-12 * L
-    grads = GRAD_FX(jnp.array([x, z, L, w / 9.81, EA]))
-    assert bool(jnp.all(jnp.isfinite(grads)))
+    grads = GRAD_FX(np.array([x, z, L, w / 9.81, EA]))
+    assert np.all(np.isfinite(np.asarray(grads)))
 
 
 def _fx_of(values):
@@ -94,14 +96,21 @@ def _fx_of(values):
 GRAD_FX = jax.jit(jax.grad(_fx_of))
 
 
+@jax.jit
+def _residual_at(psi, x, z, L, eps):
+    """The residual at each ``psi`` of one cable, jitted whole (one program for every
+    example; eager, each operation would compile on its own)."""
+    rm1 = chord_excess(x, z, L)
+    return jax.vmap(lambda p: residual(p, x / L, z / L, eps, rm1))(psi)
+
+
 @settings(max_examples=100, deadline=None)
 @given(cables(), st.lists(st.floats(1e-8, 50.0), min_size=2, max_size=2, unique=True))
 def test_property_residual_is_strictly_increasing(case, psis):
     x, z, L, w, EA = case
     eps = w * L / (2 * EA)
     lo, hi = sorted(psis)
-    rm1 = chord_excess(jnp.float64(x), jnp.float64(z), jnp.float64(L))
-    g_lo, g_hi = (residual(jnp.float64(p), x / L, z / L, eps, rm1) for p in (lo, hi))
+    g_lo, g_hi = np.asarray(_residual_at(np.array([lo, hi]), x, z, L, eps))
     assert float(g_lo) < float(g_hi)
 
 
@@ -152,9 +161,9 @@ def test_whole_domain_sweep_round_trips(method):
     )
     x, z, L, w, EA = (np.append(a, c) for a, c in zip((x, z, L, w, EA), cases.T, strict=True))
     cable = jaxcable.Cable(w / 9.81, EA, 1.0)
-    sol = jax.jit(jaxcable.solve, static_argnames="method")(x, z, L, cable, method=method)
+    sol = SOLVE(x, z, L, cable, method=method)
     assert bool(np.all(np.asarray(sol.converged)))
-    xr, zr = jaxcable.forward(sol.Fx, sol.Fz, L, cable)
+    xr, zr = FORWARD(sol.Fx, sol.Fz, L, cable)
     err = np.maximum(np.abs(np.asarray(xr) - x), np.abs(np.asarray(zr) - z)) / L
     assert float(err.max()) < 1e-14  # measured 1.1e-15 over 400,000 (benchmarks/domain.py)
 
@@ -164,11 +173,11 @@ def test_taut_limit_and_k_equals_one_have_finite_gradients():
     for ratio in (1 - 1e-4, 1 - 1e-12, 1.0, 1 + 1e-12, 1 + 3e-4):
         for angle in (0.0, 0.7, -1.4):
             x, z = L * ratio * np.cos(angle), L * ratio * np.sin(angle)
-            g = GRAD_FX(jnp.array([x, z, L, 0.079, 1.2566e6]))
-            assert bool(jnp.all(jnp.isfinite(g))), (ratio, angle, g)
+            g = GRAD_FX(np.array([x, z, L, 0.079, 1.2566e6]))
+            assert bool(np.all(np.isfinite(np.asarray(g)))), (ratio, angle, g)
     # k = 1 exactly: the chord equals L horizontally (the two guess branches meet)
-    g = GRAD_FX(jnp.array([3.0, 4.0, 5.0, 0.079, 1.2566e6]))
-    assert bool(jnp.all(jnp.isfinite(g)))
+    g = GRAD_FX(np.array([3.0, 4.0, 5.0, 0.079, 1.2566e6]))
+    assert bool(np.all(np.isfinite(np.asarray(g))))
 
 
 def test_no_overflow_for_extremely_slack_cables():
@@ -222,7 +231,7 @@ def test_invalid_lanes_under_jit_are_data_and_leave_others_bit_identical():
         return jnp.sum(jnp.where(s.converged, s.Fx, 0.0))
 
     g = jax.jit(jax.grad(loss))(L, x, z)
-    assert bool(jnp.all(jnp.isfinite(g))) and np.all(np.asarray(g)[~good] == 0)
+    assert bool(np.all(np.isfinite(np.asarray(g)))) and np.all(np.asarray(g)[~good] == 0)
 
 
 @pytest.mark.slow

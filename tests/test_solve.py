@@ -21,7 +21,7 @@ STEEL_CABLE = jaxcable.Cable(STEEL["mu"], STEEL["E"], STEEL["A"])
 def test_reference_file_accuracy(method, basis):
     cable = cable_from_w_EA(REF["w"], REF["EA"])
     sol = jaxcable.solve(REF["x"], REF["z"], REF["L"], cable, method=method, basis=basis)
-    assert bool(jnp.all(sol.converged))
+    assert bool(np.all(np.asarray(sol.converged)))
     err = relative_force_error(sol.Fx, sol.Fz, REF["Fx"], REF["Fz"])
     assert err.max() <= 1e-12, err.max()
 
@@ -88,7 +88,8 @@ def _fx(values):
 
 FX_HESSIAN = jax.jit(jax.hessian(_fx))
 FX_HESSIAN_REV_FWD = jax.jit(jax.jacrev(jax.jacfwd(_fx)))
-FX_GRAD = jax.jit(jax.grad(_fx))
+# jvp of the forces, jitted whole (eager, each piece of the rule would compile on its own).
+FORCES_JVP = jax.jit(lambda v, t: jax.jvp(_forces, (v,), (t,))[1])
 
 
 def _mp_forces(values):
@@ -117,27 +118,31 @@ def test_gradients_all_seven_inputs_vs_mpmath_central_differences(case):
 
 
 def test_jacfwd_equals_jacrev_and_jvp():
-    values = jnp.array((5.0, -2.0, 8.0, 0.079, 100e9, 4e-6 * np.pi, 9.81))
-    jf = FORCES_JACFWD(values)
-    jr = FORCES_JACREV(values)
+    values = np.array((5.0, -2.0, 8.0, 0.079, 100e9, 4e-6 * np.pi, 9.81))
+    jf = np.asarray(FORCES_JACFWD(values))
+    jr = np.asarray(FORCES_JACREV(values))
     np.testing.assert_allclose(jf, jr, rtol=1e-13, atol=0)
-    tangent = jnp.arange(1.0, 8.0) * values * 1e-3
-    _, jvp = jax.jvp(_forces, (values,), (tangent,))
+    tangent = np.arange(1.0, 8.0) * values * 1e-3
+    jvp = np.asarray(FORCES_JVP(values, tangent))
     np.testing.assert_allclose(jvp, jf @ tangent, rtol=1e-12)
 
 
 @pytest.mark.parametrize("case", CASES)
 def test_hessian_vs_finite_differences_of_gradient(case):
     x, z, L, w, EA = case
-    values = jnp.array((x, z, L, w / 9.81, EA, 1.0, 9.81))
+    values = np.array((x, z, L, w / 9.81, EA, 1.0, 9.81))
 
     hess = np.asarray(FX_HESSIAN(values))
     np.testing.assert_allclose(hess, np.asarray(FX_HESSIAN_REV_FWD(values)), rtol=1e-10)
-    grad = FX_GRAD
+
+    def grad(v):  # the gradient of Fx: the first row of the reverse-mode Jacobian
+        return np.asarray(FORCES_JACREV(v))[0]
+
     for i in range(3):  # x, z, L: second derivatives are nonzero and nontrivial
         h = 1e-6 * abs(float(values[i]))
-        e = jnp.zeros(7).at[i].set(h)
-        fd = (np.asarray(grad(values + e)) - np.asarray(grad(values - e))) / (2 * h)
+        e = np.zeros(7)
+        e[i] = h
+        fd = (grad(values + e) - grad(values - e)) / (2 * h)
         np.testing.assert_allclose(hess[:, i], fd, rtol=2e-5, atol=1e-6 * np.abs(fd).max())
     assert np.abs(hess[:3, :3]).max() > 0  # a rule that differentiates the loop gives zero
 
@@ -178,8 +183,9 @@ def test_large_arrays_solved_in_chunks_agree_with_per_cable_solves():
     s = jaxcable.testsets.paper_set(2 * jaxcable._lanes.CHUNK + 77, seed=4)
     chunked = jaxcable.solve(s.x, s.z, s.L, s.cable)
     axes = jaxcable.Cable(0, 0, 0, 0)
-    single = jax.vmap(jaxcable.solve, in_axes=(0, 0, 0, axes))(s.x, s.z, s.L, s.cable)
-    assert bool(jnp.all(chunked.converged))
+    # jitted whole: one program (eager, vmap would compile each batched piece on its own)
+    single = jax.jit(jax.vmap(jaxcable.solve, in_axes=(0, 0, 0, axes)))(s.x, s.z, s.L, s.cable)
+    assert bool(np.all(np.asarray(chunked.converged)))
     np.testing.assert_allclose(chunked.Fx, single.Fx, rtol=1e-12)
     np.testing.assert_allclose(
         chunked.Fz, single.Fz, rtol=1e-12, atol=1e-12 * np.abs(single.Fz).max()
@@ -199,7 +205,7 @@ def test_float32_follows_inputs_and_is_accurate():
     x, z, L = (REF[k].astype(np.float32) for k in ("x", "z", "L"))
     sol = jaxcable.solve(x, z, L, cable)
     assert sol.Fx.dtype == jnp.float32 and sol.psi.dtype == jnp.float32
-    assert bool(jnp.all(sol.converged))
+    assert bool(np.all(np.asarray(sol.converged)))
     sol64 = jaxcable.solve(
         *(np.asarray(a, np.float64) for a in (x, z, L)),
         cable_from_w_EA(
@@ -208,14 +214,16 @@ def test_float32_follows_inputs_and_is_accurate():
     )
     err = relative_force_error(sol.Fx, sol.Fz, sol64.Fx, sol64.Fz)
     assert err.max() < 2e-3 and np.median(err) < 1e-5, (err.max(), np.median(err))
-    g = jax.grad(
-        lambda L: (
-            jaxcable.solve(
-                x[0],
-                z[0],
-                L,
-                jaxcable.Cable(np.float32(0.079), np.float32(1e11), np.float32(1.2566e-5)),
-            ).Fx
+    g = jax.jit(
+        jax.grad(
+            lambda L: (
+                jaxcable.solve(
+                    x[0],
+                    z[0],
+                    L,
+                    jaxcable.Cable(np.float32(0.079), np.float32(1e11), np.float32(1.2566e-5)),
+                ).Fx
+            )
         )
     )(L[0])
     assert g.dtype == jnp.float32 and np.isfinite(g)
