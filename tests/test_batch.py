@@ -55,7 +55,8 @@ def test_round_trip_and_shape():
     steel = jc.Cable(0.079, 100e9, 4e-6 * np.pi)  # scalar fields: passed replicated
     sol = solve_batched(x, z, L, steel, chunk_size=100)
     assert sol.Fx.shape == shape and sol.converged.all()
-    xb, zb = jc.forward(jnp.asarray(sol.Fx), jnp.asarray(sol.Fz), jnp.asarray(L), steel)
+    # (15.1) jitted: one program (eager, each of its operations compiles on its own)
+    xb, zb = jax.jit(jc.forward)(sol.Fx, sol.Fz, L, steel)
     np.testing.assert_allclose(np.asarray(xb), x, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(np.asarray(zb), z, rtol=1e-9, atol=1e-12)
 

@@ -63,16 +63,27 @@ def test_log_and_log1p_match_mpmath_to_a_few_ulp(dtype):
 def test_special_values_follow_ieee():
     x = jnp.asarray([0.0, -0.0, jnp.inf, -1.0, -jnp.inf, jnp.nan, 1.0])
     expected = np.array([-np.inf, -np.inf, np.inf, np.nan, np.nan, np.nan, 0.0])
-    np.testing.assert_array_equal(np.asarray(_fast.log(x)), expected)
-    np.testing.assert_array_equal(np.asarray(_fast.log1p(x - 1.0)), expected)
+    both = jax.jit(lambda x: (_fast.log(x), _fast.log1p(x - 1.0)))  # one program
+    log, log1p = both(x)
+    np.testing.assert_array_equal(np.asarray(log), expected)
+    np.testing.assert_array_equal(np.asarray(log1p), expected)
+
+
+@jax.jit
+def _log_derivatives(x):
+    """The derivatives of the test below, jitted whole (one program; eager, each
+    transformed piece would compile on its own)."""
+    first = jax.vmap(jax.grad(_fast.log))(x)
+    second = jax.vmap(jax.grad(jax.grad(_fast.log1p)))(x)
+    return first, second, jax.jacrev(_fast.log1p)(x), jax.jacfwd(_fast.log1p)(x)
 
 
 def test_derivatives_are_those_of_the_logarithm():
-    x = jnp.asarray([1e-3, 0.7, 2.0, 1e6])
-    np.testing.assert_allclose(jax.vmap(jax.grad(_fast.log))(x), 1.0 / x, rtol=1e-15)
-    second = jax.vmap(jax.grad(jax.grad(_fast.log1p)))(x)
+    x = np.array([1e-3, 0.7, 2.0, 1e6])
+    first, second, rev, fwd = (np.asarray(v) for v in _log_derivatives(x))
+    np.testing.assert_allclose(first, 1.0 / x, rtol=1e-15)
     np.testing.assert_allclose(second, -1.0 / (1.0 + x) ** 2, rtol=1e-15)
-    np.testing.assert_allclose(jax.jacrev(_fast.log1p)(x), jax.jacfwd(_fast.log1p)(x), rtol=1e-15)
+    np.testing.assert_allclose(rev, fwd, rtol=1e-15)
 
 
 def test_chi_matches_mpmath_at_the_solved_psi():

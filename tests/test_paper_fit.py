@@ -107,12 +107,15 @@ def test_truncated_tails_are_negligible_and_estimated(basis):
 
 
 def test_gradient_matches_finite_differences():
-    p = jnp.asarray([2.0, 0.45])
-    g = jax.grad(obj.objective)(p, "power")
+    p = np.array([2.0, 0.45])
+    # jitted whole: two programs (eager, each piece of the objective compiles on its own)
+    g = np.asarray(jax.jit(jax.grad(obj.objective), static_argnums=1)(p, "power"))
+    objective = jax.jit(jax.vmap(obj.objective, in_axes=(0, None)), static_argnums=1)
     h = 1e-6
+    steps = h * np.eye(2)
+    values = np.asarray(objective(np.concatenate([p + steps, p - steps]), "power"))
     for i in range(2):
-        e = jnp.zeros(2).at[i].set(h)
-        fd = (obj.objective(p + e, "power") - obj.objective(p - e, "power")) / (2 * h)
+        fd = (values[i] - values[2 + i]) / (2 * h)
         assert float(g[i]) == pytest.approx(float(fd), rel=1e-6)
 
 
