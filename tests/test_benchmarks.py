@@ -18,8 +18,18 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BENCH = os.path.join(ROOT, "benchmarks")
 
 
-def _run(script, *args, tmp_path):
+#: XLA's CPU backend without LLVM's optimisation passes: the smoke runs time nothing that is
+#: asserted, and their programs compile in about two thirds of the time (the programs are
+#: the same; only the machine code is less optimised).
+QUICK_XLA = "--xla_backend_optimization_level=0"
+
+
+def _run(script, *args, tmp_path, optimised=False):
+    """Run a benchmark script as a user does; ``optimised=False`` adds :data:`QUICK_XLA`
+    (for smoke runs that assert no numbers computed by the compiled programs)."""
     env = dict(os.environ, PYTHONBREAKPOINT="0", MPLBACKEND="Agg")
+    if not optimised:
+        env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} {QUICK_XLA}".strip()
     run = subprocess.run(
         [sys.executable, os.path.join(BENCH, script), *args],
         capture_output=True,
@@ -165,7 +175,13 @@ def test_domain_smoke(tmp_path):
     import jaxcable
 
     out = tmp_path / "domain.md"
-    _run("domain.py", "--n", "2000", "--n32", "50", "--out", str(out), tmp_path=tmp_path)
+    # With XLA's default optimisation: the counts asserted below are the compiled code's.
+    _run(
+        "domain.py",
+        *("--n", "2000", "--n32", "50", "--out", str(out)),
+        tmp_path=tmp_path,
+        optimised=True,
+    )
     text = out.read_text()
     # every random cable of the domain converges, in float64 and float32
     assert "| secant | 0 |" in text and "| newton | 0 |" in text

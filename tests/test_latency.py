@@ -11,6 +11,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _xla_flags(env):
+    return f"{env.get('XLA_FLAGS', '')} --xla_backend_optimization_level=0".strip()
+
+
 @pytest.mark.slow
 def test_latency_smoke(tmp_path):
     env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_COMPILATION_CACHE")}
@@ -29,7 +33,9 @@ def test_latency_smoke(tmp_path):
         capture_output=True,
         text=True,
         timeout=900,
-        env={**env, "JAX_PLATFORMS": "cpu"},
+        # XLA_FLAGS: its programs compile without LLVM's optimisation passes (no timing
+        # is asserted; see tests/test_benchmarks.py).
+        env={**env, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": _xla_flags(env)},
     )
     assert run.returncode == 0, run.stderr[-3000:]
     md = (tmp_path / "latency.md").read_text()
