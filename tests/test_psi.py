@@ -45,18 +45,15 @@ def test_every_regime_converges_with_bounded_worst_case(name, method):
 def test_tension_against_50_digit_reference(name):
     s = SETS[name]
     idx = np.random.default_rng(0).choice(len(s), 12, replace=False)
-    sol = SOLVE(
-        s.x[idx],
-        s.z[idx],
-        s.L[idx],
-        jax.tree_util.tree_map(lambda a: a[idx], s.cable),
-        method="secant",
-    )
+    # The whole set (the program of the sweep above; a cable's bits do not depend on its
+    # batch), checked on 12 of its cables.
+    whole = SOLVE(s.x, s.z, s.L, s.cable, method="secant")
+    Fx_all, Fz_all, T_all = (np.asarray(v)[idx] for v in (whole.Fx, whole.Fz, whole.T))
     w, EA = s.mu[idx] * s.g[idx], s.E[idx] * s.A[idx]
     for j, i in enumerate(idx):
-        start = (float(sol.Fx[j]) * (1 + 1e-7), float(sol.Fz[j]) + 1e-7 * float(sol.T[j]))
+        start = (float(Fx_all[j]) * (1 + 1e-7), float(Fz_all[j]) + 1e-7 * float(T_all[j]))
         Fx, Fz = reference_tension(s.x[i], s.z[i], s.L[i], w[j], EA[j], start, dps=40)
-        err = relative_force_error(sol.Fx[j], sol.Fz[j], float(Fx), float(Fz))
+        err = relative_force_error(Fx_all[j], Fz_all[j], float(Fx), float(Fz))
         assert err <= 1e-11, (name, i, err)
 
 
@@ -335,8 +332,9 @@ def test_regrouped_iteration_matches_iteration_in_place(method, max_iter):
     # The float32 guess (float64 input) may round differently in the two compiled
     # programs; a converged lane does not show it, a lane stopped by max_iter=1 may.
     done = np.asarray(grouped.converged)
-    np.testing.assert_allclose(grouped.psi[done], in_place.psi[done], rtol=1e-13)
-    np.testing.assert_allclose(grouped.psi[~done], in_place.psi[~done], rtol=1e-8)
+    psi_grouped, psi_in_place = np.asarray(grouped.psi), np.asarray(in_place.psi)
+    np.testing.assert_allclose(psi_grouped[done], psi_in_place[done], rtol=1e-13)
+    np.testing.assert_allclose(psi_grouped[~done], psi_in_place[~done], rtol=1e-8)
     if max_iter == 1:
         assert not bool(np.all(np.asarray(grouped.converged)))
 
