@@ -219,9 +219,13 @@ def test_invalid_lanes_under_jit_are_data_and_leave_others_bit_identical():
     assert np.array_equal(np.asarray(sol.converged), good)
     assert np.all(np.asarray(sol.status)[~good] == jaxcable.Status.INVALID_INPUT)
     assert np.all(np.isnan(np.asarray(sol.Fx)[~good]))
-    alone = SOLVE(x[good], z[good], L[good], cable, method="secant")
-    assert np.array_equal(np.asarray(sol.Fx)[good], np.asarray(alone.Fx))
-    assert np.array_equal(np.asarray(sol.Fz)[good], np.asarray(alone.Fz))
+    # The good lanes in a batch of only good lanes (repeated to the same size: the same
+    # program, a batch with no invalid lane).
+    only = np.flatnonzero(good)[np.arange(len(x)) % good.sum()]
+    alone = SOLVE(x[only], z[only], L[only], cable, method="secant")
+    first = np.arange(good.sum())  # each good lane's first slot in that batch
+    assert np.array_equal(np.asarray(sol.Fx)[good], np.asarray(alone.Fx)[first])
+    assert np.array_equal(np.asarray(sol.Fz)[good], np.asarray(alone.Fz)[first])
 
     def loss(L, x, z):
         s = jaxcable.solve(x, z, L, cable)
