@@ -14,21 +14,13 @@ from jaxcable._lanes import CHUNK, first_true
 FIRST_TRUE = jax.jit(first_true, static_argnums=1)
 
 
-# Mask lengths and sizes from a few values (each pair is a compilation of its own): one
-# lane, around one row of 64 (63, 64, 65), several rows with a remainder, up to 300.
-LENGTHS = (1, 2, 63, 64, 65, 129, 300)
-SIZES = (1, 5, 64)
-
-
-@st.composite
-def masks(draw):
-    n = draw(st.sampled_from(LENGTHS))
-    return np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n)))
-
-
 @settings(max_examples=40, deadline=None)
-@given(masks(), st.sampled_from(SIZES))
+@given(
+    st.lists(st.booleans(), min_size=1, max_size=300),
+    st.integers(min_value=1, max_value=64),
+)
 def testfirst_true_is_nonzero_with_a_static_size(mask, size):
+    mask = np.array(mask)
     index = np.asarray(FIRST_TRUE(mask, size))
     np.testing.assert_array_equal(index, _nonzero_padded(mask, size))
 
