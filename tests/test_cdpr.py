@@ -11,35 +11,54 @@ from scipy.spatial.transform import Rotation
 from jaxcable import Cable, Status, cdpr
 
 # Module-level jitted functions, shared by all tests (both example robots have 8 cables,
-# so they share every compilation).
+# so they share every compilation); each is called for one pose at a time (in a loop where
+# a test has several), so one compilation serves every test. Test-side arithmetic is NumPy:
+# each eager jnp operation would compile a program of its own.
 EQ = jax.jit(cdpr.equilibrium)
 EQ_STRAIGHT = jax.jit(lambda r, L, p: cdpr.equilibrium(r, L, p, cable_model="straight"))
 WRENCH = jax.jit(cdpr.wrench)
+TENSIONS = jax.jit(cdpr.cable_tensions)
+STIFFNESS = jax.jit(cdpr.platform_stiffness)
 LENGTHS = jax.jit(
     lambda r, p, T: cdpr.lengths_for_tensions(r, p, cdpr.tension_distribution(r, p, T))
 )
+LENGTHS_STRAIGHT = jax.jit(
+    lambda r, p, T: cdpr.lengths_for_tensions(
+        r, p, cdpr.tension_distribution(r, p, T), cable_model="straight"
+    )
+)
+
+
+def holding(robot, pose):
+    """The lengths of the docstrings of ``calibrate`` and ``calibration_residuals``: this
+    program, batched over poses, is theirs (the compilation cache serves both)."""
+    T = cdpr.tension_distribution(robot, pose, 10.0)
+    return cdpr.lengths_for_tensions(robot, pose, T, cable_model="straight")
+
+
+HOLDING = jax.jit(jax.vmap(holding, (None, 0)))
 
 
 def _robot_and_pose(name):
     robot = getattr(cdpr.examples, f"{name}_robot")()
     ws = getattr(cdpr.examples, f"{name}_workspace")()
     c = np.array([0.5 * ws["x"][1], 0.3 * ws["y"][0], np.mean(ws["z"])])
-    return robot, jnp.array([*c, 0.0, 0.0, 0.0])
+    return robot, np.array([*c, 0.0, 0.0, 0.0])
 
 
 def _lengths(robot, pose):
-    return LENGTHS(robot, pose, 0.5 * robot.mass * robot.g)
+    return np.asarray(LENGTHS(robot, pose, 0.5 * robot.mass * robot.g))
 
 
 @pytest.mark.parametrize("name", ["building", "lab"])
 def test_equilibrium_residual(name):
     robot, target = _robot_and_pose(name)
     L = _lengths(robot, target)
-    size = float(jnp.max(jnp.linalg.norm(robot.attachments, axis=-1)))
-    start = target + jnp.array([0.02, -0.01, 0.03, 0.02, -0.01, 0.01]) * size
+    size = float(np.max(np.linalg.norm(np.asarray(robot.attachments), axis=-1)))
+    start = target + np.array([0.02, -0.01, 0.03, 0.02, -0.01, 0.01]) * size
     eq = EQ(robot, L, start)
     assert bool(eq.converged)
-    W = np.asarray(cdpr.wrench(robot, eq.pose, L))  # eager, independent of the loop
+    W = np.asarray(WRENCH(robot, eq.pose, L))  # the model alone, independent of the loop
     weight = float(robot.mass * robot.g)
     assert np.linalg.norm(W[:3]) <= 1e-9 * weight
     assert np.linalg.norm(W[3:]) <= 1e-9 * weight * size
@@ -57,23 +76,27 @@ def test_equilibrium_gradients_match_finite_differences():
     dL, dA = jax.jit(jax.jacfwd(pose_of, argnums=(0, 1)))(L, robot.anchors)
     h = 1e-5
     for i in (0, 3):
-        e = jnp.zeros_like(L).at[i].set(h)
-        fd = (EQ(robot, L + e, eq0.pose).pose - EQ(robot, L - e, eq0.pose).pose) / (2 * h)
-        np.testing.assert_allclose(dL[:, i], fd, rtol=1e-5, atol=1e-7)
+        e = np.zeros(L.shape)
+        e[i] = h
+        up, dn = (np.asarray(EQ(robot, L + s * e, eq0.pose).pose) for s in (1, -1))
+        np.testing.assert_allclose(dL[:, i], (up - dn) / (2 * h), rtol=1e-5, atol=1e-7)
+    anchors = np.asarray(robot.anchors)
     for i, k in ((1, 2), (6, 0)):
-        e = jnp.zeros_like(robot.anchors).at[i, k].set(h)
-        up = EQ(dataclasses.replace(robot, anchors=robot.anchors + e), L, eq0.pose).pose
-        dn = EQ(dataclasses.replace(robot, anchors=robot.anchors - e), L, eq0.pose).pose
+        e = np.zeros(anchors.shape)
+        e[i, k] = h
+        up, dn = (
+            np.asarray(EQ(dataclasses.replace(robot, anchors=anchors + s * e), L, eq0.pose).pose)
+            for s in (1, -1)
+        )
         np.testing.assert_allclose(dA[:, i, k], (up - dn) / (2 * h), rtol=1e-5, atol=1e-7)
 
 
 def test_irvine_matches_straight_cables_when_stiff_and_light():
     robot, target = _robot_and_pose("lab")
-    stiff = dataclasses.replace(
-        robot, cable=Cable(mu=jnp.full(8, 1e-7), E=jnp.full(8, 1e13), A=jnp.full(8, 1e-6))
-    )
-    T = cdpr.tension_distribution(stiff, target, 0.25 * robot.mass * robot.g)
-    L = cdpr.lengths_for_tensions(stiff, target, T, cable_model="straight")
+    # g as the robot's (8,) array: the same shapes as every robot here, the same programs.
+    cable = Cable(mu=np.full(8, 1e-7), E=np.full(8, 1e13), A=np.full(8, 1e-6), g=robot.cable.g)
+    stiff = dataclasses.replace(robot, cable=cable)
+    L = LENGTHS_STRAIGHT(stiff, target, 0.25 * robot.mass * robot.g)
     a = EQ(stiff, L, target)
     b = EQ_STRAIGHT(stiff, L, target)
     assert bool(a.converged) and bool(b.converged)
@@ -86,34 +109,43 @@ def test_sag_matters_for_the_building_robot():
     robot, target = _robot_and_pose("building")
     L = _lengths(robot, target)
     a, b = EQ(robot, L, target), EQ_STRAIGHT(robot, L, target)
-    assert np.linalg.norm(np.asarray(a.pose[:3] - b.pose[:3])) > 0.01  # centimetres
+    assert np.linalg.norm(np.asarray(a.pose)[:3] - np.asarray(b.pose)[:3]) > 0.01  # cm
 
 
 def test_platform_stiffness_matches_finite_differences():
     robot, target = _robot_and_pose("building")
     L = _lengths(robot, target)
-    pose = target.at[3:].set(jnp.array([0.05, -0.03, 0.1]))
-    K = np.asarray(cdpr.platform_stiffness(robot, pose, L))
+    pose = np.concatenate([target[:3], [0.05, -0.03, 0.1]])
+    K = np.asarray(STIFFNESS(robot, pose, L))
     h = 1e-6
-    base = Rotation.from_rotvec(np.array(pose[3:]))
+    base = Rotation.from_rotvec(pose[3:])
     for j in range(6):
         cols = []
         for s in (1.0, -1.0):
             d = np.zeros(6)
             d[j] = s * h
             rot = (Rotation.from_rotvec(d[3:]) * base).as_rotvec()  # world-frame rotation
-            p = np.concatenate([np.array(pose[:3]) + d[:3], rot])
-            cols.append(np.asarray(WRENCH(robot, jnp.asarray(p), L)))
+            p = np.concatenate([pose[:3] + d[:3], rot])
+            cols.append(np.asarray(WRENCH(robot, p, L)))
         fd = -(cols[0] - cols[1]) / (2 * h)
         np.testing.assert_allclose(K[:, j], fd, rtol=1e-5, atol=1e-6 * np.abs(K).max())
 
 
+@jax.jit
+def _rotation_and_derivatives(rotvecs):
+    """``rotation_matrix`` of each row, and its Jacobian and one entry's Hessian at zero
+    (one compiled program instead of one per eager operation)."""
+    zero = jnp.zeros(3, rotvecs.dtype)
+    J = jax.jacfwd(cdpr.rotation_matrix)(zero)
+    H = jax.hessian(lambda r: cdpr.rotation_matrix(r)[0, 1])(zero)
+    return jax.vmap(cdpr.rotation_matrix)(rotvecs), J, H
+
+
 def test_rotation_matrix_matches_scipy_and_is_smooth_at_zero():
-    for r in ([0.3, -0.2, 0.5], [1e-5, 2e-5, -1e-5], [0.0, 0.0, 2.5]):
-        R = cdpr.rotation_matrix(jnp.array(r))
+    rotvecs = np.array([[0.3, -0.2, 0.5], [1e-5, 2e-5, -1e-5], [0.0, 0.0, 2.5]])
+    Rs, J, H = (np.asarray(a) for a in _rotation_and_derivatives(rotvecs))
+    for r, R in zip(rotvecs, Rs, strict=True):
         np.testing.assert_allclose(R, Rotation.from_rotvec(r).as_matrix(), atol=1e-14)
-    J = jax.jacfwd(cdpr.rotation_matrix)(jnp.zeros(3))
-    H = jax.hessian(lambda r: cdpr.rotation_matrix(r)[0, 1])(jnp.zeros(3))
     assert np.all(np.isfinite(J)) and np.all(np.isfinite(H))
     np.testing.assert_allclose(J[0, 1], [0.0, 0.0, -1.0], atol=1e-15)  # dR/dr = [e]_x
 
@@ -121,8 +153,8 @@ def test_rotation_matrix_matches_scipy_and_is_smooth_at_zero():
 @pytest.mark.parametrize("model", ["irvine", "straight"])
 def test_lengths_for_tensions_round_trip(model):
     robot, target = _robot_and_pose("building")
-    robot = dataclasses.replace(robot, length_offsets=jnp.linspace(-0.02, 0.03, 8))
-    T = jnp.linspace(300.0, 1500.0, 8)
+    robot = dataclasses.replace(robot, length_offsets=np.linspace(-0.02, 0.03, 8))
+    T = np.linspace(300.0, 1500.0, 8)
     L = cdpr.lengths_for_tensions(robot, target, T, cable_model=model)
     back = cdpr.cable_tensions(robot, target, L, cable_model=model)
     # length_for_tension stops at a relative 1.8e-12 in 1/L; T amplifies that by ~EA/T.
@@ -136,31 +168,34 @@ def test_reduced_calibration_recovers_parameters():
     # offsets 1 mm, EA and mu 1 %.
     nominal = cdpr.examples.building_robot()
     rng = np.random.default_rng(1)
-    c = nominal.cable
+    c = jax.tree_util.tree_map(np.asarray, nominal.cable)
     true = dataclasses.replace(
         nominal,
-        anchors=nominal.anchors + rng.normal(0, 0.02, (8, 3)),
-        length_offsets=jnp.asarray(rng.normal(0, 0.02, 8)),
+        anchors=np.asarray(nominal.anchors) + rng.normal(0, 0.02, (8, 3)),
+        length_offsets=rng.normal(0, 0.02, 8),
         cable=Cable(
             mu=c.mu * rng.uniform(0.8, 1.2, 8), E=c.E * rng.uniform(0.8, 1.2, 8), A=c.A, g=c.g
         ),
     )
     targets = cdpr.examples.grid_poses(cdpr.examples.building_workspace(), 12, seed=3)
-    targets = targets * jnp.array([[0.7, 0.7, 1.0, 1.0, 1.0, 1.0]])  # away from the edges
-    cmd = jax.vmap(lambda p: _lengths(nominal, p))(targets)
-    eq = jax.vmap(lambda L, p: EQ(true, L, p))(cmd, targets)
+    targets = np.asarray(targets) * [[0.7, 0.7, 1.0, 1.0, 1.0, 1.0]]  # away from the edges
+    # One pose at a time through the file's compiled programs (a vmapped solve would be a
+    # compilation of its own).
+    cmd = np.stack([_lengths(nominal, p) for p in targets])
+    eqs = [EQ(true, L, p) for L, p in zip(cmd, targets, strict=True)]
     # Keep the poses where the straight-cable tension distribution gave taut cables.
-    keep = np.asarray(eq.converged)
+    keep = np.array([bool(e.converged) for e in eqs])
     assert keep.sum() >= 10
-    poses, cmd = eq.pose[keep], cmd[keep]
-    T = jax.vmap(lambda p, L: cdpr.cable_tensions(true, p, L))(poses, cmd)
+    poses = np.stack([np.asarray(e.pose) for e in eqs])[keep]
+    cmd = cmd[keep]
+    T = np.stack([np.asarray(TENSIONS(true, p, L)) for p, L in zip(poses, cmd, strict=True)])
     fit, hist = cdpr.calibrate(nominal, poses, cmd, measured_tensions=T, steps=60)
     assert float(hist.loss[-1]) < 1e-8 * float(hist.initial_loss)
     assert int(hist.status) == Status.OK and bool(hist.converged)
     # Noise-free data fitted exactly: no residual left, so no parameter uncertainty.
     assert set(hist.parameter_std) == {"anchors", "length_offsets", "EA", "mu"}
     assert hist.parameter_std["anchors"].shape == (8, 3)
-    assert float(jnp.max(hist.parameter_std["anchors"])) < 1e-4
+    assert float(np.max(np.asarray(hist.parameter_std["anchors"]))) < 1e-4
     np.testing.assert_allclose(fit.anchors, true.anchors, atol=1e-3)
     np.testing.assert_allclose(fit.length_offsets, true.length_offsets, atol=1e-3)
     np.testing.assert_allclose(fit.cable.EA, true.cable.EA, rtol=1e-2)
@@ -183,22 +218,21 @@ def test_tension_correction_predicts_equilibrium_tensions():
     L = _lengths(robot, target)
     eq = EQ(robot, L, target)
     assert bool(eq.converged)
-    # Jitted (each compiled once for both offsets): eager calls of these transformed
-    # functions cost more in op-by-op dispatch than their compilations.
-    tensions, linearisation, stiffness = (
-        jax.jit(f) for f in (cdpr.cable_tensions, cdpr.pose_linearisation, cdpr.platform_stiffness)
-    )
-    T_eq = tensions(robot, eq.pose, L)
+    # Jitted (compiled once for both offsets; the tensions and stiffness programs are the
+    # file's): eager calls of these transformed functions cost more in op-by-op dispatch
+    # than their compilations.
+    linearisation = jax.jit(cdpr.pose_linearisation)
+    T_eq = np.asarray(TENSIONS(robot, eq.pose, L))
     remaining = []
     for scale in (1e-4, 1e-5):  # m and rad
-        off = eq.pose + scale * jnp.array([1.0, -0.5, 0.7, 0.3, -0.2, 0.4])
-        W = WRENCH(robot, off, L)
-        compliance, S = linearisation(robot, off[None], L[None])
-        K = stiffness(robot, off, L)
+        off = np.asarray(eq.pose) + scale * np.array([1.0, -0.5, 0.7, 0.3, -0.2, 0.4])
+        W = np.asarray(WRENCH(robot, off, L))
+        compliance, S = (np.asarray(a) for a in linearisation(robot, off[None], L[None]))
+        K = np.asarray(STIFFNESS(robot, off, L))
         np.testing.assert_allclose(compliance[0] @ K, np.eye(6), atol=1e-9)
-        T_off = tensions(robot, off, L)
-        change = float(jnp.max(jnp.abs(T_off - T_eq)))
-        remaining.append(float(jnp.max(jnp.abs(T_off + S[0] @ W - T_eq))))
+        T_off = np.asarray(TENSIONS(robot, off, L))
+        change = float(np.max(np.abs(T_off - T_eq)))
+        remaining.append(float(np.max(np.abs(T_off + S[0] @ W - T_eq))))
         assert remaining[-1] < 1e-2 * change
     assert remaining[1] < 0.03 * remaining[0]  # quadratic: a factor 100 for 10x smaller
 
@@ -209,25 +243,19 @@ def test_calibration_prior():
     the lab robot's winch offsets at the four poses of ``calibrate``'s docstring: the free
     fit is the docstring's program (compiled once for both)."""
     nominal = cdpr.examples.lab_robot()
-    targets = jnp.array(
+    targets = np.array(
         [[0.0, 0.0, 0.5, 0, 0, 0], [0.1, 0.05, 0.45, 0, 0, 0], [-0.1, 0.05, 0.55, 0, 0, 0]]
         + [[0.05, -0.1, 0.6, 0, 0, 0]]
     )
-    cmd = jnp.stack(
-        [
-            cdpr.lengths_for_tensions(
-                nominal, p, cdpr.tension_distribution(nominal, p, 10.0), cable_model="straight"
-            )
-            for p in targets
-        ]
-    )
+    cmd = np.asarray(HOLDING(nominal, targets))
     poses = targets + 1e-3  # data that pull the parameters away from the guess
     fit = dict(params=("length_offsets",), cable_model="straight", steps=10)
     free, _ = cdpr.calibrate(nominal, poses, cmd, **fit)
     held, _ = cdpr.calibrate(nominal, poses, cmd, **fit, prior={"length_offsets": 1e-9})
-    moved = float(jnp.max(jnp.abs(free.length_offsets - nominal.length_offsets)))
+    offsets = np.asarray(nominal.length_offsets)
+    moved = float(np.max(np.abs(np.asarray(free.length_offsets) - offsets)))
     assert moved > 1e-4
-    assert float(jnp.max(jnp.abs(held.length_offsets - nominal.length_offsets))) < 1e-3 * moved
+    assert float(np.max(np.abs(np.asarray(held.length_offsets) - offsets))) < 1e-3 * moved
     with pytest.raises(ValueError, match="prior"):
         cdpr.calibrate(nominal, poses, cmd, prior={"mass": 0.1})
     with pytest.raises(ValueError, match="prior"):

@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from jaxcable import Status, cdpr
 
@@ -16,10 +17,20 @@ INVERSE = jax.jit(
     jax.vmap(lambda r, p, lo, hi: cdpr.inverse_kinetostatics(r, p, lo, hi), (None, 0, None, None))
 )
 EQ = jax.jit(jax.vmap(cdpr.equilibrium, (None, 0, 0)))
+# The model at one pose (the wrench as tests/test_cdpr.py compiles it: the compilation cache
+# serves either file from the other), and the straight-cable inverse and wrench.
+WRENCH = jax.jit(cdpr.wrench)
+FORCES = jax.jit(cdpr.cable_forces)
+STRAIGHT_INVERSE = jax.jit(
+    lambda r, p, lo, hi, ext: cdpr.inverse_kinetostatics(
+        r, p, lo, hi, external=ext, cable_model="straight"
+    )
+)
+STRAIGHT_WRENCH = jax.jit(lambda r, p, L: cdpr.wrench(r, p, L, cable_model="straight"))
 
 
 def _poses():
-    return jnp.array(
+    return np.array(
         [
             [2.0, 1.0, 8.0, 0.0, 0.0, 0.0],
             [-6.0, 4.0, 6.0, 0.03, -0.02, 0.05],
@@ -31,7 +42,7 @@ def _poses():
 def _chord_distribution(robot, pose, reference):
     """Straight-cable closed form written here with NumPy: chord directions, pinv."""
     pose = np.asarray(pose, float)
-    R = np.asarray(cdpr.rotation_matrix(pose[3:]))
+    R = Rotation.from_rotvec(pose[3:]).as_matrix()
     B = pose[:3] + np.asarray(robot.attachments) @ R.T
     d = np.asarray(robot.anchors) - B
     u = d / np.linalg.norm(d, axis=1, keepdims=True)
@@ -49,26 +60,27 @@ def test_round_trip_through_forward_equilibrium_and_criterion():
     sol = INVERSE(robot, poses, T_MIN, T_MAX)
     assert np.all(np.asarray(sol.residual) <= cdpr.default_equilibrium_tol(np.float64))
     # The forward solver, started 1 cm and 10 mrad away, comes back to the pose.
-    start = poses + jnp.array([[0.01, -0.01, 0.01, 0.01, -0.01, 0.01]])
+    start = poses + np.array([[0.01, -0.01, 0.01, 0.01, -0.01, 0.01]])
     eq = EQ(robot, sol.lengths, start)
     assert np.all(np.asarray(eq.converged))
     np.testing.assert_allclose(np.asarray(eq.pose), np.asarray(poses), rtol=0, atol=1e-9)
     weight = float(robot.mass * robot.g)
+    lengths = np.asarray(sol.lengths)
     for k in range(len(poses)):
-        # Eager model calls, outside the Newton loop: the wrench vanishes ...
-        W = np.asarray(cdpr.wrench(robot, poses[k], sol.lengths[k]))
+        # The model alone, outside the Newton loop: the wrench vanishes ...
+        W = np.asarray(WRENCH(robot, poses[k], lengths[k]))
         assert np.linalg.norm(W) <= 1e-9 * weight
         # ... and t - t_ref has no component in the null space of the sagging cables'
         # structure matrix (the stated criterion), t_ref centred between the limits.
-        f, B = (np.asarray(a) for a in cdpr.cable_forces(robot, poses[k], sol.lengths[k]))
+        f, B = (np.asarray(a) for a in FORCES(robot, poses[k], lengths[k]))
         t = np.linalg.norm(f, axis=1)
-        np.testing.assert_allclose(np.asarray(sol.tensions[k]), t, rtol=1e-12)
+        np.testing.assert_allclose(np.asarray(sol.tensions)[k], t, rtol=1e-12)
         u = f / t[:, None]
-        A = np.vstack([u.T, np.cross(B - np.asarray(poses[k, :3]), u).T])
+        A = np.vstack([u.T, np.cross(B - poses[k, :3], u).T])
         null = np.linalg.svd(A)[2][6:]  # rows spanning the null space of A
         assert np.abs(null @ (t - 0.5 * (T_MIN + T_MAX))).max() <= 1e-7 * T_MAX
         margin = min((t - T_MIN).min(), (T_MAX - t).min())
-        np.testing.assert_allclose(float(sol.margin[k]), margin, rtol=1e-9)
+        np.testing.assert_allclose(float(np.asarray(sol.margin)[k]), margin, rtol=1e-9)
         # Sag matters here: the chord-direction tensions are off by newtons.
         straight = _chord_distribution(robot, poses[k], 0.5 * (T_MIN + T_MAX))
         assert np.abs(straight - t).max() > 1.0
@@ -102,7 +114,7 @@ def test_weightless_cables_give_the_straight_closed_form():
     assert np.all(np.asarray(sol.residual) <= cdpr.default_equilibrium_tol(np.float64))
     for k in range(len(poses)):
         expected = _chord_distribution(light, poses[k], 0.5 * (T_MIN + T_MAX))
-        np.testing.assert_allclose(np.asarray(sol.tensions[k]), expected, rtol=1e-5)
+        np.testing.assert_allclose(np.asarray(sol.tensions)[k], expected, rtol=1e-5)
 
 
 @pytest.mark.slow
@@ -114,28 +126,59 @@ def test_lengths_derivative_matches_finite_differences():
         r = dataclasses.replace(robot, mass=mass)
         return cdpr.inverse_kinetostatics(r, p, T_MIN, T_MAX).lengths
 
-    J_pose, J_mass = jax.jit(jax.jacfwd(lengths, argnums=(0, 1)))(pose, robot.mass)
-    # Reverse mode through the same implicit rule: the gradient of a weighted sum.
-    w = jnp.arange(1.0, 9.0)
-    grad = jax.jit(jax.grad(lambda p: w @ lengths(p, robot.mass)))(pose)
-    f = jax.jit(lengths)
-    for i, h in ((0, 1e-4), (2, 1e-4), (5, 1e-5)):
-        e = jnp.zeros(6).at[i].set(h)
-        fd = (f(pose + e, robot.mass) - f(pose - e, robot.mass)) / (2 * h)
-        np.testing.assert_allclose(np.asarray(J_pose[:, i]), np.asarray(fd), rtol=1e-5, atol=1e-7)
+    w = np.arange(1.0, 9.0)
+
+    @jax.jit
+    def derivatives(p, mass):
+        """Forward mode: the Jacobian in pose and mass, columns of the linearisation;
+        reverse mode through the same implicit rule: the gradient of a weighted sum in pose,
+        its transpose (what ``jax.grad`` computes). One program."""
+        _, lin = jax.linearize(lengths, p, mass)
+        J_pose = jax.vmap(lambda e: lin(e, jnp.zeros_like(mass)), out_axes=1)(jnp.eye(6))
+        J_mass = lin(jnp.zeros_like(p), jnp.ones_like(mass))
+        grad = jax.linear_transpose(lin, p, mass)(jnp.asarray(w))[0]
+        return J_pose, J_mass, grad
+
+    J_pose, J_mass, grad = (np.asarray(a) for a in derivatives(pose, robot.mass))
+    # The finite differences from the file's compiled inverse solve (three poses a call).
+    steps = ((0, 1e-4), (2, 1e-4), (5, 1e-5))
+    points = []
+    for i, h in steps:
+        e = np.zeros(6)
+        e[i] = h
+        points += [pose + e, pose - e]
+    L = np.concatenate(
+        [
+            np.asarray(INVERSE(robot, np.stack(points[j : j + 3]), T_MIN, T_MAX).lengths)
+            for j in (0, 3)
+        ]
+    )
+    for n, (i, h) in enumerate(steps):
+        fd = (L[2 * n] - L[2 * n + 1]) / (2 * h)
+        np.testing.assert_allclose(J_pose[:, i], fd, rtol=1e-5, atol=1e-7)
         np.testing.assert_allclose(float(grad[i]), float(w @ fd), rtol=1e-5, atol=1e-6)
     h = 1e-3
-    fd = (f(pose, robot.mass + h) - f(pose, robot.mass - h)) / (2 * h)
-    np.testing.assert_allclose(np.asarray(J_mass), np.asarray(fd), rtol=1e-5, atol=1e-10)
+    up, dn = (
+        np.asarray(
+            INVERSE(
+                dataclasses.replace(robot, mass=robot.mass + s * h),
+                np.stack([pose] * 3),
+                T_MIN,
+                T_MAX,
+            ).lengths
+        )[0]
+        for s in (1, -1)
+    )
+    np.testing.assert_allclose(J_mass, (up - dn) / (2 * h), rtol=1e-5, atol=1e-10)
 
 
 def test_straight_model_is_the_closed_form_and_balances_straight_springs():
     robot = cdpr.examples.building_robot()
     pose = _poses()[0]
-    sol = cdpr.inverse_kinetostatics(robot, pose, T_MIN, T_MAX, cable_model="straight")
+    sol = STRAIGHT_INVERSE(robot, pose, T_MIN, T_MAX, np.zeros(6))
     expected = _chord_distribution(robot, pose, 0.5 * (T_MIN + T_MAX))
     np.testing.assert_allclose(np.asarray(sol.tensions), expected, rtol=1e-10)
-    W = np.asarray(cdpr.wrench(robot, pose, sol.lengths, cable_model="straight"))
+    W = np.asarray(STRAIGHT_WRENCH(robot, pose, sol.lengths))
     assert np.linalg.norm(W) <= 1e-8 * float(robot.mass * robot.g)
     assert int(sol.status) == Status.OK
 
@@ -143,12 +186,10 @@ def test_straight_model_is_the_closed_form_and_balances_straight_springs():
 def test_external_wrench_moves_the_closed_form():
     robot = cdpr.examples.building_robot()
     pose = _poses()[0]
-    push = jnp.array([100.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-    sol = cdpr.inverse_kinetostatics(
-        robot, pose, T_MIN, T_MAX, external=push, cable_model="straight"
-    )
-    W = np.asarray(cdpr.wrench(robot, pose, sol.lengths, cable_model="straight"))
-    np.testing.assert_allclose(W, -np.asarray(push), atol=1e-6)
+    push = np.array([100.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    sol = STRAIGHT_INVERSE(robot, pose, T_MIN, T_MAX, push)
+    W = np.asarray(STRAIGHT_WRENCH(robot, pose, sol.lengths))
+    np.testing.assert_allclose(W, -push, atol=1e-6)
 
 
 @pytest.mark.parametrize(

@@ -16,6 +16,15 @@ from jaxcable import cdpr
 
 STEEL = jaxcable.Cable(mu=0.25, E=100e9, A=2.5e-5)
 UP = np.array([0.0, 0.0, 1.0])
+# One compiled program for the four-cable solves of every test (the same argument shapes);
+# the checks of the arguments run in eager calls (test_invalid_pulleys_raise).
+GEOMETRY = jax.jit(cdpr.pulley_geometry)
+# The forward equilibrium, and the inverse solve of three poses as test_cdpr_inverse.py
+# writes it (the same program: the compilation cache serves either file from the other).
+EQ = jax.jit(cdpr.equilibrium)
+INVERSE = jax.jit(
+    jax.vmap(lambda r, p, lo, hi: cdpr.inverse_kinetostatics(r, p, lo, hi), (None, 0, None, None))
+)
 
 
 def _unit(v):
@@ -85,8 +94,8 @@ def test_weightless_cables_follow_straight_pulley_kinematics():
     L = np.array(
         [(lf + ri * beta) * EA / (EA + T) for (_, beta, lf), ri in zip(refs, r, strict=True)]
     )
-    pul = cdpr.Pulleys(radius=jnp.asarray(r), axis=jnp.asarray(AXES))
-    g = cdpr.pulley_geometry(jnp.asarray(A), jnp.asarray(B), jnp.asarray(L), light, pul)
+    pul = cdpr.Pulleys(radius=r, axis=AXES)
+    g = GEOMETRY(A, B, L, light, pul)
     assert np.all(np.asarray(g.converged))
     np.testing.assert_allclose(np.asarray(g.swivel), 0.0, atol=1e-7)
     for i, (C, beta, lf) in enumerate(refs):
@@ -101,10 +110,10 @@ def test_weightless_cables_follow_straight_pulley_kinematics():
 def test_small_radius_gives_the_fixed_exit_point():
     A, B = _setup()
     L = np.linalg.norm(B - A, axis=1) * 1.0003
-    pul = cdpr.Pulleys(radius=jnp.full(4, 1e-9), axis=jnp.asarray(AXES))
-    g = cdpr.pulley_geometry(jnp.asarray(A), jnp.asarray(B), jnp.asarray(L), STEEL, pul)
+    pul = cdpr.Pulleys(radius=np.full(4, 1e-9), axis=AXES)
+    g = GEOMETRY(A, B, L, STEEL, pul)
     assert np.all(np.asarray(g.converged))
-    fixed, _, _ = jaxcable.cable_forces_3d(jnp.asarray(A), jnp.asarray(B), jnp.asarray(L), STEEL)
+    fixed, _, _ = jaxcable.cable_forces_3d(A, B, L, STEEL)
     scale = np.linalg.norm(np.asarray(fixed), axis=1, keepdims=True)
     # The force changes with r at the rate EA / L times the moved length (up to r pi for
     # the cable wrapped over its downward axis): 3e-9 m, 5e-7 of the force.
@@ -119,11 +128,11 @@ def sagging():
     A, B = _setup()
     r = np.array([0.1, 0.25, 0.05, 0.3])
     L = np.linalg.norm(B - A, axis=1) * 1.0003 + 0.3
-    g = cdpr.pulley_geometry(A, B, L, STEEL, cdpr.Pulleys(radius=r, axis=AXES))
+    g = GEOMETRY(A, B, L, STEEL, cdpr.Pulleys(radius=r, axis=AXES))
     o = np.array([3.0, -1.0, 0.0])
     A2, B2 = o + _rotate(A - o, UP, 0.7), o + _rotate(B - o, UP, 0.7)
     turned = cdpr.Pulleys(radius=r, axis=_rotate(AXES, UP, 0.7))
-    g2 = cdpr.pulley_geometry(A2, B2, L, STEEL, turned)
+    g2 = GEOMETRY(A2, B2, L, STEEL, turned)
     return (A, B, r, L), g, g2
 
 
@@ -175,32 +184,40 @@ def test_pulley_derivatives_match_finite_differences():
     A, B = _setup()
     L = jnp.asarray(np.linalg.norm(B - A, axis=1) * 1.0003 + 0.3)
 
-    @jax.jit
     def f(r, b, k):
         g = cdpr.pulley_geometry(jnp.asarray(A), b, L, STEEL, cdpr.Pulleys(radius=r, axis=k))
         return jnp.concatenate([g.f_on_B.reshape(-1), g.exit_points.reshape(-1), g.swivel])
 
-    r, b, k = jnp.array([0.1, 0.25, 0.05, 0.3]), jnp.asarray(B), jnp.asarray(AXES)
+    x = (np.array([0.1, 0.25, 0.05, 0.3]), B, AXES)
     # Forward mode along r, one coordinate of B and a tilt of each axis (perpendicular to
     # it, so the axes stay unit vectors to first order); reverse mode through the same rule.
-    tilt = jnp.asarray(_unit(np.cross(AXES, [[1.0, 0.2, 0.1]])))
-    db = jnp.zeros_like(b).at[1, 0].set(1.0)
-    dr = jnp.array([1.0, -0.5, 2.0, 0.7])
-    jvp = jax.jit(lambda t: jax.jvp(f, (r, b, k), t)[1])
-    w = jnp.linspace(0.5, 1.5, 28)
-    vjp = jax.jit(jax.grad(lambda r, b, k: jnp.sum(w * f(r, b, k)), argnums=(0, 1, 2)))(r, b, k)
+    tilt = _unit(np.cross(AXES, [[1.0, 0.2, 0.1]]))
+    db = np.zeros_like(B)
+    db[1, 0] = 1.0
+    dr = np.array([1.0, -0.5, 2.0, 0.7])
+    w = np.linspace(0.5, 1.5, 28)
+    directions = ((dr, 0 * db, 0 * tilt), (0 * dr, db, 0 * tilt), (0 * dr, 0 * db, tilt))
+
+    @jax.jit
+    def derivatives(x):
+        """f, its forward derivative along each direction, and w^T df/dx: reverse mode,
+        the transpose of the same linearisation (what ``jax.grad`` computes). One program,
+        called at x and at the finite-difference points (for their values of f)."""
+        y, lin = jax.linearize(f, *x)
+        forward = jax.vmap(lin)(*(jnp.stack(d) for d in zip(*directions, strict=True)))
+        return y, forward, jax.linear_transpose(lin, *x)(w)
+
+    _, forward, back = derivatives(x)
     h = 1e-6
-    for d, i in (
-        ((dr, 0 * db, 0 * tilt), 0),
-        ((0 * dr, db, 0 * tilt), 1),
-        ((0 * dr, 0 * db, tilt), 2),
-    ):
-        plus = f(*(x + h * dx for x, dx in zip((r, b, k), d, strict=True)))
-        minus = f(*(x - h * dx for x, dx in zip((r, b, k), d, strict=True)))
-        fd = np.asarray((plus - minus) / (2 * h))
+    for i, d in enumerate(directions):
+        plus, minus = (
+            np.asarray(derivatives(tuple(v + s * h * dv for v, dv in zip(x, d, strict=True)))[0])
+            for s in (1, -1)
+        )
+        fd = (plus - minus) / (2 * h)
         scale = np.max(np.abs(fd))
-        np.testing.assert_allclose(np.asarray(jvp(d)), fd, rtol=0, atol=1e-6 * scale)
-        np.testing.assert_allclose(float(jnp.sum(vjp[i] * d[i])), float(w @ fd), rtol=1e-6)
+        np.testing.assert_allclose(np.asarray(forward[i]), fd, rtol=0, atol=1e-6 * scale)
+        np.testing.assert_allclose(float(np.sum(np.asarray(back[i]) * d[i])), w @ fd, rtol=1e-6)
 
 
 def test_invalid_pulleys_raise():
@@ -227,11 +244,9 @@ def solved_with_pulleys():
     at a central pose and six grid poses; shared by the round trip and the calibration."""
     robot = cdpr.examples.building_robot()
     axes = _tilted_axes(robot.anchors)
-    robot = dataclasses.replace(
-        robot, pulleys=cdpr.Pulleys(radius=jnp.full(8, RADIUS), axis=jnp.asarray(axes))
-    )
+    robot = dataclasses.replace(robot, pulleys=cdpr.Pulleys(radius=np.full(8, RADIUS), axis=axes))
     grid = cdpr.examples.grid_poses(cdpr.examples.building_workspace(), 6, seed=1)
-    poses = jnp.concatenate([jnp.asarray([POSE]), grid])
+    poses = np.concatenate([[POSE], np.asarray(grid)])
     solve = jax.jit(jax.vmap(lambda p: cdpr.inverse_kinetostatics(robot, p, 200.0, 5000.0)))
     return robot, poses, solve(poses)
 
@@ -239,24 +254,24 @@ def solved_with_pulleys():
 @pytest.mark.slow
 def test_robot_with_pulleys_round_trip(solved_with_pulleys):
     robot, poses, sols = solved_with_pulleys
-    pose = poses[0]
-    sol = jax.tree_util.tree_map(lambda x: x[0], sols)
+    pose = np.asarray(poses[0])
+    sol = jax.tree_util.tree_map(lambda x: np.asarray(x)[0], sols)
     assert int(sol.status) == jaxcable.Status.OK
-    eq = cdpr.equilibrium(robot, sol.lengths, pose + 0.01)
+    eq = EQ(robot, sol.lengths, pose + 0.01)
     assert bool(eq.converged)
-    np.testing.assert_allclose(np.asarray(eq.pose), np.asarray(pose), atol=1e-9)
+    np.testing.assert_allclose(np.asarray(eq.pose), pose, atol=1e-9)
     # The wrap lengthens the commanded lengths against fixed exit points at A by about what
-    # the straight-cable pulley geometry gives (sag changes the wrap by millimetres).
-    plain = cdpr.inverse_kinetostatics(
-        dataclasses.replace(robot, pulleys=None), pose, 200.0, 5000.0
-    )
+    # the straight-cable pulley geometry gives (sag changes the wrap by millimetres). The
+    # fixed exit points: POSE and two more, the poses of test_cdpr_inverse.py.
+    three = np.array([POSE, [-6.0, 4.0, 6.0, 0.03, -0.02, 0.05], [9.5, -6.5, 11.5, 0, 0, 0.1]])
+    plain = INVERSE(dataclasses.replace(robot, pulleys=None), three, 200.0, 5000.0)
     A, axes = np.asarray(robot.anchors), np.asarray(robot.pulleys.axis)
-    B = np.asarray(pose[:3]) + np.asarray(robot.attachments)
+    B = pose[:3] + np.asarray(robot.attachments)
     expected = []
     for i in range(8):
         _, beta, lf = _straight_pulley(A[i], B[i], RADIUS, axes[i])
         expected.append(RADIUS * beta + lf - np.linalg.norm(B[i] - A[i]))
-    extra = np.asarray(sol.lengths - plain.lengths)
+    extra = sol.lengths - np.asarray(plain.lengths)[0]
     assert np.all(extra > 0.01)
     np.testing.assert_allclose(extra, expected, atol=3e-3)
 
@@ -269,13 +284,12 @@ def test_calibration_fits_pulley_radii_and_axes(solved_with_pulleys):
     # The guess: radii 5 cm off and every axis turned by about 1.5 degrees.
     axes = np.asarray(true.pulleys.axis)
     off = _rotate(axes, _unit(np.cross(axes, [[0.3, -0.8, 0.5]])), 0.025)
-    guess = dataclasses.replace(
-        true, pulleys=cdpr.Pulleys(radius=jnp.full(8, 0.1), axis=jnp.asarray(off))
-    )
+    guess = dataclasses.replace(true, pulleys=cdpr.Pulleys(radius=np.full(8, 0.1), axis=off))
+    poses, lengths = np.asarray(poses)[ok], np.asarray(sol.lengths)[ok]
     fitted, history = cdpr.calibrate(
-        guess, poses[ok], sol.lengths[ok], params=("pulley_radius", "pulley_axis"), steps=20
+        guess, poses, lengths, params=("pulley_radius", "pulley_axis"), steps=20
     )
     np.testing.assert_allclose(np.asarray(fitted.pulleys.radius), RADIUS, atol=1e-6)
     np.testing.assert_allclose(np.asarray(fitted.pulleys.axis), axes, atol=1e-6)
     with pytest.raises(ValueError, match="pulley_axis"):
-        cdpr.calibrate(cdpr.examples.building_robot(), poses, sol.lengths, params=("pulley_axis",))
+        cdpr.calibrate(cdpr.examples.building_robot(), poses, lengths, params=("pulley_axis",))

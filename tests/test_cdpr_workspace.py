@@ -3,13 +3,25 @@ against per-pose inverse solves and a NumPy straight-cable closed form; statuses
 where a cable would have to push. (That the example's slices finish, as they once did not,
 is checked by tests/test_examples.py, which runs ``examples/cdpr_workspace.py --small``.)"""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from jaxcable import Status, cdpr
 
 T_MIN, T_MAX = 200.0, 5000.0
+# Per-pose inverse solves, one lane per (pose, wrench): one compiled program for the batch.
+INVERSE = jax.jit(
+    jax.vmap(
+        lambda r, p, w, lo, hi: cdpr.inverse_kinetostatics(r, p, lo, hi, external=w, max_steps=40),
+        (None, 0, 0, None, None),
+    )
+)
+# The forward equilibrium as tests/test_cdpr.py compiles it (the compilation cache serves
+# either file from the other).
+EQ = jax.jit(cdpr.equilibrium)
 
 
 def _poses():
@@ -26,7 +38,7 @@ def _poses():
 
 def _straight_margin(robot, pose, external):
     """Closed form with chord directions (NumPy, pinv) and its margin."""
-    R = np.asarray(cdpr.rotation_matrix(jnp.asarray(pose[3:])))
+    R = Rotation.from_rotvec(pose[3:]).as_matrix()
     B = pose[:3] + np.asarray(robot.attachments) @ R.T
     d = np.asarray(robot.anchors) - B
     u = d / np.linalg.norm(d, axis=1, keepdims=True)
@@ -47,13 +59,14 @@ def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
     # chunk (poses x wrenches), those running after 3 steps finished in groups of one.
     ws = cdpr.wrench_feasible_workspace(robot, poses, T_MIN, T_MAX, wrenches=wrenches, chunk=4)
     assert ws.feasible.shape == ws.margin.shape == ws.feasible_straight.shape == (5,)
+    # Every pose with every wrench, each lane solved on its own by the inverse solver.
+    lanes = INVERSE(robot, np.repeat(poses, 3, axis=0), np.tile(wrenches, (5, 1)), T_MIN, T_MAX)
+    all_margins, all_codes, residual = (
+        np.asarray(a).reshape(5, 3) for a in (lanes.margin, lanes.status, lanes.residual)
+    )
     for k, pose in enumerate(poses):
-        margins, codes, solved = [], [], []
-        for w in wrenches:
-            sol = cdpr.inverse_kinetostatics(robot, pose, T_MIN, T_MAX, external=w, max_steps=40)
-            margins.append(float(sol.margin))
-            codes.append(int(sol.status))
-            solved.append(float(sol.residual) <= cdpr.default_equilibrium_tol(np.float64))
+        margins, codes = list(all_margins[k]), list(all_codes[k])
+        solved = residual[k] <= cdpr.default_equilibrium_tol(np.float64)
         if all(solved):
             # Both solved the same equations: the same distribution, the same margin.
             np.testing.assert_allclose(ws.margin[k], min(margins), rtol=1e-9, atol=1e-9)
@@ -82,7 +95,10 @@ def test_newton_batch_gives_each_lane_its_lone_iterates():
     a = jnp.asarray([[2.0], [1e6], [3.0], [4e4], [5.0], [0.25], [1e4]])
     z0 = jnp.ones((7, 1))
     kw = dict(tol=1e-12, max_count=60, count="steps")
-    lone = [damped_newton(lambda z, a=a[k]: _sqrt_lane(a, z), z0[k], **kw) for k in range(7)]
+    # One lane at a time through one compiled program (jit is no vmap: each call is a lone
+    # solve, and every lane has the same shapes).
+    solve = jax.jit(lambda a, z0: damped_newton(lambda z: _sqrt_lane(a, z), z0, **kw))
+    lone = [solve(a[k], z0[k]) for k in range(7)]
     for first, group in [(2, 3), (4, 1)]:
         s = damped_newton_batch(_sqrt_lane, a, z0, first=first, group=group, **kw)
         for k in range(7):
@@ -134,14 +150,14 @@ def test_explicit_solver_lengths_give_back_the_pose():
     from jaxcable.cdpr._explicit import checked_inverse
 
     robot = cdpr.examples.building_robot()
-    pose = jnp.array([2.0, 1.0, 8.0, 0.02, -0.01, 0.03])
-    t_ref = jnp.full((8,), 0.5 * (T_MIN + T_MAX))
+    pose = np.array([2.0, 1.0, 8.0, 0.02, -0.01, 0.03])
+    t_ref = np.full((8,), 0.5 * (T_MIN + T_MAX))
     tol = cdpr.default_equilibrium_tol(np.float64)
-    lengths, t, _, norm, pushes, steps, _ = checked_inverse(
-        robot, pose, jnp.zeros(6), t_ref, tol, 10
-    )
+    solve = jax.jit(checked_inverse, static_argnums=(4, 5))
+    lengths, t, _, norm, pushes, steps, _ = solve(robot, pose, np.zeros(6), t_ref, tol, 10)
     assert float(norm) <= tol and not bool(pushes) and 1 <= int(steps) <= 10
-    eq = cdpr.equilibrium(robot, lengths, pose + 0.01)
+    eq = EQ(robot, lengths, pose + 0.01)
     assert bool(eq.converged)
     np.testing.assert_allclose(eq.pose, pose, atol=1e-9)
-    np.testing.assert_allclose(cdpr.cable_tensions(robot, pose, lengths), t, rtol=1e-9)
+    tensions = jax.jit(cdpr.cable_tensions)(robot, pose, lengths)
+    np.testing.assert_allclose(tensions, t, rtol=1e-9)

@@ -139,13 +139,15 @@ def calibration_residuals(
         >>> true = dataclasses.replace(robot, length_offsets=robot.length_offsets + 0.002)
         >>> poses = jnp.array([[0.0, 0.0, 0.5, 0, 0, 0], [0.1, 0.05, 0.45, 0, 0, 0],
         ...                    [-0.1, 0.05, 0.55, 0, 0, 0], [0.05, -0.1, 0.6, 0, 0, 0]])
-        >>> lengths = jnp.stack([
-        ...     cdpr.lengths_for_tensions(true, p, cdpr.tension_distribution(true, p, 10.0),
-        ...                               cable_model="straight") for p in poses])
-        >>> r = cdpr.calibration_residuals(robot, poses, lengths, cable_model="straight")
+        >>> def holding(robot, pose):  # lengths that hold the pose, 10 N reference tension
+        ...     T = cdpr.tension_distribution(robot, pose, 10.0)
+        ...     return cdpr.lengths_for_tensions(robot, pose, T, cable_model="straight")
+        >>> lengths = jax.jit(jax.vmap(holding, (None, 0)))(true, poses)
+        >>> residuals = jax.jit(cdpr.calibration_residuals, static_argnames="cable_model")
+        >>> r = residuals(robot, poses, lengths, cable_model="straight")  # compiled once
         >>> r.shape, bool(jnp.abs(r).max() > 1e-3)
         ((4, 6), True)
-        >>> r = cdpr.calibration_residuals(true, poses, lengths, cable_model="straight")
+        >>> r = residuals(true, poses, lengths, cable_model="straight")
         >>> bool(jnp.abs(r).max() < 1e-10)
         True
     """
@@ -224,10 +226,12 @@ def pose_linearisation(
         >>> true = dataclasses.replace(robot, length_offsets=robot.length_offsets + 0.002)
         >>> poses = jnp.array([[0.0, 0.0, 0.5, 0, 0, 0], [0.1, 0.05, 0.45, 0, 0, 0],
         ...                    [-0.1, 0.05, 0.55, 0, 0, 0], [0.05, -0.1, 0.6, 0, 0, 0]])
-        >>> lengths = jnp.stack([
-        ...     cdpr.lengths_for_tensions(true, p, cdpr.tension_distribution(true, p, 10.0),
-        ...                               cable_model="straight") for p in poses])
-        >>> compliance, S = cdpr.pose_linearisation(robot, poses, lengths, cable_model="straight")
+        >>> def holding(robot, pose):  # lengths that hold the pose, 10 N reference tension
+        ...     T = cdpr.tension_distribution(robot, pose, 10.0)
+        ...     return cdpr.lengths_for_tensions(robot, pose, T, cable_model="straight")
+        >>> lengths = jax.jit(jax.vmap(holding, (None, 0)))(true, poses)
+        >>> linearisation = jax.jit(cdpr.pose_linearisation, static_argnames="cable_model")
+        >>> compliance, S = linearisation(robot, poses, lengths, cable_model="straight")
         >>> compliance.shape, S.shape
         ((4, 6, 6), (4, 8, 6))
     """
@@ -629,9 +633,10 @@ def calibrate(
         >>> true = dataclasses.replace(robot, length_offsets=robot.length_offsets + 0.002)
         >>> poses = jnp.array([[0.0, 0.0, 0.5, 0, 0, 0], [0.1, 0.05, 0.45, 0, 0, 0],
         ...                    [-0.1, 0.05, 0.55, 0, 0, 0], [0.05, -0.1, 0.6, 0, 0, 0]])
-        >>> lengths = jnp.stack([
-        ...     cdpr.lengths_for_tensions(true, p, cdpr.tension_distribution(true, p, 10.0),
-        ...                               cable_model="straight") for p in poses])
+        >>> def holding(robot, pose):  # lengths that hold the pose, 10 N reference tension
+        ...     T = cdpr.tension_distribution(robot, pose, 10.0)
+        ...     return cdpr.lengths_for_tensions(robot, pose, T, cable_model="straight")
+        >>> lengths = jax.jit(jax.vmap(holding, (None, 0)))(true, poses)
         >>> fitted, history = cdpr.calibrate(
         ...     robot, poses, lengths, params=("length_offsets",), cable_model="straight", steps=10
         ... )

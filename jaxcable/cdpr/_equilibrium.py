@@ -278,7 +278,7 @@ def platform_stiffness(
         >>> pose = jnp.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
         >>> T = cdpr.tension_distribution(robot, pose, 10.0)
         >>> lengths = cdpr.lengths_for_tensions(robot, pose, T)
-        >>> K = cdpr.platform_stiffness(robot, pose, lengths)
+        >>> K = jax.jit(cdpr.platform_stiffness)(robot, pose, lengths)
         >>> print(" ".join(f"{k:.4g}" for k in jnp.diag(K)))
         7.826e+04 5.331e+04 7.656e+04 54.72 582.9 594.1
         >>> bool(jnp.all(jnp.linalg.eigvalsh(0.5 * (K + K.T)) > 0))  # stable
