@@ -12,13 +12,6 @@ from scipy.spatial.transform import Rotation
 from jaxcable import Status, cdpr
 
 T_MIN, T_MAX = 200.0, 5000.0
-# Per-pose inverse solves, one lane per (pose, wrench): one compiled program for the batch.
-INVERSE = jax.jit(
-    jax.vmap(
-        lambda r, p, w, lo, hi: cdpr.inverse_kinetostatics(r, p, lo, hi, external=w, max_steps=40),
-        (None, 0, 0, None, None),
-    )
-)
 # The forward equilibrium as tests/test_cdpr.py compiles it (the compilation cache serves
 # either file from the other).
 EQ = jax.jit(cdpr.equilibrium)
@@ -59,14 +52,15 @@ def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
     # chunk (poses x wrenches), those running after 3 steps finished in groups of one.
     ws = cdpr.wrench_feasible_workspace(robot, poses, T_MIN, T_MAX, wrenches=wrenches, chunk=4)
     assert ws.feasible.shape == ws.margin.shape == ws.feasible_straight.shape == (5,)
-    # Every pose with every wrench, each lane solved on its own by the inverse solver.
-    lanes = INVERSE(robot, np.repeat(poses, 3, axis=0), np.tile(wrenches, (5, 1)), T_MIN, T_MAX)
-    all_margins, all_codes, residual = (
-        np.asarray(a).reshape(5, 3) for a in (lanes.margin, lanes.status, lanes.residual)
-    )
+    # Eager calls on purpose: each compiles only its Newton loop (the rest is constant), which
+    # costs less than one jitted (or vmapped) inverse solve of all 15 lanes.
     for k, pose in enumerate(poses):
-        margins, codes = list(all_margins[k]), list(all_codes[k])
-        solved = residual[k] <= cdpr.default_equilibrium_tol(np.float64)
+        margins, codes, solved = [], [], []
+        for w in wrenches:
+            sol = cdpr.inverse_kinetostatics(robot, pose, T_MIN, T_MAX, external=w, max_steps=40)
+            margins.append(float(sol.margin))
+            codes.append(int(sol.status))
+            solved.append(float(sol.residual) <= cdpr.default_equilibrium_tol(np.float64))
         if all(solved):
             # Both solved the same equations: the same distribution, the same margin.
             np.testing.assert_allclose(ws.margin[k], min(margins), rtol=1e-9, atol=1e-9)
