@@ -336,10 +336,10 @@ def inverse_kinetostatics(
         >>> from jaxcable import cdpr
         >>> robot = cdpr.examples.building_robot()
         >>> pose = jnp.array([2.0, 1.0, 8.0, 0.0, 0.0, 0.0])
-        >>> sol = jax.jit(cdpr.inverse_kinetostatics)(robot, pose, 200.0, 5000.0)
+        >>> sol = cdpr.inverse_kinetostatics(robot, pose, 200.0, 5000.0)
         >>> print(jaxcable.status_word(sol.status), jnp.round(sol.tensions[:2], 1))
         ok [1087.4  841. ]
-        >>> eq = jax.jit(cdpr.equilibrium)(robot, sol.lengths, pose + 0.01)
+        >>> eq = cdpr.equilibrium(robot, sol.lengths, pose + 0.01)
         >>> bool(eq.converged), bool(jnp.abs(eq.pose - pose).max() < 1e-9)
         (True, True)
     """

@@ -293,8 +293,7 @@ def pulley_geometry(
         >>> A = jnp.array([[0.0, 0.0, 20.0]])
         >>> B = jnp.array([[20.0, 0.0, 8.0]])
         >>> pul = cdpr.Pulleys(radius=jnp.array([0.1]), axis=jnp.array([[0.0, 0.0, 1.0]]))
-        >>> geometry = jax.jit(cdpr.pulley_geometry)  # compiled once, reused below
-        >>> g = geometry(A, B, jnp.array([23.45]), steel, pul)
+        >>> g = cdpr.pulley_geometry(A, B, jnp.array([23.45]), steel, pul)
         >>> print(f"wrap {float(g.wrap[0]):.4f} rad, chord angle {float(jnp.arctan2(20, 12)):.4f}")
         wrap 0.8754 rad, chord angle 1.0304
 
@@ -302,7 +301,7 @@ def pulley_geometry(
         B, and the wheel swivels after it:
 
         >>> tilted = cdpr.Pulleys(radius=jnp.array([0.1]), axis=jnp.array([[0.0, 0.6, 0.8]]))
-        >>> g = geometry(A, B, jnp.array([23.45]), steel, tilted)
+        >>> g = cdpr.pulley_geometry(A, B, jnp.array([23.45]), steel, tilted)
         >>> print(f"swivel {float(g.swivel[0]):.4f} rad, converged {bool(g.converged[0])}")
         swivel 0.1162 rad, converged True
     """
