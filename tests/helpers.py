@@ -1,10 +1,13 @@
-"""Shared test helpers: the reference file, steel, and mpmath derivatives of eq. (15.1)."""
+"""Shared test helpers: the reference file, steel, mpmath derivatives of eq. (15.1), and the
+XLA flags of the scripts' smoke runs."""
 
 from __future__ import annotations
 
 import csv
+import functools
 from pathlib import Path
 
+import jax
 import numpy as np
 
 import jaxcable
@@ -30,3 +33,34 @@ def relative_force_error(Fx, Fz, Fx_ref, Fz_ref) -> np.ndarray:
     """``|(Fx, Fz) - ref| / |ref|`` per cable."""
     Fx, Fz, Fx_ref, Fz_ref = (np.asarray(a, float) for a in (Fx, Fz, Fx_ref, Fz_ref))
     return np.hypot(Fx - Fx_ref, Fz - Fz_ref) / np.hypot(Fx_ref, Fz_ref)
+
+
+#: XLA's CPU flags for smoke runs of scripts (examples, benchmarks) whose tests assert no
+#: number their compiled programs compute: no LLVM optimisation passes. The machine code is
+#: slower and may round differently in the last digit; the programs compile in far less time.
+SMOKE_XLA = ("--xla_backend_optimization_level=0",)
+#: Added where this XLA knows it: its older loop emitters, as ``jaxcable._fast.lean_jit``
+#: asks for small eager calls (less compilation again).
+SMOKE_XLA_IF_KNOWN = {"xla_cpu_use_fusion_emitters": False}
+
+
+def smoke_xla_flags(env: dict[str, str]) -> str:
+    """``env``'s ``XLA_FLAGS`` with :data:`SMOKE_XLA` (and the known flags of
+    :data:`SMOKE_XLA_IF_KNOWN`) added, for a script run only to see it finish."""
+    flags = [*SMOKE_XLA]
+    if _xla_knows(tuple(SMOKE_XLA_IF_KNOWN.items())):
+        flags += [f"--{k}={str(v).lower()}" for k, v in SMOKE_XLA_IF_KNOWN.items()]
+    return " ".join([env.get("XLA_FLAGS", ""), *flags]).strip()
+
+
+@functools.cache
+def _xla_knows(options: tuple) -> bool:
+    """Whether XLA's CPU compiler accepts ``options`` (an unknown flag in ``XLA_FLAGS`` would
+    abort the child process)."""
+    if jax.default_backend() != "cpu":
+        return False
+    try:
+        jax.jit(lambda v: v + 1, compiler_options=dict(options)).lower(1.0).compile()
+    except Exception:
+        return False
+    return True

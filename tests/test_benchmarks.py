@@ -13,23 +13,19 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import smoke_xla_flags
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BENCH = os.path.join(ROOT, "benchmarks")
 
 
-#: XLA's CPU backend without LLVM's optimisation passes: the smoke runs time nothing that is
-#: asserted, and their programs compile in about two thirds of the time (the programs are
-#: the same; only the machine code is less optimised).
-QUICK_XLA = "--xla_backend_optimization_level=0"
-
-
 def _run(script, *args, tmp_path, optimised=False):
-    """Run a benchmark script as a user does; ``optimised=False`` adds :data:`QUICK_XLA`
-    (for smoke runs that assert no numbers computed by the compiled programs)."""
+    """Run a benchmark script as a user does; ``optimised=False`` compiles with
+    ``helpers.smoke_xla_flags`` (for smoke runs that assert no number the compiled programs
+    compute)."""
     env = dict(os.environ, PYTHONBREAKPOINT="0", MPLBACKEND="Agg")
     if not optimised:
-        env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} {QUICK_XLA}".strip()
+        env["XLA_FLAGS"] = smoke_xla_flags(env)
     run = subprocess.run(
         [sys.executable, os.path.join(BENCH, script), *args],
         capture_output=True,

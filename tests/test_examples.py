@@ -15,6 +15,7 @@ import figure_numbers
 import jax
 import numpy as np
 import pytest
+from helpers import smoke_xla_flags
 
 import jaxcable as jc
 
@@ -52,12 +53,15 @@ def _git_status() -> str | None:
 
 
 def _run(args, tmp_path):
-    """Run a script from an empty working directory, HOME elsewhere (matplotlib's cache)."""
+    """Run a script from an empty working directory, HOME elsewhere (matplotlib's cache),
+    compiled for a smoke run (``helpers.smoke_xla_flags``: no test asserts a number an
+    example computes; the functions they call are checked in the other test files)."""
     cwd, home = tmp_path / "cwd", tmp_path / "home"
     cwd.mkdir(exist_ok=True)
     home.mkdir(exist_ok=True)
     env = {"MPLBACKEND": "Agg", "PATH": "", "HOME": str(home), "JAX_PLATFORMS": "cpu"}
     env.update(SHARED_CACHE)
+    env["XLA_FLAGS"] = smoke_xla_flags(os.environ)
     return subprocess.run(
         [sys.executable, *args], capture_output=True, text=True, env=env, cwd=cwd, timeout=900
     )

@@ -7,12 +7,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from helpers import smoke_xla_flags
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _xla_flags(env):
-    return f"{env.get('XLA_FLAGS', '')} --xla_backend_optimization_level=0".strip()
 
 
 @pytest.mark.slow
@@ -33,9 +30,8 @@ def test_latency_smoke(tmp_path):
         capture_output=True,
         text=True,
         timeout=900,
-        # XLA_FLAGS: its programs compile without LLVM's optimisation passes (no timing
-        # is asserted; see tests/test_benchmarks.py).
-        env={**env, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": _xla_flags(env)},
+        # Compiled for a smoke run (helpers.smoke_xla_flags): no timing is asserted.
+        env={**env, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": smoke_xla_flags(env)},
     )
     assert run.returncode == 0, run.stderr[-3000:]
     md = (tmp_path / "latency.md").read_text()
