@@ -182,20 +182,23 @@ def test_derivatives_match_finite_differences():
     def L_of(a):
         return jaxcable.length_for_tension(a[0], a[1], a[2], Cable(a[3], a[4], 1.0))
 
-    grad_fn = jax.jit(jax.grad(L_of))
-    grad = np.asarray(grad_fn(jnp.asarray(args)))
+    # One program for the gradient and the second derivatives along T: forward over
+    # reverse through the same implicit rule (its primal output is the gradient).
+    e2 = np.eye(5)[2]
+    grad_and_hess = jax.jit(lambda a: jax.jvp(jax.grad(L_of), (a,), (jnp.asarray(e2),)))
+    grad, hess_row = (np.asarray(v) for v in grad_and_hess(jnp.asarray(args)))
     # The perturbed inputs, one lane each (up in i, then down in i), in one batched call.
     h = 1e-5 * np.abs(args)
     a = np.concatenate([args + np.diag(h), args - np.diag(h)])
     L = length_info(a[:, 0], a[:, 1], a[:, 2], Cable(a[:, 3], a[:, 4], 1.0)).L
     fd = (L[: args.size] - L[args.size :]) / (2 * h)
     np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-12)
-    # Second order through the same implicit rule: forward over reverse along T.
+    # Second order: the row of the Hessian along T against differences of the gradient.
     h = 1e-4 * args[2]
-    e2 = np.eye(5)[2]
-    _, hess_row = jax.jit(lambda a: jax.jvp(jax.grad(L_of), (a,), (jnp.asarray(e2),)))(args)
-    fd = (np.asarray(grad_fn(args + h * e2)) - np.asarray(grad_fn(args - h * e2))) / (2 * h)
-    np.testing.assert_allclose(np.asarray(hess_row), fd, rtol=1e-5, atol=1e-14)
+    fd = (
+        np.asarray(grad_and_hess(args + h * e2)[0]) - np.asarray(grad_and_hess(args - h * e2)[0])
+    ) / (2 * h)
+    np.testing.assert_allclose(hess_row, fd, rtol=1e-5, atol=1e-14)
 
 
 @pytest.mark.slow

@@ -25,6 +25,35 @@ def cable(w, EA):
     return jaxcable.Cable(mu=w / G, E=EA, A=1.0, g=G)
 
 
+#: Lanes of the batched seabed calls below (eager, float64): a seabed program costs
+#: seconds to compile per input shape, so every batched call pads its inputs to this many
+#: lanes (the sweep's) and they share one program (lanes are independent: test_lanes.py).
+LANES = 16
+
+
+def _padded(*arrays):
+    """``arrays`` broadcast to one 1-D shape of at most ``LANES`` lanes and padded to
+    ``LANES`` by repeating the last lane; with the number of real lanes."""
+    shape = np.broadcast_shapes(*(np.shape(a) for a in arrays))
+    n = int(np.prod(shape))
+    assert len(shape) <= 1 and n <= LANES
+    padded = [
+        np.pad(np.broadcast_to(np.asarray(a, float), (n,)), (0, LANES - n), "edge") for a in arrays
+    ]
+    return padded, n
+
+
+def solve_lanes(x, z, L, w, EA, friction=0.0, depth=0.0):
+    """``jaxcable.solve(..., seabed=)`` of up to ``LANES`` lines in one padded eager call;
+    the fields of the ``SeabedSolution`` as NumPy arrays of the real lanes."""
+    (x, z, L, w, EA, friction, depth), n = _padded(x, z, L, w, EA, friction, depth)
+    sol = jaxcable.solve(x, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction, depth))
+    return {k: np.asarray(getattr(sol, k))[:n] for k in _FIELDS}
+
+
+_FIELDS = ("Fx", "Fz", "Fx_O", "Fz_O", "laid_length", "touchdown", "iterations", "status")
+
+
 def _laid_tension_integral(H, w, c, LB):
     """Integral over the laid part of max(H - c w t, 0), t from touchdown toward A."""
     if c == 0:
@@ -93,24 +122,43 @@ def _touchdown_switch(z, L, w, EA):
     return (H / w) * np.arcsinh(W / H) + H * L / EA
 
 
+def _forces(x, z, L, friction, w, EA):
+    """Fx, Fz, Fx_O and the laid length of one line, and (aux) its status and Fx."""
+    s = jaxcable.solve(x, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction=friction))
+    return jnp.stack([s.Fx, s.Fz, s.Fx_O, s.laid_length]), (s.status, s.Fx)
+
+
+def _anchor(x, z, L, friction, w, EA):
+    """Fx_O + Fx + Fz of one line (a scalar for reverse mode), and (aux) status and Fx."""
+    F, aux = _forces(x, z, L, friction, w, EA)
+    return F[0] + F[1] + F[2], aux
+
+
+#: Forward-mode Jacobian of ``_forces`` in (x, z, L, friction) and reverse-mode gradient of
+#: ``_anchor`` in (x, friction), lane by lane, each one program for ``LANES`` lanes.
+_jac_lanes = jax.jit(jax.vmap(jax.jacfwd(_forces, argnums=(0, 1, 2, 3), has_aux=True)))
+_grad_lanes = jax.jit(jax.vmap(jax.grad(_anchor, argnums=(0, 3), has_aux=True)))
+
+
+def _in_lanes(fn, *arrays):
+    """``fn`` over up to ``LANES`` lines padded to ``LANES`` lanes, cut back to the lines."""
+    padded, n = _padded(*arrays)
+    return jax.tree.map(lambda v: np.asarray(v)[:n], fn(*padded))
+
+
 @pytest.mark.slow
 def test_forces_continuous_and_gradients_finite_across_touchdown():
     z, L, w, EA = 200.0, 500.0, 800.0, 5e8
     x_star = _touchdown_switch(z, L, w, EA)
-    xs = x_star * (1.0 + jnp.array([-1e-6, -1e-12, 0.0, 1e-12, 1e-6]))
-    seabed = jaxcable.Seabed(friction=0.7)
-
-    def forces(x, z, L, friction):
-        s = jaxcable.solve(x, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction=friction))
-        return jnp.stack([s.Fx, s.Fz, s.Fx_O, s.laid_length])
-
-    sol = jaxcable.solve(xs, z, L, cable(w, EA), seabed=seabed)
-    assert np.all(np.asarray(sol.status) == 0)
-    F = np.asarray(sol.Fx)
+    xs = x_star * (1.0 + np.array([-1e-6, -1e-12, 0.0, 1e-12, 1e-6]))
+    sol = solve_lanes(xs, z, L, w, EA, 0.7)
+    assert np.all(sol["status"] == 0)
+    F = sol["Fx"]
     assert np.ptp(F[1:4]) <= 1e-6 * F[2]  # continuous at the switch
-    jac = jax.vmap(jax.jacfwd(forces, argnums=(0, 1, 2, 3)), (0, None, None, None))(xs, z, L, 0.7)
-    assert all(np.all(np.isfinite(np.asarray(j))) for j in jac)
-    dFx_dx = np.asarray(jac[0])[:, 0]
+    jac, (status, _) = _in_lanes(_jac_lanes, xs, z, L, 0.7, w, EA)
+    assert np.all(status == 0)
+    assert all(np.all(np.isfinite(j)) for j in jac)
+    dFx_dx = jac[0][:, 0]
     assert np.all(dFx_dx > 0)  # one-sided slopes of the same sign on both sides
 
 
@@ -118,21 +166,34 @@ def test_forces_continuous_and_gradients_finite_across_touchdown():
 def test_gradients_finite_through_friction_kink_and_slack_switch():
     # x from slack (H = 0) through "friction takes it all" to anchor tension > 0.
     z, L, w, EA, c = 40.0, 100.0, 981.0, 1e7, 0.5
-    xs = jnp.linspace(55.0, 92.0, 64)
-
-    def anchor(x, c):
-        s = jaxcable.solve(x, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction=c))
-        return s.Fx_O + s.Fx + s.Fz
-
-    sol = jaxcable.solve(xs, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction=c))
-    assert np.all(np.asarray(sol.status) == 0)
-    HA = np.asarray(sol.Fx_O)
-    assert (HA == 0).any() and (HA > 0).any() and (np.asarray(sol.Fx) == 0).any()
-    g = jax.vmap(jax.grad(anchor, argnums=(0, 1)), (0, None))(xs, c)
-    assert all(np.all(np.isfinite(np.asarray(a))) for a in g)
-    # Reverse mode at the exact slack switch x = L - (hanging length) as well.
+    xs = np.linspace(55.0, 92.0, 64)
+    sol = {}
+    for start in range(0, xs.size, LANES):
+        part = solve_lanes(xs[start : start + LANES], z, L, w, EA, c)
+        sol = {k: np.concatenate([sol.get(k, v[:0]), v]) for k, v in part.items()}
+    assert np.all(sol["status"] == 0)
+    HA = sol["Fx_O"]
+    assert (HA == 0).any() and (HA > 0).any() and (sol["Fx"] == 0).any()
+    # Reverse mode over the sweep, then (last block) at the exact slack switch
+    # x = L - (hanging length), and a traced friction < 0: its lane alone is NaN with
+    # INVALID_INPUT (the traced half of test_invalid_inputs_raise_naming_the_argument).
     hanging = 2 * z / (1 + np.sqrt(1 + 2 * w * z / EA))
-    assert np.isfinite(float(jax.grad(anchor)(L - hanging, c)))
+    x_all = np.concatenate([xs, [L - hanging, 80.0, 80.0]])
+    c_all = np.concatenate([np.full(xs.size + 1, c), [-1.0, c]])
+    grads, status, Fx = [], [], []
+    for start in range(0, x_all.size, LANES):
+        part = slice(start, start + LANES)
+        g, (st_, Fx_) = _in_lanes(_grad_lanes, x_all[part], z, L, c_all[part], w, EA)
+        grads.append(np.stack(g, axis=-1))
+        status.append(st_)
+        Fx.append(Fx_)
+    grads, status, Fx = (np.concatenate(v) for v in (grads, status, Fx))
+    bad = xs.size + 1
+    assert int(status[bad]) == int(jaxcable.Status.INVALID_INPUT) and np.isnan(Fx[bad])
+    good = np.arange(x_all.size) != bad
+    assert np.all(status[good] == 0) and np.all(np.isfinite(Fx[good]))
+    assert np.all(np.isfinite(grads[good]))
+    np.testing.assert_allclose(Fx[: xs.size], sol["Fx"], rtol=1e-12)  # the same lines
 
 
 @pytest.mark.slow
@@ -143,41 +204,39 @@ def test_derivatives_match_finite_differences():
         s = jaxcable.solve(p[0], p[1], p[2], cable(w, p[3]), seabed=jaxcable.Seabed(friction=p[4]))
         return jnp.stack([s.Fx, s.Fz, s.Fx_O, s.laid_length])
 
-    p = jnp.array([x, z, L, EA, c])
-    jac = np.asarray(jax.jacfwd(f)(p))
-    jac_rev = np.asarray(jax.grad(lambda q: f(q)[0])(p))
+    p = np.array([x, z, L, EA, c])
+    jac_fn = jax.jit(jax.jacfwd(f))
+    jac = np.asarray(jac_fn(p))
+    jac_rev = np.asarray(jax.jit(jax.grad(lambda q: f(q)[0]))(p))
 
-    def jac_at(q):
-        return float(jax.jvp(lambda x: f(q.at[0].set(x))[0], (q[0],), (1.0,))[1])
+    def jac_at(q):  # dFx/dx, from the same forward-mode program
+        return float(np.asarray(jac_fn(q))[0, 0])
 
-    h = 1e-6 * np.abs(np.asarray(p))
+    h = 1e-6 * np.abs(p)
+    step = np.diag(h)
+    # The perturbed points, each an eager scalar solve (one compiled program for all).
     fd = np.stack(
-        [
-            (np.asarray(f(p.at[i].add(h[i]))) - np.asarray(f(p.at[i].add(-h[i])))) / (2 * h[i])
-            for i in range(5)
-        ],
+        [(np.asarray(f(p + step[i])) - np.asarray(f(p - step[i]))) / (2 * h[i]) for i in range(5)],
         axis=1,
     )
     np.testing.assert_allclose(jac, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
     np.testing.assert_allclose(jac_rev, jac[0], rtol=1e-10)
     # Second order goes through the implicit rule too: d2Fx/dx2 against differences.
-    d2 = float(jax.grad(jax.grad(lambda x: f(p.at[0].set(x))[0]))(p[0]))
-    fd2 = (jac_at(p.at[0].add(h[0])) - jac_at(p.at[0].add(-h[0]))) / (2 * h[0])
+    d2 = float(jax.jit(jax.grad(jax.grad(lambda x: f(jnp.asarray(p).at[0].set(x))[0])))(p[0]))
+    fd2 = (jac_at(p + step[0]) - jac_at(p - step[0])) / (2 * h[0])
     np.testing.assert_allclose(d2, fd2, rtol=1e-5)
 
 
 def test_entirely_on_seabed():
     L, w, EA, c = 100.0, 100.0, 1e6, 0.3
-    sol = jaxcable.solve(
-        jnp.array([90.0, 100.0, 100.05]), 0.0, L, cable(w, EA), seabed=jaxcable.Seabed(friction=c)
-    )
-    assert np.all(np.asarray(sol.status) == 0)
-    np.testing.assert_array_equal(np.asarray(sol.Fx[:2]), 0.0)
+    sol = solve_lanes(np.array([90.0, 100.0, 100.05]), 0.0, L, w, EA, c)
+    assert np.all(sol["status"] == 0)
+    np.testing.assert_array_equal(sol["Fx"][:2], 0.0)
     # Stretched along the seabed: x - L = (integral of the tension) / EA, the tension
     # falling from H by c w per metre: (x - L) EA = H^2 / (2 c w) while H < c w L.
     H = np.sqrt(0.05 * EA * 2 * c * w)
-    np.testing.assert_allclose(float(sol.Fx[2]), H, rtol=1e-10)
-    assert float(sol.Fx_O[2]) == 0.0 and float(sol.laid_length[2]) == L
+    np.testing.assert_allclose(sol["Fx"][2], H, rtol=1e-10)
+    assert sol["Fx_O"][2] == 0.0 and sol["laid_length"][2] == L
 
 
 def test_slack_line_hangs_vertically_from_B():
@@ -218,11 +277,8 @@ def test_invalid_inputs_raise_naming_the_argument():
         jaxcable.solve(
             80.0, 4.0, 100.0, jaxcable.Cable(mu=-1.0, E=1e9, A=1.0), seabed=jaxcable.Seabed()
         )
-    traced = jax.jit(
-        lambda c: jaxcable.solve(80.0, 40.0, 100.0, steel, seabed=jaxcable.Seabed(friction=c))
-    )(-1.0)
-    assert int(traced.status) == int(jaxcable.Status.INVALID_INPUT)
-    assert np.isnan(float(traced.Fx))
+    # Traced, a friction < 0 is a NaN lane with INVALID_INPUT, the others unaffected:
+    # test_gradients_finite_through_friction_kink_and_slack_switch (it compiles a program).
 
 
 def test_float32():
@@ -361,12 +417,13 @@ def test_a_line_does_not_depend_on_whether_its_batch_has_suspended_lines():
     z = np.array([40.0, 40.0, 10.0, 40.0])
     landed = np.array([80.0, 60.0, 95.0, 85.0])
     mixed = np.array([80.0, 60.0, 95.0, 99.0])  # the last line is fully suspended
-    sea = jaxcable.Seabed(friction=np.array([0.5, 0.0, 3.0, 0.5]))
-    a = jaxcable.solve(landed, z, L, cable(w, EA), seabed=sea)
-    b = jaxcable.solve(mixed, z, L, cable(w, EA), seabed=sea)
-    assert np.all(np.asarray(a.touchdown)) and not bool(b.touchdown[3])
+    friction = np.array([0.5, 0.0, 3.0, 0.5])
+    # Padded to the file's lanes with the last line: all lanes touch down in ``a``.
+    a = solve_lanes(landed, z, L, w, EA, friction)
+    b = solve_lanes(mixed, z, L, w, EA, friction)
+    assert np.all(a["touchdown"]) and not b["touchdown"][3]
     for name in ("Fx", "Fz", "Fx_O", "Fz_O", "laid_length", "iterations", "status"):
-        assert np.array_equal(np.asarray(getattr(a, name))[:3], np.asarray(getattr(b, name))[:3])
-    assert float(b.Fz_O[3]) > 0  # suspended: the plain solve's answer, anchor tension up
+        assert np.array_equal(a[name][:3], b[name][:3])
+    assert b["Fz_O"][3] > 0  # suspended: the plain solve's answer, anchor tension up
     plain = jaxcable.solve(99.0, 40.0, L, cable(w, EA))
-    assert float(b.Fx[3]) == float(plain.Fx) and float(b.Fz[3]) == float(plain.Fz)
+    assert b["Fx"][3] == float(plain.Fx) and b["Fz"][3] == float(plain.Fz)

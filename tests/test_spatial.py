@@ -49,6 +49,17 @@ def _in_lanes(fn):
     return call
 
 
+def steel(n):
+    """``STEEL`` with one value per lane: the pytree of the mixed sets' cables, so that the
+    slow tests share one program per function."""
+    return Cable(*(np.full(n, float(getattr(STEEL, f))) for f in ("mu", "E", "A", "g")))
+
+
+def vertical(n):
+    """``up = (0, 0, 1)`` per lane (the calls pass ``up`` as an array, as the others do)."""
+    return np.broadcast_to([0.0, 0.0, 1.0], (n, 3))
+
+
 forces_3d_n = _in_lanes(jaxcable.cable_forces_3d)
 solve_n = _in_lanes(jaxcable.solve)
 stiffness_n = _in_lanes(jaxcable.stiffness)
@@ -135,11 +146,12 @@ def test_vertical_limit(slack):
     up[: n // 3] = np.array([0.0, 0.0, 1.0])
     e[: n // 3] = np.array([1.0, 0.0, 0.0])
     B = P + offset[:, None] * e + z[:, None] * up
-    f_B, f_P, sol3 = forces_3d_n(P, B, L, STEEL, up)
+    lanes = steel(n)
+    f_B, f_P, sol3 = forces_3d_n(P, B, L, lanes, up)
     assert np.all(np.isfinite(np.asarray(f_B))) and np.all(np.asarray(sol3.converged))
     z3 = np.sum((B - P) * up, axis=1)
     x_planar = np.maximum(offset, 1e-40 * L)
-    sol = solve_n(x_planar, z3, L, STEEL)
+    sol = solve_n(x_planar, z3, L, lanes)
     wL = float(STEEL.w) * L  # the scale of the vertical forces (Fz can cancel to ~0)
     for got, want in ((sol3.Fz, sol.Fz), (sol3.Fz_O, sol.Fz_O)):
         got, want = np.asarray(got), np.asarray(want)
@@ -151,12 +163,12 @@ def test_vertical_limit(slack):
     # lateral stiffness Fx/x, which is below (tension / chord) for a stretched cable and
     # below w/2 for a slack one (Fx/x = w / (2 (eps + psi))).
     B_off = B + 1e-9 * e
-    f_B_off = np.asarray(forces_3d_n(P, B_off, L, STEEL, up)[0])
+    f_B_off = np.asarray(forces_3d_n(P, B_off, L, lanes, up)[0])
     change = np.linalg.norm(f_B_off - np.asarray(f_B), axis=1)
     tension = np.maximum(np.linalg.norm(np.asarray(f_B), axis=1), np.linalg.norm(f_P, axis=1))
     assert np.all(change <= 2e-9 * (tension / np.abs(z) + float(STEEL.w)))
     # Finite derivatives: the stiffness, and reverse mode through the 3-D map.
-    J = np.asarray(stiffness_3d_n(P, B, L, STEEL, up))
+    J = np.asarray(stiffness_3d_n(P, B, L, lanes, up))
     assert np.all(np.isfinite(J))
 
     grad = np.asarray(grad_total_n(P, B, L, up))
@@ -175,7 +187,7 @@ def test_vertical_limit_float32():
     J = stiffness_3d(P, B, L, cable)
     assert J.dtype == jnp.float32 and np.all(np.isfinite(np.asarray(J)))
     ref = solve_n(
-        np.array([1e-40, 1e-9, 1e-40]), np.array([-2.0, -2.0, 3.0]), np.full(3, 2.5), STEEL
+        np.array([1e-40, 1e-9, 1e-40]), np.array([-2.0, -2.0, 3.0]), np.full(3, 2.5), steel(3)
     )
     np.testing.assert_allclose(np.asarray(sol.Fz), np.asarray(ref.Fz), rtol=1e-5)
 
@@ -266,22 +278,23 @@ def test_stiffness_3d_finite_differences_and_planar_form():
     z = rng.uniform(-4.0, 2.0, n)
     L = np.hypot(x, z) * rng.uniform(1.0, 1.3, n)
     B = P + x[:, None] * e + z[:, None] * up
-    J = np.asarray(stiffness_3d_n(P, B, L, STEEL, up))
+    lanes = steel(n)
+    J = np.asarray(stiffness_3d_n(P, B, L, lanes, up))
     # Central differences of the force on B.
     h = 1e-6
     fd = np.empty_like(J)
     for j in range(3):
         step = np.zeros(3)
         step[j] = h
-        plus = np.asarray(forces_3d_n(P, B + step, L, STEEL, up)[0])
-        minus = np.asarray(forces_3d_n(P, B - step, L, STEEL, up)[0])
+        plus = np.asarray(forces_3d_n(P, B + step, L, lanes, up)[0])
+        minus = np.asarray(forces_3d_n(P, B - step, L, lanes, up)[0])
         fd[:, :, j] = (plus - minus) / (2 * h)
     scale = np.abs(J).max(axis=(1, 2))[:, None, None]
     assert np.all(np.abs(J - fd) <= 1e-6 * scale)
     np.testing.assert_allclose(J, np.swapaxes(J, 1, 2), rtol=0, atol=1e-9 * scale.max())
     # The closed form of the docstring from the planar stiffness.
-    K = np.asarray(stiffness_n(x, z, L, STEEL))
-    Fx = np.asarray(solve_n(x, z, L, STEEL).Fx)
+    K = np.asarray(stiffness_n(x, z, L, lanes))
+    Fx = np.asarray(solve_n(x, z, L, lanes).Fx)
 
     def outer(a, b):
         return a[:, :, None] * b[:, None, :]
@@ -302,7 +315,7 @@ def test_broadcasting_vmap_and_batch_agree():
     P = rng.uniform(-1, 1, (4, 3))
     B = rng.uniform(-1, 1, (4, 3)) + np.array([3.0, 0.0, -2.0])
     L = np.full(4, 4.5)
-    f_B, f_P, _ = forces_3d_n(P, B, L, STEEL)
+    f_B, f_P, _ = forces_3d_n(P, B, L, steel(4), vertical(4))
     # One exit point for all four, a scalar L, and the material as arrays: same answers.
     f_B1, _, _ = forces_3d(P[0], B, 4.5, Cable(np.full(4, 0.079), 100e9, STEEL.A))
     single = jax.jit(jax.vmap(lambda p, b: jaxcable.cable_forces_3d(p, b, 4.5, STEEL)[0]))
@@ -324,10 +337,10 @@ def test_invalid_input():
         jaxcable.cable_forces_3d(np.zeros(2), np.ones(3), 2.0, STEEL)
     # Traced: the bad lane is NaN with INVALID_INPUT, the other lane is unaffected.
     B = np.array([[1.0, 0.0, -1.0], [1.0, np.nan, -1.0]])
-    f_B, _, sol = forces_3d_n(np.zeros((2, 3)), B, np.array([2.0, 2.0]), STEEL)
+    f_B, _, sol = forces_3d_n(np.zeros((2, 3)), B, np.array([2.0, 2.0]), steel(2), vertical(2))
     assert np.all(np.isfinite(np.asarray(f_B[0]))) and np.all(np.isnan(np.asarray(f_B[1])))
     assert [jaxcable.status_word(c) for c in np.asarray(sol.status)] == ["ok", "invalid_input"]
-    J = stiffness_3d_n(np.zeros((2, 3)), B, np.array([2.0, 2.0]), STEEL)
+    J = stiffness_3d_n(np.zeros((2, 3)), B, np.array([2.0, 2.0]), steel(2), vertical(2))
     assert np.all(np.isfinite(np.asarray(J[0]))) and np.all(np.isnan(np.asarray(J[1])))
 
 
@@ -336,11 +349,24 @@ def test_invalid_input():
 # ---------------------------------------------------------------------------------------
 
 CHAIN = Cable(mu=100.0, E=1e9, A=1e-2)  # w = 981 N/m, EA = 1e7 N
+
+#: Lanes of every seabed call below (eager, float64): a seabed program costs seconds to
+#: compile per input shape, so the calls pad their lanes to this many (repeating the last
+#: one) and share one program per function, and the forward solve's with tests/test_seabed.py.
+SEA_LANES = 16
+
+
+def _pad(a):
+    """``a`` padded along its first axis to ``SEA_LANES`` by repeating its last row."""
+    a = np.asarray(a, float)
+    return np.pad(a, [(0, SEA_LANES - a.shape[0])] + [(0, 0)] * (a.ndim - 1), "edge")
+
+
 # Touching lines: friction with anchor tension left, friction without friction, a seabed
-# below the anchor (the line rests on it between raised ends).
-SEA_X = np.array([80.0, 95.0, 70.0])
-SEA_Z = np.array([40.0, 20.0, 30.0])
-SEA = jaxcable.Seabed(friction=np.array([0.5, 0.0, 0.0]), depth=np.array([0.0, 0.0, 10.0]))
+# below the anchor (the line rests on it between raised ends); padded with the last one.
+SEA_X = _pad([80.0, 95.0, 70.0])
+SEA_Z = _pad([40.0, 20.0, 30.0])
+SEA = jaxcable.Seabed(friction=_pad([0.5, 0.0, 0.0]), depth=_pad([0.0, 0.0, 10.0]))
 
 
 def _seabed_forces(x, z):
@@ -371,44 +397,54 @@ def test_stiffness_with_seabed_against_finite_differences():
 
 def test_seabed_none_and_untouched_seabed_give_the_suspended_answer():
     # The shapes of the seabed stiffness test above (one compiled program for both).
-    x, z, L = np.array([5.0, 3.0, 6.0]), np.array([-2.0, 1.0, 0.5]), 8.0
-    K = np.asarray(stiffness(x, z, L, STEEL))
+    x, z, L = _pad([5.0, 3.0, 6.0]), _pad([-2.0, 1.0, 0.5]), 8.0
+    K = np.asarray(jaxcable.stiffness(x, z, L, STEEL))
     np.testing.assert_array_equal(np.asarray(jaxcable.stiffness(x, z, L, STEEL, seabed=None)), K)
     # A seabed far below the cable is never touched: the suspended stiffness.
-    deep = jaxcable.Seabed(friction=np.array([0.5, 0.0, 0.0]), depth=np.full(3, 1e3))
+    deep = jaxcable.Seabed(friction=_pad([0.5, 0.0, 0.0]), depth=np.full(SEA_LANES, 1e3))
     np.testing.assert_allclose(
         np.asarray(jaxcable.stiffness(x, z, L, STEEL, seabed=deep)), K, rtol=1e-9
     )
 
 
+def _touchdown_switch(z, L, w, EA):
+    """x at which a line with its anchor on the seabed just touches it there: the suspended
+    line's anchor tension is horizontal, Fz_O = 0, i.e. V = w L at the fairlead (docs/mooring.md,
+    section 2); the height equation (15.1) with V = w L solved for H in closed form, then
+    the reach."""
+    W, s = w * L, w * (z - w * L**2 / (2 * EA))
+    H = (W**2 - s**2) / (2 * s)
+    return (H / w) * np.arcsinh(W / H) + H * L / EA
+
+
 def test_forces_continuous_across_touchdown():
     # Anchor on the seabed: the line touches where the suspended line's anchor tension
-    # turns downward, Fz_O < 0 (docs/mooring.md, section 2). Find that x by bisection on
-    # the suspended solve alone.
+    # turns downward, Fz_O < 0 (docs/mooring.md, section 2): at x_switch in closed form.
     z, L = 40.0, 100.0
-    lo, hi = 60.0, 99.0  # touching at lo, suspended at hi
-    assert jaxcable.solve(lo, z, L, CHAIN).Fz_O < 0 < jaxcable.solve(hi, z, L, CHAIN).Fz_O
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if jaxcable.solve(mid, z, L, CHAIN).Fz_O < 0 else (lo, mid)
-    x_switch = 0.5 * (lo + hi)
+    x_switch = _touchdown_switch(z, L, float(CHAIN.w), float(CHAIN.EA))
+    # The three lanes of the seabed tests above and below (one compiled program each):
+    # touching just inside the switch, suspended just outside, and touching well inside.
+    x = x_switch + _pad([-1e-6, 1e-6, -20.0])
+    Fz_O = np.asarray(jaxcable.solve(x, z, L, CHAIN).Fz_O)
+    assert Fz_O[0] < 0 < Fz_O[1] and Fz_O[2] < 0  # the suspended solve: the switch is there
     sea = jaxcable.Seabed(friction=0.3)
-    d = np.array([-1e-6, 1e-6])
-    P = np.zeros((2, 3))
-    B = np.stack([x_switch + d, np.zeros(2), np.full(2, z)], axis=-1)
+    P = np.zeros((SEA_LANES, 3))
+    B = np.stack([x, np.zeros(SEA_LANES), np.full(SEA_LANES, z)], axis=-1)
     f_B, f_P, sol = jaxcable.cable_forces_3d(P, B, L, CHAIN, seabed=sea)
-    assert bool(sol.touchdown[0]) and not bool(sol.touchdown[1])
-    K = np.asarray(jaxcable.stiffness(x_switch + d, z, L, CHAIN, seabed=sea))
+    touchdown = np.asarray(sol.touchdown)
+    assert touchdown[0] and not touchdown[1] and touchdown[2]
+    K = np.asarray(jaxcable.stiffness(x, z, L, CHAIN, seabed=sea))[:2]
+    f_B, f_P = np.asarray(f_B), np.asarray(f_P)
     # Continuous: the jump over 2e-6 m is what the (one-sided) stiffness predicts.
-    bound = 2e-6 * 1.5 * np.abs(K).max() + 1e-9 * np.abs(np.asarray(f_B)).max()
-    assert np.abs(np.asarray(f_B[0] - f_B[1])).max() <= bound
-    assert np.abs(np.asarray(f_P[0] - f_P[1])).max() <= bound
-    assert float(sol.laid_length[0]) < 1e-3
+    bound = 2e-6 * 1.5 * np.abs(K).max() + 1e-9 * np.abs(f_B[:2]).max()
+    assert np.abs(f_B[0] - f_B[1]).max() <= bound
+    assert np.abs(f_P[0] - f_P[1]).max() <= bound
+    assert float(sol.laid_length[0]) < 1e-3 and float(sol.laid_length[2]) > 1.0
 
 
 def test_3d_seabed_line_is_the_rotated_planar_solve():
     rng = np.random.default_rng(5)
-    n = SEA_X.shape[0]
+    n = SEA_LANES
     up, e = random_frames(rng, n)
     P = rng.uniform(-50.0, 50.0, size=(n, 3))
     B = P + SEA_X[:, None] * e + SEA_Z[:, None] * up
