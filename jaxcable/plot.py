@@ -82,8 +82,8 @@ def cable(
         ``jaxcable.CableState`` of the cables drawn (NumPy arrays).
 
     Examples:
-        Two lengths of the README's cable on one ``Axes``, written to a PNG without a
-        display (the ``Agg`` backend):
+        Two lengths of the README's cable on one ``Axes``, 40 points per profile, written
+        to a PNG without a display (the ``Agg`` backend):
 
         >>> import io
         >>> import matplotlib
@@ -93,7 +93,7 @@ def cable(
         >>> from jaxcable import plot
         >>> steel = jaxcable.Cable(mu=0.079, E=100e9, A=1.2566e-5)
         >>> fig, ax = plt.subplots()
-        >>> art = plot.cable(ax, 5.0, -2.0, [8.0, 10.0], steel, labels=["8 m", "10 m"])
+        >>> art = plot.cable(ax, 5.0, -2.0, [8.0, 10.0], steel, 40, labels=["8 m", "10 m"])
         >>> len(art["profile"]), f"{art['state'].T_end[0]:.4f} N"
         (2, '2.5433 N')
         >>> fig.savefig(io.BytesIO(), format="png")  # or fig.savefig("cables.png")

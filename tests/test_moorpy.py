@@ -70,15 +70,17 @@ def test_symmetric_u_shape_equals_two_halves():
 def test_arrays_broadcast_and_jit_and_stiffness_is_the_derivative():
     XF = jnp.array([380.0, 400.0, 420.0, 480.0])  # touchdown ... suspended
     args = (200.0, 500.0, 5e9, 800.0)
-    out = jax.jit(lambda x, cb: catenary(x, *args, CB=cb))(XF, 0.3)
+    jitted = jax.jit(lambda x, cb: catenary(x, *args, CB=cb))
+    out = jitted(XF, 0.3)
     fAH, fAV, fBH, fBV, info = out
     assert info["stiffnessB"].shape == (4, 2, 2) and np.all(np.asarray(info["status"]) == 0)
     profile = np.asarray(info["ProfileType"])
     assert set(profile[:3]) <= {2, 3} and profile[3] == 1
-    # stiffnessB = -d(fBH, fBV)/d(XF, ZF), by central differences of the drop-in itself.
+    # stiffnessB = -d(fBH, fBV)/d(XF, ZF), by central differences of the (jitted) drop-in
+    # itself: the same compiled program at the shifted offsets.
     h = 1e-4
-    plus = catenary(XF + h, *args, CB=0.3)
-    minus = catenary(XF - h, *args, CB=0.3)
+    plus = jitted(XF + h, 0.3)
+    minus = jitted(XF - h, 0.3)
     dfBH = (np.asarray(plus[2]) - np.asarray(minus[2])) / (2 * h)
     np.testing.assert_allclose(np.asarray(info["stiffnessB"])[:, 0, 0], -dfBH, rtol=1e-6)
     grads = jax.grad(lambda cb: catenary(400.0, *args, CB=cb)[0])(0.3)

@@ -405,10 +405,28 @@ def test_plot_cable_artists():
 # ---------------------------------------------------------------------------------------
 
 CHAIN = Cable(mu=100.0, E=1e9, A=1e-2)  # w = 981 N/m, EA = 1e7 N
-MOOR_X = np.array([80.0, 95.0, 70.0, 50.0])
-MOOR_Z = np.array([40.0, 20.0, 30.0, 40.0])
-# Friction with anchor tension left; no friction; a seabed 10 m below the anchor; slack.
-MOOR_SEA = jaxcable.Seabed(friction=np.array([0.5, 0.0, 0.0, 0.0]), depth=np.array([0, 0, 10, 0.0]))
+#: Lanes of the eager seabed calls (a seabed solve costs seconds to compile per shape):
+#: padded with the last line to the lanes of tests/test_seabed.py and tests/test_spatial.py,
+#: whose compiled solve they share.
+SEA_LANES = 16
+
+
+def _pad(values):
+    return np.pad(np.asarray(values, float), (0, SEA_LANES - len(values)), "edge")
+
+
+MOOR_X = _pad([80.0, 95.0, 70.0, 50.0])
+MOOR_Z = _pad([40.0, 20.0, 30.0, 40.0])
+# Friction with anchor tension left; no friction; a seabed 10 m below the anchor; slack
+# (and copies of the slack line).
+MOOR_SEA = jaxcable.Seabed(friction=_pad([0.5, 0.0, 0.0, 0.0]), depth=_pad([0, 0, 10, 0.0]))
+
+
+@jax.jit
+def _profile_and_tension(Fx, Fz, L, cable, s, seabed):
+    """``profile`` and ``tension_along`` of mooring lines in one compiled program."""
+    xs, zs = profile(Fx, Fz, L, cable, s, seabed=seabed)
+    return xs, zs, tension_along(Fx, Fz, L, cable, s, seabed)
 
 
 def test_cable_state_with_seabed():
@@ -418,6 +436,7 @@ def test_cable_state_with_seabed():
     laid = np.asarray(st_.laid_length)
     np.testing.assert_array_equal(laid, np.asarray(sol.laid_length))
     assert np.all(np.asarray(st_.touchdown)) and np.all(laid > 1.0)
+    assert np.all(np.asarray(sol.status) == 0)
     np.testing.assert_array_equal(np.asarray(st_.T_O), np.hypot(sol.Fx_O, sol.Fz_O))
     assert float(st_.T_O[0]) < float(sol.Fx[0])  # friction takes tension off the anchor
     Fx, Fz = np.asarray(st_.Fx), np.asarray(st_.Fz)
@@ -426,9 +445,10 @@ def test_cable_state_with_seabed():
     np.testing.assert_array_equal(np.asarray(st_.lowest_z), -np.asarray(MOOR_SEA.depth))
     # Dense sampling of the touching, taut lines (0-2) along their profile and tension.
     s = np.linspace(0.0, L, 40001)
-    xs, zs = profile(Fx[:3, None], Fz[:3, None], L, CHAIN, s[None, :], seabed=_lanes(3))
-    T = np.asarray(tension_along(Fx[:3, None], Fz[:3, None], L, CHAIN, s[None, :], _lanes(3)))
-    xs, zs = np.asarray(xs), np.asarray(zs)
+    xs, zs, T = (
+        np.asarray(v)
+        for v in _profile_and_tension(Fx[:3, None], Fz[:3, None], L, CHAIN, s[None, :], _lanes(3))
+    )
     np.testing.assert_allclose(xs[:, -1], MOOR_X[:3], rtol=1e-10)  # the profile ends at B
     distance = (xs * MOOR_Z[:3, None] - zs * MOOR_X[:3, None]) / np.hypot(MOOR_X, MOOR_Z)[:3, None]
     sag = np.asarray(st_.sag)[:3]
@@ -479,7 +499,7 @@ def test_cable_state_with_seabed_gradients_against_finite_differences():
         return jnp.stack([st_.T_O, st_.laid_length, st_.sag, st_.strained_length])
 
     x0, h = 80.0, 1e-3
-    jac = np.asarray(jax.jacfwd(read)(x0))
+    jac = np.asarray(jax.jit(jax.jacfwd(read))(x0))  # one program (eager: one per operation)
     fd = (
         8 * (np.asarray(read(x0 + h)) - np.asarray(read(x0 - h)))
         - (np.asarray(read(x0 + 2 * h)) - np.asarray(read(x0 - 2 * h)))

@@ -350,35 +350,42 @@ def test_invalid_input():
 
 CHAIN = Cable(mu=100.0, E=1e9, A=1e-2)  # w = 981 N/m, EA = 1e7 N
 
-#: Lanes of every seabed call below (eager, float64): a seabed program costs seconds to
-#: compile per input shape, so the calls pad their lanes to this many (repeating the last
-#: one) and share one program per function, and the forward solve's with tests/test_seabed.py.
-SEA_LANES = 16
-
-
-def _pad(a):
-    """``a`` padded along its first axis to ``SEA_LANES`` by repeating its last row."""
-    a = np.asarray(a, float)
-    return np.pad(a, [(0, SEA_LANES - a.shape[0])] + [(0, 0)] * (a.ndim - 1), "edge")
-
+# The seabed tests call the eager API one line at a time (scalar inputs, float64): a seabed
+# program costs seconds to compile per shape and transformation, and the scalar solve,
+# stiffness and 3-D stiffness are the programs the docstring examples of jaxcable._spatial
+# compile too, so the tests below add none of their own (repeated calls reuse them).
 
 # Touching lines: friction with anchor tension left, friction without friction, a seabed
-# below the anchor (the line rests on it between raised ends); padded with the last one.
-SEA_X = _pad([80.0, 95.0, 70.0])
-SEA_Z = _pad([40.0, 20.0, 30.0])
-SEA = jaxcable.Seabed(friction=_pad([0.5, 0.0, 0.0]), depth=_pad([0.0, 0.0, 10.0]))
+# below the anchor (the line rests on it between raised ends).
+SEA_X = np.array([80.0, 95.0, 70.0])
+SEA_Z = np.array([40.0, 20.0, 30.0])
+SEA_FRICTION = np.array([0.5, 0.0, 0.0])
+SEA_DEPTH = np.array([0.0, 0.0, 10.0])
+
+
+def _sea(i):
+    return jaxcable.Seabed(friction=float(SEA_FRICTION[i]), depth=float(SEA_DEPTH[i]))
+
+
+def _each(fn, n=3):
+    """``fn(i)`` for the lines ``i < n``, stacked (NumPy)."""
+    return np.stack([np.asarray(fn(i)) for i in range(n)])
 
 
 def _seabed_forces(x, z):
-    sol = jaxcable.solve(x, z, 100.0, CHAIN, seabed=SEA)
-    return np.stack([np.asarray(sol.Fx), np.asarray(sol.Fz)], axis=-1)
+    def one(i):
+        sol = jaxcable.solve(float(x[i]), float(z[i]), 100.0, CHAIN, seabed=_sea(i))
+        return [float(sol.Fx), float(sol.Fz)]
+
+    return _each(one)
 
 
 def test_stiffness_with_seabed_against_finite_differences():
-    sol = jaxcable.solve(SEA_X, SEA_Z, 100.0, CHAIN, seabed=SEA)
-    laid = np.asarray(sol.laid_length)
+    laid = _each(
+        lambda i: jaxcable.solve(SEA_X[i], SEA_Z[i], 100.0, CHAIN, seabed=_sea(i)).laid_length
+    )
     assert np.all((laid > 1.0) & (laid < 99.0))  # touching, away from the switches
-    K = np.asarray(jaxcable.stiffness(SEA_X, SEA_Z, 100.0, CHAIN, seabed=SEA))
+    K = _each(lambda i: jaxcable.stiffness(SEA_X[i], SEA_Z[i], 100.0, CHAIN, seabed=_sea(i)))
     h = 1e-3
     for j, (dx, dz) in enumerate(((h, 0.0), (0.0, h))):
         fd = (
@@ -396,22 +403,24 @@ def test_stiffness_with_seabed_against_finite_differences():
 
 
 def test_seabed_none_and_untouched_seabed_give_the_suspended_answer():
-    # The shapes of the seabed stiffness test above (one compiled program for both).
-    x, z, L = _pad([5.0, 3.0, 6.0]), _pad([-2.0, 1.0, 0.5]), 8.0
-    K = np.asarray(jaxcable.stiffness(x, z, L, STEEL))
-    np.testing.assert_array_equal(np.asarray(jaxcable.stiffness(x, z, L, STEEL, seabed=None)), K)
+    x, z, L = np.array([5.0, 3.0, 6.0]), np.array([-2.0, 1.0, 0.5]), 8.0
+    K = _each(lambda i: jaxcable.stiffness(x[i], z[i], L, STEEL))
+    none = _each(lambda i: jaxcable.stiffness(x[i], z[i], L, STEEL, seabed=None))
+    np.testing.assert_array_equal(none, K)
     # A seabed far below the cable is never touched: the suspended stiffness.
-    deep = jaxcable.Seabed(friction=_pad([0.5, 0.0, 0.0]), depth=np.full(SEA_LANES, 1e3))
-    np.testing.assert_allclose(
-        np.asarray(jaxcable.stiffness(x, z, L, STEEL, seabed=deep)), K, rtol=1e-9
+    deep = _each(
+        lambda i: jaxcable.stiffness(
+            x[i], z[i], L, STEEL, seabed=jaxcable.Seabed(SEA_FRICTION[i], 1e3)
+        )
     )
+    np.testing.assert_allclose(deep, K, rtol=1e-9)
 
 
 def _touchdown_switch(z, L, w, EA):
     """x at which a line with its anchor on the seabed just touches it there: the suspended
-    line's anchor tension is horizontal, Fz_O = 0, i.e. V = w L at the fairlead (docs/mooring.md,
-    section 2); the height equation (15.1) with V = w L solved for H in closed form, then
-    the reach."""
+    line's anchor tension is horizontal, Fz_O = 0, i.e. V = w L at the fairlead
+    (docs/mooring.md, section 2); the height equation (15.1) with V = w L solved for H in
+    closed form, then the reach."""
     W, s = w * L, w * (z - w * L**2 / (2 * EA))
     H = (W**2 - s**2) / (2 * s)
     return (H / w) * np.arcsinh(W / H) + H * L / EA
@@ -422,50 +431,52 @@ def test_forces_continuous_across_touchdown():
     # turns downward, Fz_O < 0 (docs/mooring.md, section 2): at x_switch in closed form.
     z, L = 40.0, 100.0
     x_switch = _touchdown_switch(z, L, float(CHAIN.w), float(CHAIN.EA))
-    # The three lanes of the seabed tests above and below (one compiled program each):
-    # touching just inside the switch, suspended just outside, and touching well inside.
-    x = x_switch + _pad([-1e-6, 1e-6, -20.0])
-    Fz_O = np.asarray(jaxcable.solve(x, z, L, CHAIN).Fz_O)
-    assert Fz_O[0] < 0 < Fz_O[1] and Fz_O[2] < 0  # the suspended solve: the switch is there
+    x = x_switch + np.array([-1e-6, 1e-6])
+    Fz_O = _each(lambda i: jaxcable.solve(x[i], z, L, CHAIN).Fz_O, 2)
+    assert Fz_O[0] < 0 < Fz_O[1]  # the suspended solve: the switch is between them
     sea = jaxcable.Seabed(friction=0.3)
-    P = np.zeros((SEA_LANES, 3))
-    B = np.stack([x, np.zeros(SEA_LANES), np.full(SEA_LANES, z)], axis=-1)
-    f_B, f_P, sol = jaxcable.cable_forces_3d(P, B, L, CHAIN, seabed=sea)
-    touchdown = np.asarray(sol.touchdown)
-    assert touchdown[0] and not touchdown[1] and touchdown[2]
-    K = np.asarray(jaxcable.stiffness(x, z, L, CHAIN, seabed=sea))[:2]
-    f_B, f_P = np.asarray(f_B), np.asarray(f_P)
+    out = [jaxcable.cable_forces_3d(np.zeros(3), [xi, 0.0, z], L, CHAIN, seabed=sea) for xi in x]
+    f_B, f_P = (np.stack([np.asarray(o[k]) for o in out]) for k in (0, 1))
+    assert bool(out[0][2].touchdown) and not bool(out[1][2].touchdown)
+    K = _each(lambda i: jaxcable.stiffness(x[i], z, L, CHAIN, seabed=sea), 2)
     # Continuous: the jump over 2e-6 m is what the (one-sided) stiffness predicts.
-    bound = 2e-6 * 1.5 * np.abs(K).max() + 1e-9 * np.abs(f_B[:2]).max()
+    bound = 2e-6 * 1.5 * np.abs(K).max() + 1e-9 * np.abs(f_B).max()
     assert np.abs(f_B[0] - f_B[1]).max() <= bound
     assert np.abs(f_P[0] - f_P[1]).max() <= bound
-    assert float(sol.laid_length[0]) < 1e-3 and float(sol.laid_length[2]) > 1.0
+    assert float(out[0][2].laid_length) < 1e-3
 
 
 def test_3d_seabed_line_is_the_rotated_planar_solve():
     rng = np.random.default_rng(5)
-    n = SEA_LANES
+    n = SEA_X.shape[0]
     up, e = random_frames(rng, n)
     P = rng.uniform(-50.0, 50.0, size=(n, 3))
     B = P + SEA_X[:, None] * e + SEA_Z[:, None] * up
-    f_B, f_P, sol = jaxcable.cable_forces_3d(P, B, 100.0, CHAIN, up * 3.0, seabed=SEA)
+
+    def forces(i, b, up_i):
+        return jaxcable.cable_forces_3d(P[i], b, 100.0, CHAIN, up_i, seabed=_sea(i))
+
+    out = [forces(i, B[i], up[i] * 3.0) for i in range(n)]
+    f_B, f_P = (np.stack([np.asarray(o[k]) for o in out]) for k in (0, 1))
     # Reference: the 2-D seabed solve, rotated into the plane (e, up).
-    ref = jaxcable.solve(SEA_X, SEA_Z, 100.0, CHAIN, seabed=SEA)
+    ref = [jaxcable.solve(SEA_X[i], SEA_Z[i], 100.0, CHAIN, seabed=_sea(i)) for i in range(n)]
     Fx, Fz, Fx_O, Fz_O = (
-        np.asarray(getattr(ref, k))[:, None] for k in ("Fx", "Fz", "Fx_O", "Fz_O")
+        np.array([float(getattr(r, k)) for r in ref])[:, None] for k in ("Fx", "Fz", "Fx_O", "Fz_O")
     )
     scale = np.hypot(Fx, Fz)
-    assert np.all(np.abs(np.asarray(f_B) + Fx * e + Fz * up) <= 1e-9 * scale)
-    assert np.all(np.abs(np.asarray(f_P) - Fx_O * e - Fz_O * up) <= 1e-9 * scale)
-    np.testing.assert_allclose(np.asarray(sol.laid_length), np.asarray(ref.laid_length), rtol=1e-8)
+    assert np.all(np.abs(f_B + Fx * e + Fz * up) <= 1e-9 * scale)
+    assert np.all(np.abs(f_P - Fx_O * e - Fz_O * up) <= 1e-9 * scale)
+    np.testing.assert_allclose(
+        [float(o[2].laid_length) for o in out], [float(r.laid_length) for r in ref], rtol=1e-8
+    )
     # Stiffness in 3-D: central differences of the force on B.
-    J = np.asarray(jaxcable.stiffness_3d(P, B, 100.0, CHAIN, up, seabed=SEA))
+    J = _each(lambda i: jaxcable.stiffness_3d(P[i], B[i], 100.0, CHAIN, up[i], seabed=_sea(i)), n)
     h = 1e-4
     for j in range(3):
         step = np.zeros(3)
         step[j] = h
-        plus = np.asarray(jaxcable.cable_forces_3d(P, B + step, 100.0, CHAIN, up, seabed=SEA)[0])
-        minus = np.asarray(jaxcable.cable_forces_3d(P, B - step, 100.0, CHAIN, up, seabed=SEA)[0])
+        plus = np.stack([np.asarray(forces(i, B[i] + step, up[i])[0]) for i in range(n)])
+        minus = np.stack([np.asarray(forces(i, B[i] - step, up[i])[0]) for i in range(n)])
         fd = (plus - minus) / (2 * h)
         assert np.all(np.abs(J[:, :, j] - fd) <= 1e-5 * np.abs(J).max())
 
