@@ -499,7 +499,7 @@ def test_cable_state_with_seabed_gradients_against_finite_differences():
         return jnp.stack([st_.T_O, st_.laid_length, st_.sag, st_.strained_length])
 
     x0, h = 80.0, 1e-3
-    jac = np.asarray(jax.jit(jax.jacfwd(read))(x0))  # one program (eager: one per operation)
+    jac = np.asarray(jax.jacfwd(read)(x0))
     fd = (
         8 * (np.asarray(read(x0 + h)) - np.asarray(read(x0 - h)))
         - (np.asarray(read(x0 + 2 * h)) - np.asarray(read(x0 - 2 * h)))

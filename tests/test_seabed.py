@@ -207,9 +207,13 @@ def test_derivatives_match_finite_differences():
     p = np.array([x, z, L, EA, c])
     jac_fn = jax.jit(jax.jacfwd(f))
     jac = np.asarray(jac_fn(p))
-    jac_rev = np.asarray(jax.jit(jax.grad(lambda q: f(q)[0]))(p))
+    # Reverse mode, and second order through the implicit rule too (forward over
+    # reverse along x): the gradient of Fx is the primal output of one program.
+    e0 = np.eye(5)[0]
+    grad_and_hess = jax.jit(lambda q: jax.jvp(jax.grad(lambda r: f(r)[0]), (q,), (e0,)))
+    jac_rev, hess_row = (np.asarray(v) for v in grad_and_hess(p))
 
-    def jac_at(q):  # dFx/dx, from the same forward-mode program
+    def jac_at(q):  # dFx/dx, from the forward-mode program
         return float(np.asarray(jac_fn(q))[0, 0])
 
     h = 1e-6 * np.abs(p)
@@ -221,10 +225,9 @@ def test_derivatives_match_finite_differences():
     )
     np.testing.assert_allclose(jac, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
     np.testing.assert_allclose(jac_rev, jac[0], rtol=1e-10)
-    # Second order goes through the implicit rule too: d2Fx/dx2 against differences.
-    d2 = float(jax.jit(jax.grad(jax.grad(lambda x: f(jnp.asarray(p).at[0].set(x))[0])))(p[0]))
+    # d2Fx/dx2 against differences of the forward-mode dFx/dx.
     fd2 = (jac_at(p + step[0]) - jac_at(p - step[0])) / (2 * h[0])
-    np.testing.assert_allclose(d2, fd2, rtol=1e-5)
+    np.testing.assert_allclose(hess_row[0], fd2, rtol=1e-5)
 
 
 def test_entirely_on_seabed():

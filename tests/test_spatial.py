@@ -199,7 +199,7 @@ def test_gradient_matches_finite_differences():
     up, e = random_frames(rng, 1)
     P = jnp.asarray(rng.uniform(-2, 2, 3))
     B = P + 3.0 * jnp.asarray(e[0]) - 1.5 * jnp.asarray(up[0])
-    L = jnp.asarray(3.6)
+    L = np.asarray(3.6)  # not weak-typed, as the perturbed values: one program for all
     weights = jnp.asarray(rng.normal(size=(2, 3)))
     upj = jnp.asarray(up[0])
 
