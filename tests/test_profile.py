@@ -406,8 +406,8 @@ def test_plot_cable_artists():
 
 CHAIN = Cable(mu=100.0, E=1e9, A=1e-2)  # w = 981 N/m, EA = 1e7 N
 #: Lanes of the eager seabed calls (a seabed solve costs seconds to compile per shape):
-#: padded with the last line to the lanes of tests/test_seabed.py and tests/test_spatial.py,
-#: whose compiled solve they share.
+#: padded with the last line to the lanes of tests/test_seabed.py, whose compiled solve
+#: they share.
 SEA_LANES = 16
 
 
