@@ -18,7 +18,7 @@ from jax.typing import ArrayLike
 
 from ._cable import Cable, is_dry
 from ._inputs import CableInputs, SpatialInputs
-from ._seabed import Seabed, SeabedSolution
+from ._seabed import MooringInputs, Seabed, SeabedSolution
 from ._solution import Solution, Status
 from ._solve import check_cable, solve
 
@@ -192,13 +192,20 @@ def cable_forces_3d(
     return out(f_on_B), out(f_on_P), sol
 
 
-def _jvp_columns(fun, primal: jax.Array, tangents: jax.Array) -> jax.Array:
-    """Directional derivatives of ``fun`` at ``primal`` along each row of ``tangents``.
+def _jvp_columns(fun, primal: jax.Array, tangents: jax.Array):
+    """Directional derivatives of ``fun`` at ``primal`` along each row of ``tangents``, and
+    the auxiliary output of ``fun`` (which returns ``(value, aux)``) at ``primal``.
 
     The rows are mapped with ``vmap`` while the primal stays unbatched, so the solve inside
-    ``fun`` (and its ``while_loop``) runs once for all directions.
+    ``fun`` (and its ``while_loop``) runs once for all directions, and its status comes out
+    as ``aux`` without a solve of its own.
     """
-    return jax.vmap(lambda t: jax.jvp(fun, (primal,), (t,))[1])(tangents)
+
+    def column(t):
+        _, tangent, aux = jax.jvp(fun, (primal,), (t,), has_aux=True)
+        return tangent, aux
+
+    return jax.vmap(column, out_axes=(0, None))(tangents)
 
 
 def stiffness(
@@ -264,22 +271,22 @@ def stiffness(
     check_cable("stiffness", cable)
     inputs = CableInputs.prepare("stiffness", x, z, L, cable)
     valid, a = inputs.valid, inputs.sanitized()
+    material = a.cable
     if seabed is not None or not is_dry(cable):  # mooring lines: docs/mooring.md
-        # The eager solve checks the mooring rules (z above the seabed, friction >= 0).
-        sol = solve(x, z, L, cable, seabed=seabed, **solve_options)
-        valid = valid & (sol.status != Status.INVALID_INPUT)
+        # Their rules (z above the seabed, friction >= 0, a net weight): eager values raise
+        # here; a traced lane that breaks one comes back INVALID_INPUT from the solve below.
+        MooringInputs.prepare("stiffness", x, z, L, cable, seabed, seabed_given=seabed is not None)
         material = cable
-    else:
-        material = a.cable
 
     def forces(q):
         sol = solve(q[0], q[1], a.L, material, seabed=seabed, **solve_options)
-        return jnp.stack([sol.Fx, sol.Fz])
+        return jnp.stack([sol.Fx, sol.Fz]), sol.status
 
     q = jnp.stack([a.x, a.z])
     eye = jnp.eye(2, dtype=q.dtype).reshape((2, 2) + (1,) * q[0].ndim)
-    cols = _jvp_columns(forces, q, jnp.broadcast_to(eye, (2,) + q.shape))  # [j, i, ...]
+    cols, status = _jvp_columns(forces, q, jnp.broadcast_to(eye, (2,) + q.shape))  # [j, i, ...]
     K = jnp.moveaxis(cols, (0, 1), (-1, -2))
+    valid = valid & (status != Status.INVALID_INPUT)
     return jnp.where(valid[..., None, None], K, jnp.nan)
 
 
@@ -346,14 +353,19 @@ def stiffness_3d(
     inputs = SpatialInputs.prepare("stiffness_3d", P, B, L, cable, up)
     valid, B = inputs.valid, inputs.B
     if seabed is not None or not is_dry(cable):
-        # The eager forces check the mooring rules (B above the seabed, friction >= 0).
-        sol = _forces(inputs, solve_options, seabed)[2]
-        valid = valid & (sol.status != Status.INVALID_INPUT)
+        # The mooring rules on the planar line (B above the seabed, friction >= 0, a net
+        # weight), as for ``stiffness``; they do not involve the horizontal span (here 1).
+        z = inputs.z
+        MooringInputs.prepare(
+            "stiffness_3d", jnp.ones_like(z), z, inputs.L, cable, seabed, seabed is not None
+        )
 
     def force(b):
-        return _forces(dataclasses.replace(inputs, B=b), solve_options, seabed)[0]
+        f_on_B, _, sol = _forces(dataclasses.replace(inputs, B=b), solve_options, seabed)
+        return f_on_B, sol.status
 
     eye = jnp.eye(3, dtype=B.dtype).reshape((3,) + (1,) * (B.ndim - 1) + (3,))
-    cols = _jvp_columns(force, B, jnp.broadcast_to(eye, (3,) + B.shape))  # [j, ..., i]
+    cols, status = _jvp_columns(force, B, jnp.broadcast_to(eye, (3,) + B.shape))  # [j, ..., i]
     J = jnp.moveaxis(cols, 0, -1)
+    valid = valid & (status != Status.INVALID_INPUT)
     return jnp.where(valid[..., None, None], J, jnp.nan)

@@ -380,6 +380,29 @@ def _seabed_forces(x, z):
     return _each(one)
 
 
+def test_seabed_stiffness_holds_one_solve_and_checks_the_mooring_rules():
+    """Under ``jit`` a mooring line's stiffness solves the line once (its validity is the
+    status of the solve its derivative goes through): as many while loops as ``solve``.
+    Eager values that break a mooring rule still raise, naming the argument."""
+    sea = jaxcable.Seabed(friction=0.5)
+    x, z = np.array([80.0, 95.0]), np.array([40.0, 20.0])
+
+    def loops(fn, *args):
+        return jax.jit(fn).lower(*args).as_text().count("stablehlo.while")
+
+    one = loops(lambda x, z: jaxcable.solve(x, z, 100.0, CHAIN, seabed=sea).Fx, x, z)
+    assert one >= 1
+    assert loops(lambda x, z: jaxcable.stiffness(x, z, 100.0, CHAIN, seabed=sea), x, z) == one
+    P, B = np.zeros((2, 3)), np.stack([x, np.zeros(2), z], axis=1)
+    assert loops(lambda B: jaxcable.stiffness_3d(P, B, 100.0, CHAIN, seabed=sea), B) == one
+    with pytest.raises(ValueError, match="stiffness: z"):
+        jaxcable.stiffness(80.0, -1.0, 100.0, CHAIN, seabed=sea)  # below the seabed
+    with pytest.raises(ValueError, match="stiffness: friction"):
+        jaxcable.stiffness(80.0, 40.0, 100.0, CHAIN, seabed=jaxcable.Seabed(friction=-0.1))
+    with pytest.raises(ValueError, match="stiffness_3d: z"):
+        jaxcable.stiffness_3d(np.zeros(3), np.array([80.0, 0.0, -1.0]), 100.0, CHAIN, seabed=sea)
+
+
 def test_stiffness_with_seabed_against_finite_differences():
     laid = _each(
         lambda i: jaxcable.solve(SEA_X[i], SEA_Z[i], 100.0, CHAIN, seabed=_sea(i)).laid_length
