@@ -192,7 +192,7 @@ def cable_forces_3d(
     return out(f_on_B), out(f_on_P), sol
 
 
-def _jvp_columns(fun, primal: jax.Array, tangents: jax.Array):
+def _jvp_columns(fun, primal: jax.Array, tangents: jax.Array) -> tuple[jax.Array, Any]:
     """Directional derivatives of ``fun`` at ``primal`` along each row of ``tangents``, and
     the auxiliary output of ``fun`` (which returns ``(value, aux)``) at ``primal``.
 
