@@ -1,5 +1,5 @@
-"""Shared test helpers: the reference file, steel, mpmath derivatives of eq. (15.1), and the
-XLA flags of the scripts' smoke runs."""
+"""Shared test helpers: the reference file, steel, mpmath derivatives of eq. (15.1), the
+straight-cable closed form of a cable robot, and the XLA flags of the scripts' smoke runs."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from pathlib import Path
 
 import jax
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 import jaxcable
 
@@ -33,6 +34,25 @@ def relative_force_error(Fx, Fz, Fx_ref, Fz_ref) -> np.ndarray:
     """``|(Fx, Fz) - ref| / |ref|`` per cable."""
     Fx, Fz, Fx_ref, Fz_ref = (np.asarray(a, float) for a in (Fx, Fz, Fx_ref, Fz_ref))
     return np.hypot(Fx - Fx_ref, Fz - Fz_ref) / np.hypot(Fx_ref, Fz_ref)
+
+
+def straight_distribution(robot, pose, reference: float, external=None) -> np.ndarray:
+    """Tensions (N) of a cable robot's straight cables holding ``pose`` against its weight
+    and the ``external`` wrench, closest to ``reference`` (the pseudo-inverse of the
+    structure matrix of chord directions), written here with NumPy and scipy's rotations,
+    independently of ``jaxcable.cdpr``."""
+    pose = np.asarray(pose, float)
+    R = Rotation.from_rotvec(pose[3:]).as_matrix()
+    B = pose[:3] + np.asarray(robot.attachments) @ R.T
+    d = np.asarray(robot.anchors) - B
+    u = d / np.linalg.norm(d, axis=1, keepdims=True)
+    A = np.vstack([u.T, np.cross(B - pose[:3], u).T])
+    weight = np.array([0.0, 0.0, -float(robot.mass * robot.g)])
+    W = np.concatenate([weight, np.cross(R @ np.asarray(robot.com), weight)])
+    if external is not None:
+        W = W + external
+    t = np.full(len(d), reference)
+    return t + np.linalg.pinv(A) @ (-W - A @ t)
 
 
 #: XLA's CPU flags for smoke runs of scripts (examples, benchmarks) whose tests assert no

@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
+from helpers import straight_distribution
 
 from jaxcable import Status, cdpr
 
@@ -39,20 +39,6 @@ def _poses():
     )
 
 
-def _chord_distribution(robot, pose, reference):
-    """Straight-cable closed form written here with NumPy: chord directions, pinv."""
-    pose = np.asarray(pose, float)
-    R = Rotation.from_rotvec(pose[3:]).as_matrix()
-    B = pose[:3] + np.asarray(robot.attachments) @ R.T
-    d = np.asarray(robot.anchors) - B
-    u = d / np.linalg.norm(d, axis=1, keepdims=True)
-    A = np.vstack([u.T, np.cross(B - pose[:3], u).T])
-    weight = np.array([0.0, 0.0, -float(robot.mass * robot.g)])
-    W_g = np.concatenate([weight, np.cross(R @ np.asarray(robot.com), weight)])
-    t = np.full(len(d), reference)
-    return t + np.linalg.pinv(A) @ (-W_g - A @ t)
-
-
 @pytest.mark.slow
 def test_round_trip_through_forward_equilibrium_and_criterion():
     robot = cdpr.examples.building_robot()
@@ -82,7 +68,7 @@ def test_round_trip_through_forward_equilibrium_and_criterion():
         margin = min((t - T_MIN).min(), (T_MAX - t).min())
         np.testing.assert_allclose(float(np.asarray(sol.margin)[k]), margin, rtol=1e-9)
         # Sag matters here: the chord-direction tensions are off by newtons.
-        straight = _chord_distribution(robot, poses[k], 0.5 * (T_MIN + T_MAX))
+        straight = straight_distribution(robot, poses[k], 0.5 * (T_MIN + T_MAX))
         assert np.abs(straight - t).max() > 1.0
 
 
@@ -113,7 +99,7 @@ def test_weightless_cables_give_the_straight_closed_form():
     # Solved everywhere (the closest distribution leaves the limits at two of the poses).
     assert np.all(np.asarray(sol.residual) <= cdpr.default_equilibrium_tol(np.float64))
     for k in range(len(poses)):
-        expected = _chord_distribution(light, poses[k], 0.5 * (T_MIN + T_MAX))
+        expected = straight_distribution(light, poses[k], 0.5 * (T_MIN + T_MAX))
         np.testing.assert_allclose(np.asarray(sol.tensions)[k], expected, rtol=1e-5)
 
 
@@ -176,7 +162,7 @@ def test_straight_model_is_the_closed_form_and_balances_straight_springs():
     robot = cdpr.examples.building_robot()
     pose = _poses()[0]
     sol = STRAIGHT_INVERSE(robot, pose, T_MIN, T_MAX, np.zeros(6))
-    expected = _chord_distribution(robot, pose, 0.5 * (T_MIN + T_MAX))
+    expected = straight_distribution(robot, pose, 0.5 * (T_MIN + T_MAX))
     np.testing.assert_allclose(np.asarray(sol.tensions), expected, rtol=1e-10)
     W = np.asarray(STRAIGHT_WRENCH(robot, pose, sol.lengths))
     assert np.linalg.norm(W) <= 1e-8 * float(robot.mass * robot.g)

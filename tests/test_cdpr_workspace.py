@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
+from helpers import straight_distribution
 
 from jaxcable import Status, cdpr
 
@@ -30,16 +30,8 @@ def _poses():
 
 
 def _straight_margin(robot, pose, external):
-    """Closed form with chord directions (NumPy, pinv) and its margin."""
-    R = Rotation.from_rotvec(pose[3:]).as_matrix()
-    B = pose[:3] + np.asarray(robot.attachments) @ R.T
-    d = np.asarray(robot.anchors) - B
-    u = d / np.linalg.norm(d, axis=1, keepdims=True)
-    A = np.vstack([u.T, np.cross(B - pose[:3], u).T])
-    weight = np.array([0.0, 0.0, -float(robot.mass * robot.g)])
-    W = np.concatenate([weight, np.cross(R @ np.asarray(robot.com), weight)]) + external
-    t = np.full(len(d), 0.5 * (T_MIN + T_MAX))
-    t = t + np.linalg.pinv(A) @ (-W - A @ t)
+    """The straight-cable closed form's margin to the tension limits (N)."""
+    t = straight_distribution(robot, pose, 0.5 * (T_MIN + T_MAX), external)
     return min((t - T_MIN).min(), (T_MAX - t).min())
 
 
