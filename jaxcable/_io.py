@@ -41,7 +41,7 @@ _RULE_OF = {"seabed_depth": "depth"}
 NUMERIC = INPUTS + SEABED_COLUMNS
 #: Inputs that must be > 0 (as in jaxcable.solve); every input must be finite. Named here
 #: so that --help needs no JAX (a test checks it against jaxcable._solve.POSITIVE); the
-#: checks themselves call the solver's rule, jaxcable._solve.broken_lanes.
+#: checks themselves call the input layer's rule, jaxcable._inputs.broken_lanes.
 POSITIVE = frozenset(("x", "L", "mu", "E", "A", "g"))
 _SMALLEST_NORMAL = 2.2250738585072014e-308  # np.finfo(np.float64).smallest_normal
 RESULTS = ("Fx", "Fz", "Fx_O", "Fz_O", "T_end", "T_O", "iterations", "converged", "status")
@@ -91,7 +91,7 @@ def _broken_cells(name: str, values) -> np.ndarray:
 
 
 def broken_rule(name: str, value: float) -> str | None:
-    """The rule of ``jaxcable.solve`` (``jaxcable._solve.broken_lanes``, in float64) that
+    """The rule of ``jaxcable.solve`` (``jaxcable._inputs.broken_lanes``, in float64) that
     ``value`` of input ``name`` breaks, or None: every input finite, and those in
     ``POSITIVE`` normal numbers > 0; the seabed columns finite and >= 0."""
     if not _broken_cells(name, np.float64(value)):  # the rule decides; text below
