@@ -266,10 +266,17 @@ def test_calibration_prior():
 def test_parameter_std_is_the_least_squares_covariance():
     """On a linear least-squares problem the reported standard deviations are
     sqrt(diag(s^2 (A^T A)^-1)) with s^2 = |r|^2 / (rows - parameters), in physical units
-    (anchors and offsets times their scales, EA and mu times the log-factor unit)."""
+    (anchors and offsets times their scales, EA and mu times the log-factor unit): from a
+    Jacobian of the residuals, and from the normal equations the Levenberg-Marquardt loop
+    keeps at its fit (what ``calibrate`` uses with its default method)."""
     from jax.flatten_util import ravel_pytree
 
-    from jaxcable.cdpr._calibration import _LOG_SCALE, _parameter_std
+    from jaxcable.cdpr._calibration import (
+        _LOG_SCALE,
+        _levenberg_marquardt,
+        _normal_equations,
+        _parameter_std,
+    )
 
     rng = np.random.default_rng(0)
     m = 3
@@ -286,13 +293,18 @@ def test_parameter_std_is_the_least_squares_covariance():
     def residuals(t):
         return jnp.asarray(A) @ ravel_pytree(t)[0] - jnp.asarray(b)
 
-    std = _parameter_std(residuals, theta, anchor_scale=0.01, offset_scale=0.02)
-    r = A @ np.asarray(flat) - b
-    s2 = r @ r / (rows - flat.size)
-    expected = unravel(jnp.asarray(np.sqrt(s2 * np.diag(np.linalg.inv(A.T @ A)))))
+    def expected(at):
+        r = A @ np.asarray(ravel_pytree(at)[0]) - b
+        s2 = r @ r / (rows - flat.size)
+        return unravel(jnp.asarray(np.sqrt(s2 * np.diag(np.linalg.inv(A.T @ A)))))
+
     scales = {"anchors": 0.01, "length_offsets": 0.02, "mu": _LOG_SCALE}
-    for k in theta:
-        np.testing.assert_allclose(std[k], scales[k] * expected[k], rtol=1e-10)
+    fit, _, at_fit = _levenberg_marquardt(theta, residuals, rows, 8)
+    for at, normal in ((theta, _normal_equations(residuals, theta)), (fit, at_fit)):
+        std = _parameter_std(normal, rows, at, anchor_scale=0.01, offset_scale=0.02)
+        want = expected(at)
+        for k in theta:
+            np.testing.assert_allclose(std[k], scales[k] * want[k], rtol=1e-10)
 
 
 def test_calibration_status_follows_the_written_rule():

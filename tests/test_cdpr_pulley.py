@@ -240,15 +240,17 @@ def _tilted_axes(anchors):
 
 @pytest.fixture(scope="module")
 def solved_with_pulleys():
-    """The building robot with tilted pulleys of 0.15 m, solved once (one compiled batch)
-    at a central pose and six grid poses; shared by the round trip and the calibration."""
+    """The building robot with tilted pulleys of 0.15 m, solved once at a central pose and
+    six grid poses; shared by the round trip and the calibration. One jitted pose at a
+    time: a program batched over the poses (its loops batched) takes longer to compile."""
     robot = cdpr.examples.building_robot()
     axes = _tilted_axes(robot.anchors)
     robot = dataclasses.replace(robot, pulleys=cdpr.Pulleys(radius=np.full(8, RADIUS), axis=axes))
     grid = cdpr.examples.grid_poses(cdpr.examples.building_workspace(), 6, seed=1)
     poses = np.concatenate([[POSE], np.asarray(grid)])
-    solve = jax.jit(jax.vmap(lambda p: cdpr.inverse_kinetostatics(robot, p, 200.0, 5000.0)))
-    return robot, poses, solve(poses)
+    solve = jax.jit(lambda p: cdpr.inverse_kinetostatics(robot, p, 200.0, 5000.0))
+    sols = [jax.tree_util.tree_map(np.asarray, solve(p)) for p in poses]
+    return robot, poses, jax.tree_util.tree_map(lambda *v: np.stack(v), *sols)
 
 
 @pytest.mark.slow

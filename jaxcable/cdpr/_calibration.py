@@ -380,12 +380,19 @@ def _run(
     def one_round(theta, _):
         # The weights depend on the parameters: each round linearises at the last fit.
         residuals = partial(loss_residuals, linear=linearisation(theta))
-        theta, history = fit(theta, residuals, n_poses, steps, **options)
-        return theta, history
+        theta, history, normal = fit(theta, residuals, n_poses, steps, **options)
+        return theta, (history, normal)
 
-    theta, rounds = jax.lax.scan(one_round, theta0, None, length=linearisations)
+    theta, (rounds, normal) = jax.lax.scan(one_round, theta0, None, length=linearisations)
     residuals = partial(loss_residuals, linear=linearisation(theta))
-    std = _parameter_std(residuals, theta, anchor_scale, offset_scale)
+    if normal is None or weighting == "pose":
+        # Residuals at the fit's own weights: a Jacobian of their own.
+        normal = _normal_equations(residuals, theta)
+    else:
+        # The same residuals as the last round's: its normal equations at the fit.
+        normal = jax.tree_util.tree_map(lambda v: v[-1], normal)
+    rows = jax.eval_shape(residuals, theta).size
+    std = _parameter_std(normal, rows, theta, anchor_scale, offset_scale)
     history = CalibrationHistory(
         loss=rounds.loss.reshape(-1),
         grad_norm=rounds.grad_norm.reshape(-1),
@@ -398,8 +405,8 @@ def _run(
 
 def _lbfgs(theta0, residuals, n_meas, steps, *, adam_steps, lr):
     """Optionally ``adam_steps`` of ``optax.adam``, then ``steps`` of ``optax.lbfgs`` (zoom
-    line search) on ``sum(residuals^2) / n_meas``. Returns ``(theta, history)`` as
-    ``_levenberg_marquardt``."""
+    line search) on ``sum(residuals^2) / n_meas``. Returns ``(theta, history, None)``: no
+    normal equations (see ``_levenberg_marquardt``)."""
     import optax  # optional dependency (the "fit" extra)
 
     def loss(theta):
@@ -449,20 +456,30 @@ def _lbfgs(theta0, residuals, n_meas, steps, *, adam_steps, lr):
     history = CalibrationHistory(
         loss=loss_hist, grad_norm=gn_hist, initial_loss=initial, parameter_std=None
     )
-    return theta, history
+    return theta, history, None
 
 
-def _parameter_std(residuals, theta, anchor_scale, offset_scale):
-    """Standard deviations of the parameters at ``theta`` (see ``CalibrationHistory``),
-    from the residual Jacobian there, in physical units."""
+def _normal_equations(residuals, theta):
+    """``(J^T J, r . r)`` of ``residuals`` at ``theta`` (J in the flattened scaled
+    parameters), as ``_levenberg_marquardt`` keeps them at its current point."""
     from jax.flatten_util import ravel_pytree
 
     flat, unravel = ravel_pytree(theta)
     J, r = jacobian_and_value(lambda f: residuals(unravel(f)), flat)
-    A = J.T @ J
+    return J.T @ J, r @ r
+
+
+def _parameter_std(normal, rows, theta, anchor_scale, offset_scale):
+    """Standard deviations of the parameters at ``theta`` (see ``CalibrationHistory``),
+    from the normal equations of the ``rows`` residuals there (``_normal_equations``), in
+    physical units."""
+    from jax.flatten_util import ravel_pytree
+
+    A, rr = normal
+    flat, unravel = ravel_pytree(theta)
     # A tiny ridge keeps directions the rows do not see finite and huge, not NaN.
     A = A + jnp.diag(jnp.full(flat.shape, 1e-12 * jnp.max(jnp.diag(A))))
-    s2 = (r @ r) / max(r.size - flat.size, 1)
+    s2 = rr / max(rows - flat.size, 1)
     std = unravel(jnp.sqrt(s2 * jnp.diag(jnp.linalg.inv(A))))
     unit = {"anchors": anchor_scale, "length_offsets": offset_scale}
     unit |= {"pulley_radius": offset_scale, "pulley_axis": _AXIS_SCALE}
@@ -480,7 +497,9 @@ def _levenberg_marquardt(theta0, residuals, n_meas, steps):
     rejected step keeps ``J^T J`` and ``J^T r`` instead of recomputing them. The scan
     runs ``steps + 1`` passes: the first evaluates the initial point (``d = 0``).
 
-    Returns ``(theta, history)`` (``history.parameter_std`` is left ``None``).
+    Returns ``(theta, history, normal)``: ``history.parameter_std`` is left ``None``, and
+    ``normal`` holds ``(J^T J, r . r)`` at ``theta`` (``_normal_equations``), from
+    which ``_parameter_std`` follows without a Jacobian of its own.
     """
     from jax.flatten_util import ravel_pytree
 
@@ -523,13 +542,15 @@ def _levenberg_marquardt(theta0, residuals, n_meas, steps):
         jnp.zeros((p, p), dtype),
         jnp.zeros((p,), dtype),
     )
-    (flat, *_), (values, grad_norms) = jax.lax.scan(step, init, jnp.arange(steps + 1))
+    (flat, _, _, value, A, _), (values, grad_norms) = jax.lax.scan(
+        step, init, jnp.arange(steps + 1)
+    )
     # Pass k (k >= 1) reports the loss after step k; the gradient norm that step k started
     # from was reported by pass k - 1.
     history = CalibrationHistory(
         loss=values[1:], grad_norm=grad_norms[:-1], initial_loss=values[0], parameter_std=None
     )
-    return unravel(flat), history
+    return unravel(flat), history, (A, value)
 
 
 def calibrate(

@@ -189,16 +189,17 @@ def _residual(y, theta, up):
 
 
 def _columns(y, theta, up):
-    """Residual and its per-cable 3x3 Jacobian (cable i depends on its own unknowns only)."""
+    """Residual and its per-cable 3x3 Jacobian (cable i depends on its own unknowns only).
 
-    def res(v):
-        return _residual(v, theta, up)
+    The three unit directions are one batched forward-mode pass (as ``jax.jacfwd``): the
+    cable solve inside the residual is traced and run once, not once per direction."""
 
-    cols = []
-    for j in range(3):
-        R, c = jax.jvp(res, (y,), (jnp.zeros_like(y).at[:, j].set(1.0),))
-        cols.append(c)
-    return R, jnp.stack(cols, axis=-1)  # J[i, eq, unknown]
+    def column(direction):
+        return jax.jvp(lambda v: _residual(v, theta, up), (y,), (direction,))
+
+    units = jnp.broadcast_to(jnp.eye(3, dtype=y.dtype)[:, None, :], (3, *y.shape))
+    R, cols = jax.vmap(column, out_axes=(None, -1))(units)
+    return R, cols  # J[i, eq, unknown]
 
 
 def _solve3(J, R):
