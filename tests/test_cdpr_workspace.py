@@ -44,12 +44,15 @@ def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
     # chunk (poses x wrenches), those running after 3 steps finished in groups of one.
     ws = cdpr.wrench_feasible_workspace(robot, poses, T_MIN, T_MAX, wrenches=wrenches, chunk=4)
     assert ws.feasible.shape == ws.margin.shape == ws.feasible_straight.shape == (5,)
-    # Eager calls on purpose: each compiles only its Newton loop (the rest is constant), which
-    # costs less than one jitted (or vmapped) inverse solve of all 15 lanes.
+    # One pose and wrench per call of one jitted program (eager calls compile each call's
+    # Newton loop again, and a program batched over the 15 lanes compiles more slowly).
+    inverse = jax.jit(
+        lambda r, p, w: cdpr.inverse_kinetostatics(r, p, T_MIN, T_MAX, external=w, max_steps=40)
+    )
     for k, pose in enumerate(poses):
         margins, codes, solved = [], [], []
         for w in wrenches:
-            sol = cdpr.inverse_kinetostatics(robot, pose, T_MIN, T_MAX, external=w, max_steps=40)
+            sol = inverse(robot, pose, w)
             margins.append(float(sol.margin))
             codes.append(int(sol.status))
             solved.append(float(sol.residual) <= cdpr.default_equilibrium_tol(np.float64))
