@@ -1,8 +1,10 @@
 """Shared test helpers: the reference file, steel, mpmath derivatives of eq. (15.1), the
-straight-cable closed form of a cable robot, and the XLA flags of the scripts' smoke runs."""
+straight-cable closed form of a cable robot, a record of XLA compilations, and the XLA flags
+of the scripts' smoke runs."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import functools
 from pathlib import Path
@@ -34,6 +36,23 @@ def relative_force_error(Fx, Fz, Fx_ref, Fz_ref) -> np.ndarray:
     """``|(Fx, Fz) - ref| / |ref|`` per cable."""
     Fx, Fz, Fx_ref, Fz_ref = (np.asarray(a, float) for a in (Fx, Fz, Fx_ref, Fz_ref))
     return np.hypot(Fx - Fx_ref, Fz - Fz_ref) / np.hypot(Fx_ref, Fz_ref)
+
+
+@contextlib.contextmanager
+def compilations():
+    """Inside the block, the names of the programs XLA compiles (appended to the list it
+    yields); a program found in a cache is not compiled again."""
+    names: list[str] = []
+
+    def listen(event, duration, fun_name="", **kwargs):
+        if event == "/jax/core/compile/backend_compile_duration":
+            names.append(fun_name)
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        yield names
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
 
 
 def straight_distribution(robot, pose, reference: float, external=None) -> np.ndarray:

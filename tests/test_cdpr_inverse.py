@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import straight_distribution
+from helpers import compilations, straight_distribution
 
 from jaxcable import Status, cdpr
 
@@ -198,3 +198,19 @@ def test_invalid_pose_and_external_raise():
         cdpr.inverse_kinetostatics(robot, jnp.zeros(3), 1.0, 10.0)
     with pytest.raises(ValueError, match="external"):
         cdpr.inverse_kinetostatics(robot, jnp.zeros(6), 1.0, 10.0, external=jnp.zeros(3))
+
+
+def test_eager_calls_at_new_values_compile_no_new_program():
+    """Eager ``inverse_kinetostatics`` and ``equilibrium``: a second call at other values
+    of the same shapes reuses the compiled Newton loop (it once compiled a new one for
+    every call). The first calls are those of ``inverse_kinetostatics``'s docstring."""
+    robot = cdpr.examples.building_robot()
+    first, other = np.array([2.0, 1.0, 8.0, 0, 0, 0]), np.array([0.0, 0.0, 8.0, 0, 0, 0])
+    sol = cdpr.inverse_kinetostatics(robot, first, 200.0, 5000.0)
+    cdpr.equilibrium(robot, sol.lengths, first + 0.01)
+    with compilations() as compiled:
+        sol = cdpr.inverse_kinetostatics(robot, other, 200.0, 5000.0)
+        eq = cdpr.equilibrium(robot, sol.lengths, other + 0.01)
+    assert compiled == []
+    assert int(sol.status) == Status.OK and bool(eq.converged)
+    np.testing.assert_allclose(np.asarray(eq.pose), other, atol=1e-9)

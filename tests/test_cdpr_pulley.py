@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import compilations
 
 import jaxcable
 from jaxcable import cdpr
@@ -295,3 +296,18 @@ def test_calibration_fits_pulley_radii_and_axes(solved_with_pulleys):
     np.testing.assert_allclose(np.asarray(fitted.pulleys.axis), axes, atol=1e-6)
     with pytest.raises(ValueError, match="pulley_axis"):
         cdpr.calibrate(cdpr.examples.building_robot(), poses, lengths, params=("pulley_axis",))
+
+
+def test_eager_calls_at_new_values_compile_no_new_program():
+    """An eager ``pulley_geometry`` at other values of the same shapes (the tilted axis of
+    its docstring after the vertical one) reuses the compiled Newton loop (it once compiled
+    a new one for every call)."""
+    steel = jaxcable.Cable(mu=0.25, E=100e9, A=2.5e-5)
+    A, B, L = np.array([[0.0, 0.0, 20.0]]), np.array([[20.0, 0.0, 8.0]]), np.array([23.45])
+    vertical = cdpr.Pulleys(radius=np.array([0.1]), axis=np.array([[0.0, 0.0, 1.0]]))
+    tilted = cdpr.Pulleys(radius=np.array([0.1]), axis=np.array([[0.0, 0.6, 0.8]]))
+    cdpr.pulley_geometry(A, B, L, steel, vertical)
+    with compilations() as compiled:
+        g = cdpr.pulley_geometry(A, B, L, steel, tilted)
+    assert compiled == []
+    assert bool(g.converged[0]) and abs(float(g.swivel[0])) > 0.05

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import mpmath as mp
 import numpy as np
 import pytest
-from helpers import STEEL, cable_from_w_EA, load_reference, relative_force_error
+from helpers import STEEL, cable_from_w_EA, compilations, load_reference, relative_force_error
 
 import jaxcable
 from jaxcable.reference import reference_tension
@@ -285,21 +285,12 @@ def test_eager_calls_are_padded_to_a_few_sizes_with_unchanged_bits():
     z = rng.uniform(-6.0, 6.0, 37)
     L = np.hypot(x, z) * rng.uniform(1.0001, 1.5, 37)
     full = jax.jit(lambda x, z, L: jaxcable.solve(x, z, L, STEEL_CABLE))(x, z, L)
-    compiled = []
-
-    def listen(event, duration, fun_name="", **kwargs):
-        # Only the solve programs: the slices and pads of the eager calls compile too.
-        if event == "/jax/core/compile/backend_compile_duration" and "solve" in fun_name:
-            compiled.append(fun_name)
-
-    jax.monitoring.register_event_duration_secs_listener(listen)
-    try:
+    with compilations() as compiled:
         parts = [jaxcable.solve(x[:n], z[:n], L[:n], STEEL_CABLE) for n in (3, 5, 9, 16)]
         scalar = jaxcable.solve(float(x[7]), float(z[7]), float(L[7]), STEEL_CABLE)
         whole = jaxcable.solve(x, z, L, STEEL_CABLE)
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
-    assert len(compiled) <= 1  # all in the one small bucket
+    # Only the solve programs: the slices and pads of the eager calls compile too.
+    assert len([name for name in compiled if "solve" in name]) <= 1  # the one small bucket
     assert whole.Fx.shape == (37,) and scalar.Fx.shape == ()
     for sol, index in [*((p, slice(0, len(p.Fx))) for p in parts), (whole, slice(None))]:
         for name in ("Fx", "Fz", "psi", "chi", "iterations", "status"):

@@ -10,6 +10,7 @@ with ``dense_solve``, so autodiff never sees the loop and ``jvp``, ``grad``, ``j
 from __future__ import annotations
 
 import dataclasses
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -172,7 +173,9 @@ def _pose_residual(pose, theta, opts):
 
 
 # The shared implicit rule with a dense solve: d pose = -J^{-1} (dW/d(robot, lengths) . d),
-# J = dW/dpose at the solution.
+# J = dW/dpose at the solution. Compiled (opts static): the loop's closures are rebuilt on
+# every call, so an eager while_loop would be traced and compiled again for each call.
+@partial(jax.jit, static_argnums=(1,))
 @implicit_root(_pose_residual, dense_solve)
 def _pose_root(theta, opts):
     cable_model, tol, max_steps = opts

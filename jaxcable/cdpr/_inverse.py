@@ -22,6 +22,7 @@ package's one rule, ``_implicit.implicit_root`` with ``dense_solve``.
 from __future__ import annotations
 
 import dataclasses
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -234,6 +235,8 @@ def _lengths_residual(z, theta, opts):
 
 
 # The shared implicit rule with a dense solve: dz = -(dF/dz)^{-1} (dF/dtheta . dtheta).
+# Compiled (opts static): an eager while_loop would be compiled again for each call.
+@partial(jax.jit, static_argnums=(1,))
 @implicit_root(_lengths_residual, dense_solve)
 def _lengths_root(theta, opts):
     cable_model, tol, max_steps = opts

@@ -41,6 +41,7 @@ wheel swivels after it.
 from __future__ import annotations
 
 import dataclasses
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -242,6 +243,8 @@ def _flat_residual(y_flat, theta, tol):
 
 
 # The shared implicit rule: dy = -(dR/dy)^{-1} (dR/dtheta . dtheta), dR/dy block diagonal.
+# Compiled (tol static): an eager while_loop would be compiled again for each call.
+@partial(jax.jit, static_argnums=(1,))
 @implicit_root(_flat_residual, dense_solve)
 def _root(theta, tol):
     *cables, up, y0 = theta
