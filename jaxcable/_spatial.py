@@ -357,7 +357,13 @@ def stiffness_3d(
         # weight), as for ``stiffness``; they do not involve the horizontal span (here 1).
         z = inputs.z
         MooringInputs.prepare(
-            "stiffness_3d", jnp.ones_like(z), z, inputs.L, cable, seabed, seabed is not None
+            "stiffness_3d",
+            jnp.ones_like(z),
+            z,
+            inputs.L,
+            cable,
+            seabed,
+            seabed_given=seabed is not None,
         )
 
     def force(b):

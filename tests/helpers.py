@@ -1,6 +1,6 @@
 """Shared test helpers: the reference file, steel, mpmath derivatives of eq. (15.1), the
-straight-cable closed form of a cable robot, a record of XLA compilations, and the XLA flags
-of the scripts' smoke runs."""
+touchdown switch of a mooring line, the straight-cable closed form of a cable robot, a
+record of XLA compilations, and the XLA flags of the scripts' smoke runs."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 import jaxcable
+from jaxcable._fast import LEAN_COMPILER_OPTIONS
 
 REFERENCE_CSV = Path(__file__).resolve().parent / "data" / "reference_tensions.csv"
 STEEL = jaxcable.testsets.STEEL
@@ -36,6 +37,16 @@ def relative_force_error(Fx, Fz, Fx_ref, Fz_ref) -> np.ndarray:
     """``|(Fx, Fz) - ref| / |ref|`` per cable."""
     Fx, Fz, Fx_ref, Fz_ref = (np.asarray(a, float) for a in (Fx, Fz, Fx_ref, Fz_ref))
     return np.hypot(Fx - Fx_ref, Fz - Fz_ref) / np.hypot(Fx_ref, Fz_ref)
+
+
+def touchdown_switch(z, L, w, EA):
+    """x at which a line with its anchor on the seabed just touches it there: the suspended
+    line's anchor tension is horizontal, Fz_O = 0, i.e. V = w L at the fairlead
+    (docs/mooring.md, section 2); the height equation (15.1) with V = w L solved for H in
+    closed form, then the reach."""
+    W, s = w * L, w * (z - w * L**2 / (2 * EA))
+    H = (W**2 - s**2) / (2 * s)
+    return (H / w) * np.arcsinh(W / H) + H * L / EA
 
 
 @contextlib.contextmanager
@@ -78,9 +89,9 @@ def straight_distribution(robot, pose, reference: float, external=None) -> np.nd
 #: number their compiled programs compute: no LLVM optimisation passes. The machine code is
 #: slower and may round differently in the last digit; the programs compile in far less time.
 SMOKE_XLA = ("--xla_backend_optimization_level=0",)
-#: Added where this XLA knows it: its older loop emitters, as ``jaxcable._fast.lean_jit``
-#: asks for small eager calls (less compilation again).
-SMOKE_XLA_IF_KNOWN = {"xla_cpu_use_fusion_emitters": False}
+#: Added where this XLA knows them: its older loop emitters, the options
+#: ``jaxcable._fast.lean_jit`` compiles small eager calls with (less compilation again).
+SMOKE_XLA_IF_KNOWN = LEAN_COMPILER_OPTIONS
 
 
 def smoke_xla_flags(env: dict[str, str]) -> str:

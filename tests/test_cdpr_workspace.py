@@ -44,8 +44,8 @@ def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
     # chunk (poses x wrenches), those running after 3 steps finished in groups of one.
     ws = cdpr.wrench_feasible_workspace(robot, poses, T_MIN, T_MAX, wrenches=wrenches, chunk=4)
     assert ws.feasible.shape == ws.margin.shape == ws.feasible_straight.shape == (5,)
-    # One pose and wrench per call of one jitted program (eager calls compile each call's
-    # Newton loop again, and a program batched over the 15 lanes compiles more slowly).
+    # One pose and wrench per call of one jitted program (eager calls run the code around
+    # the Newton loop op by op, and a program batched over the 15 lanes compiles more slowly).
     inverse = jax.jit(
         lambda r, p, w: cdpr.inverse_kinetostatics(r, p, T_MIN, T_MAX, external=w, max_steps=40)
     )

@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import mpmath as mp
 import numpy as np
 import pytest
+from helpers import touchdown_switch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -114,14 +115,6 @@ def test_suspended_with_seabed_is_the_plain_solve():
     assert float(b.Fz_O) > 0
 
 
-def _touchdown_switch(z, L, w, EA):
-    """x at which a line with its A end on the seabed just touches it there (V = w L):
-    the height equation with V = w L solved for H in closed form, then the reach."""
-    W, s = w * L, w * (z - w * L**2 / (2 * EA))
-    H = (W**2 - s**2) / (2 * s)
-    return (H / w) * np.arcsinh(W / H) + H * L / EA
-
-
 def _forces(x, z, L, friction, w, EA):
     """Fx, Fz, Fx_O and the laid length of one line, and (aux) its status and Fx."""
     s = jaxcable.solve(x, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction=friction))
@@ -149,7 +142,7 @@ def _in_lanes(fn, *arrays):
 @pytest.mark.slow
 def test_forces_continuous_and_gradients_finite_across_touchdown():
     z, L, w, EA = 200.0, 500.0, 800.0, 5e8
-    x_star = _touchdown_switch(z, L, w, EA)
+    x_star = touchdown_switch(z, L, w, EA)
     xs = x_star * (1.0 + np.array([-1e-6, -1e-12, 0.0, 1e-12, 1e-6]))
     sol = solve_lanes(xs, z, L, w, EA, 0.7)
     assert np.all(sol["status"] == 0)
@@ -327,7 +320,7 @@ def test_sweep_zero_non_converged(depth_ratio, span, log_e, friction, w):
     # Spans from slack (H = 0) to the touchdown switch; the last lanes fully suspended.
     hanging = 2 * z / (1 + np.sqrt(1 + 2 * w * z / EA))  # v + w v^2 / (2 EA) = z
     x_lo = L - hanging
-    x_hi = _touchdown_switch(z, L, w, EA) if z > w * L**2 / (2 * EA) else 1.05 * L
+    x_hi = touchdown_switch(z, L, w, EA) if z > w * L**2 / (2 * EA) else 1.05 * L
     x = x_lo + (x_hi - x_lo) * np.clip(np.linspace(0.0, 1.0, 16) * (0.5 + span), 0, 1.02)
     sol = jaxcable.solve(x, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction=friction))
     status = np.asarray(sol.status)

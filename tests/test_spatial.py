@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import touchdown_switch
 
 import jaxcable
 from jaxcable import Cable, testsets
@@ -439,21 +440,11 @@ def test_seabed_none_and_untouched_seabed_give_the_suspended_answer():
     np.testing.assert_allclose(deep, K, rtol=1e-9)
 
 
-def _touchdown_switch(z, L, w, EA):
-    """x at which a line with its anchor on the seabed just touches it there: the suspended
-    line's anchor tension is horizontal, Fz_O = 0, i.e. V = w L at the fairlead
-    (docs/mooring.md, section 2); the height equation (15.1) with V = w L solved for H in
-    closed form, then the reach."""
-    W, s = w * L, w * (z - w * L**2 / (2 * EA))
-    H = (W**2 - s**2) / (2 * s)
-    return (H / w) * np.arcsinh(W / H) + H * L / EA
-
-
 def test_forces_continuous_across_touchdown():
     # Anchor on the seabed: the line touches where the suspended line's anchor tension
     # turns downward, Fz_O < 0 (docs/mooring.md, section 2): at x_switch in closed form.
     z, L = 40.0, 100.0
-    x_switch = _touchdown_switch(z, L, float(CHAIN.w), float(CHAIN.EA))
+    x_switch = touchdown_switch(z, L, float(CHAIN.w), float(CHAIN.EA))
     x = x_switch + np.array([-1e-6, 1e-6])
     Fz_O = _each(lambda i: jaxcable.solve(x[i], z, L, CHAIN).Fz_O, 2)
     assert Fz_O[0] < 0 < Fz_O[1]  # the suspended solve: the switch is between them
