@@ -29,6 +29,25 @@ jax.config.update(
 )
 
 
+@pytest.fixture(autouse=True)
+def _cache_settings_kept():
+    """JAX's cache settings and jaxcable's store put back after every test: the command
+    line, run in-process, turns the cache off (``--no-cache``) or the store on, and a
+    worker would otherwise compile its later tests without reading or writing the cache."""
+    from jaxcable import _cache
+
+    config = jax.config
+    before = (
+        config.jax_enable_compilation_cache,
+        config.jax_compilation_cache_dir,
+        _cache._ENABLED_DIR,
+    )
+    yield
+    config.update("jax_enable_compilation_cache", before[0])
+    config.update("jax_compilation_cache_dir", before[1])
+    _cache._ENABLED_DIR = before[2]
+
+
 #: The files that take longest in all (fast and slow tests, as CI runs them), longest first,
 #: from the durations CI lists. Each xdist worker takes the next file when it is done with
 #: one, in this order and then the other files (those with the most tests first), so the

@@ -21,7 +21,8 @@ vector code; the solve's hot paths therefore use, when ``fast`` is on (the defau
   jitted call returning a ``Solution`` builds one).
 * ``lean_jit``: programs for small eager calls built with XLA's older elementwise emitters
   on CPU (``LEAN_COMPILER_OPTIONS``), which compile each fused kernel with far less work
-  and give the same bits; large batches keep the default emitters, whose code runs faster.
+  (the solve's bits unchanged; other programs' may differ in the last digit); large
+  batches keep the default emitters, whose code runs faster.
 
 ``PLAIN`` (``fast=False``) is the same computation in plain ``jax.numpy``: no barrier, no
 stored values, ``jnp.log``/``jnp.log1p``, the guess in the input's dtype. Its answers agree
@@ -173,8 +174,9 @@ def _identity(*values):
 
 #: XLA options of the programs ``lean_jit`` builds on CPU: the elementwise emitters that
 #: preceded the MLIR fusion emitters. Every fused kernel is a separate compilation, and the
-#: older emitters do much less work per kernel; their arithmetic is the same (the same bits,
-#: tested against the default emitters), their vector code slower for large arrays.
+#: older emitters do much less work per kernel; their elementwise arithmetic is the same (the
+#: solve's bits, tested against the default emitters; other programs' may differ in the last
+#: digit), their vector code slower for large arrays.
 LEAN_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 

@@ -84,7 +84,9 @@ def implicit_root(
             dy = linear_solve(lambda v: residual(v, theta, opts), y, -r_theta)
             return (y, *info), (dy, *(_zero_tangent(a) for a in info))
 
-        root.__doc__ = loop.__doc__
+        # The loop's name, not "root": it names the compiled program (and its stored copy).
+        for attr in ("__module__", "__name__", "__qualname__", "__doc__"):
+            setattr(root, attr, getattr(loop, attr))
         return root
 
     return wrap

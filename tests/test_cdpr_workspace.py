@@ -25,6 +25,7 @@ def _poses():
             [16.0, 12.0, 6.0, 0.0, 0.0, 0.0],
             [-9.0, 6.0, 11.0, 0.0, 0.0, 0.05],
             [-3.0, -2.0, 15.0, 0.02, 0.0, 0.0],
+            [8.0, -5.0, 10.0, 0.0, 0.03, 0.0],
         ]
     )
 
@@ -40,10 +41,10 @@ def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
     robot = cdpr.examples.building_robot()
     poses = _poses()
     wrenches = np.array([[0.0] * 6, [300.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0, 0, 0, 0, 0, 200.0]])
-    # Chunks of 4 (the docstring's width): two calls, the last one padded; 12 lanes per
-    # chunk (poses x wrenches), those running after 3 steps finished in groups of one.
-    ws = cdpr.wrench_feasible_workspace(robot, poses, T_MIN, T_MAX, wrenches=wrenches, chunk=4)
-    assert ws.feasible.shape == ws.margin.shape == ws.feasible_straight.shape == (5,)
+    # Chunks of 3: two calls of one compiled width; 9 lanes per chunk (poses x wrenches),
+    # those running after 3 steps finished in groups of one.
+    ws = cdpr.wrench_feasible_workspace(robot, poses, T_MIN, T_MAX, wrenches=wrenches, chunk=3)
+    assert ws.feasible.shape == ws.margin.shape == ws.feasible_straight.shape == (6,)
     # One pose and wrench per call of one jitted program (eager calls run the code around
     # the Newton loop op by op, and a program batched over the 15 lanes compiles more slowly).
     inverse = jax.jit(

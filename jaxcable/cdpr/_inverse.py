@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike
 
+from .._fast import lean_jit
 from .._implicit import dense_solve, implicit_root
 from .._inputs import is_concrete
 from .._options import check_tol
@@ -235,8 +236,9 @@ def _lengths_residual(z, theta, opts):
 
 
 # The shared implicit rule with a dense solve: dz = -(dF/dz)^{-1} (dF/dtheta . dtheta).
-# Compiled (opts static): an eager while_loop would be compiled again for each call.
-@partial(jax.jit, static_argnums=(1,))
+# Compiled (opts static): an eager while_loop would be compiled again for each call; with
+# the lean emitters (``_fast.lean_jit``), as a robot's program is always small.
+@partial(lean_jit, static_argnums=(1,))
 @implicit_root(_lengths_residual, dense_solve)
 def _lengths_root(theta, opts):
     cable_model, tol, max_steps = opts

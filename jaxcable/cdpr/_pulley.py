@@ -49,6 +49,7 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from .._cable import FIELDS, Cable
+from .._fast import lean_jit
 from .._implicit import dense_solve, implicit_root
 from .._inputs import is_concrete
 from .._spatial import cable_forces_3d
@@ -243,8 +244,9 @@ def _flat_residual(y_flat, theta, tol):
 
 
 # The shared implicit rule: dy = -(dR/dy)^{-1} (dR/dtheta . dtheta), dR/dy block diagonal.
-# Compiled (tol static): an eager while_loop would be compiled again for each call.
-@partial(jax.jit, static_argnums=(1,))
+# Compiled (tol static): an eager while_loop would be compiled again for each call; with
+# the lean emitters (``_fast.lean_jit``), as a robot's program is always small.
+@partial(lean_jit, static_argnums=(1,))
 @implicit_root(_flat_residual, dense_solve)
 def _root(theta, tol):
     *cables, up, y0 = theta
