@@ -38,12 +38,13 @@ def _whole():
 
 def test_chunked_equals_unchunked_bit_for_bit():
     geo, cable, whole = _whole()
-    n = geo["x"].size
-    # 64 does not divide n: the last chunk is padded.
-    assert n % 64 != 0
-    chunked = solve_batched(geo["x"], geo["z"], geo["L"], cable, chunk_size=64)
+    # 5 chunks of 64 and 10 cables padded to 16 (the widths of the test below: one program
+    # each for both tests).
+    n = 5 * 64 + 10
+    args = (geo["x"][:n], geo["z"][:n], geo["L"][:n])
+    chunked = solve_batched(*args, jax.tree.map(lambda a: a[:n], cable), chunk_size=64)
     for name in FIELDS:
-        np.testing.assert_array_equal(getattr(chunked, name), np.asarray(getattr(whole, name)))
+        np.testing.assert_array_equal(getattr(chunked, name), np.asarray(getattr(whole, name))[:n])
     assert isinstance(chunked.Fx, np.ndarray) and chunked.Fx.dtype == np.float64
 
 
@@ -53,7 +54,7 @@ def test_round_trip_and_shape():
     shape = (2, 120)
     x, z, L = (a.reshape(shape) for a in (s.x, s.z, s.L))
     steel = jc.Cable(0.079, 100e9, 4e-6 * np.pi)  # scalar fields: passed replicated
-    sol = solve_batched(x, z, L, steel, chunk_size=100)
+    sol = solve_batched(x, z, L, steel, chunk_size=120)  # two chunks: one program
     assert sol.Fx.shape == shape and sol.converged.all()
     # (15.1) jitted: one program (eager, each of its operations compiles on its own)
     xb, zb = jax.jit(jc.forward)(sol.Fx, sol.Fz, L, steel)
@@ -110,7 +111,7 @@ def test_broadcast_shapes_and_python_scalars_follow_solve():
 def test_float32_follows_inputs():
     s = jc.testsets.paper_set(50, seed=1)
     f32 = [a.astype(np.float32) for a in (s.x, s.z, s.L, s.mu, s.E, s.A)]
-    sol = solve_batched(*f32[:3], jc.Cable(*f32[3:], g=np.float32(9.81)), chunk_size=32)
+    sol = solve_batched(*f32[:3], jc.Cable(*f32[3:], g=np.float32(9.81)), chunk_size=25)
     assert sol.Fx.dtype == np.float32
     ref = solve_batched(s.x, s.z, s.L, s.cable)
     np.testing.assert_allclose(sol.Fx, ref.Fx, rtol=1e-4)

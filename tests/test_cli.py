@@ -207,8 +207,9 @@ def test_chunk_size_changes_no_bit_of_the_output(tmp_path, capsys):
 
 def test_batch_agrees_with_eager_solve(tmp_path, capsys):
     """Eager jaxcable.solve (op by op) differs from jit(solve) by XLA's rewrites, by at
-    most a few ulp; the command equals jit(solve) exactly (tested above)."""
-    rows = good_geometry(18, seed=7)
+    most a few ulp; the command equals jit(solve) exactly (tested above). 40 rows: the
+    program of 64 rows that the round trip above compiled."""
+    rows = good_geometry(40, seed=7)
     path = tmp_path / "c.csv"
     path.write_text("x,z,L,mu,E,A,g\n" + "\n".join(",".join(r) for r in rows) + "\n")
     rc, out, _ = run(["solve", "-i", str(path), "-q"], capsys)
@@ -538,9 +539,10 @@ def test_1e5_rows_stream_in_chunks(tmp_path, capsys):
 
 def test_forced_progress_bar(tmp_path, capsys):
     path = tmp_path / "c.csv"
-    path.write_text(_geometry_csv(n=5))
+    text = _geometry_csv(n=12)  # 10 rows: the program of 16 rows the Parquet test runs
+    path.write_text(text)
     rc, out, err = run(["solve", "-i", str(path), "--progress", *STEEL_FLAGS], capsys)
-    assert rc == 0 and len(read_table(out)) == 5
+    assert rc == 0 and len(read_table(out)) == len(text.splitlines()) - 1 == 10
     assert "%|" in err  # the tqdm bar (the summary line has no "%|")
 
 
