@@ -84,3 +84,20 @@ def test_vector_rule_matches_the_inverse_jacobian_and_finite_differences():
     # dy/dk = -J^-1 y^3, and the second derivative by central differences of dy/da.
     np.testing.assert_allclose(dk, -expected @ y**3, rtol=1e-12)
     np.testing.assert_allclose(second, fd, rtol=1e-6, atol=1e-9)
+
+
+def test_a_root_keeps_its_loops_name():
+    """The root is named after its loop (it names the compiled program and, through
+    ``_fast.lean_jit``, its stored copy): two roots never share a name (it was "root" in
+    ``jaxcable._implicit`` for every one)."""
+    from jaxcable.cdpr import _equilibrium, _inverse, _pulley
+
+    assert (_sqrt.__name__, _sqrt.__module__) == ("_sqrt", __name__)
+    assert _sqrt.__qualname__ == "_sqrt"
+    roots = (_equilibrium._pose_root, _inverse._lengths_root, _pulley._root)
+    names = {f"{r.__module__}.{r.__qualname__}" for r in roots}
+    assert names == {
+        "jaxcable.cdpr._equilibrium._pose_root",
+        "jaxcable.cdpr._inverse._lengths_root",
+        "jaxcable.cdpr._pulley._root",
+    }
