@@ -5,9 +5,10 @@ in float32, its Jacobian, ``cable_state`` and ``length_for_tension``), the CPU s
 tracing + lowering and of XLA's compilation, and the size of the optimised program
 (instructions and fusions, a proxy for what LLVM compiles). The persistent compilation
 cache is off, so every program is compiled here. Then eager calls (no ``jit`` of the
-caller's: the scalar and 37 cables, both padded to the one small bucket of 256, and 1,000
-cables, padded to 1,024),
-the CPU seconds of their first call, compilation included. CPU seconds
+caller's: the scalar and 37 cables, both padded to the one small bucket of 256, 1,000
+cables, padded to 1,024, the building robot's ``cdpr.inverse_kinetostatics`` at one pose and
+a tilted pulley's ``cdpr.pulley_geometry``), the CPU seconds of their first call,
+compilation included. CPU seconds
 (``time.process_time``) rather than wall time, so that other load on the machine matters
 less; the anchor timed in the same run is ``jnp.sin`` on one array (the smallest program
 XLA compiles).
@@ -77,26 +78,46 @@ def _programs(quick: bool):
 
 
 def _eager_calls():
+    """First eager calls, each a thunk that blocks on its answer."""
     import numpy as np
 
     import jaxcable as jc
+    from jaxcable import cdpr
 
     steel = jc.Cable(mu=0.079, E=100e9, A=1.2566e-5)
+
+    def fx(x):
+        return lambda: jc.solve(x, -2.0, 8.0, steel).Fx.block_until_ready()
+
+    robot = cdpr.examples.building_robot()
+    pose = np.array([2.0, 1.0, 8.0, 0.02, -0.01, 0.03])
+    wire = jc.Cable(mu=0.25, E=100e9, A=2.5e-5)
+    A, B, L = np.array([[0.0, 0.0, 20.0]]), np.array([[20.0, 0.0, 8.0]]), np.array([23.45])
+    tilted = cdpr.Pulleys(radius=np.array([0.1]), axis=np.array([[0.0, 0.6, 0.8]]))
+
+    def inverse():
+        cdpr.inverse_kinetostatics(robot, pose, 200.0, 5000.0).lengths.block_until_ready()
+
+    def pulley():
+        cdpr.pulley_geometry(A, B, L, wire, tilted).wrap.block_until_ready()
+
     return {
-        "solve, scalar (bucket of 256)": (5.0,),
-        "solve, 37 cables (bucket of 256)": (np.linspace(4.0, 6.0, 37),),
-        "solve, 1,000 cables (bucket of 1,024)": (np.linspace(4.0, 6.0, 1000),),
-    }, lambda x: jc.solve(x, -2.0, 8.0, steel).Fx.block_until_ready()
+        "solve, scalar (bucket of 256)": fx(5.0),
+        "solve, 37 cables (bucket of 256)": fx(np.linspace(4.0, 6.0, 37)),
+        "solve, 1,000 cables (bucket of 1,024)": fx(np.linspace(4.0, 6.0, 1000)),
+        "cdpr.inverse_kinetostatics, building robot, one pose": inverse,
+        "cdpr.pulley_geometry, one cable, tilted axis": pulley,
+    }
 
 
-def _first_call(fn, args, repeats=1):
+def _first_call(thunk, repeats=1):
     import jax
 
     times = []
     for _ in range(repeats):
         jax.clear_caches()  # compiled again each time
         c0 = time.process_time()
-        fn(*args)
+        thunk()
         times.append(time.process_time() - c0)
     return sorted(times)[len(times) // 2]
 
@@ -140,10 +161,9 @@ def main(argv=None) -> str:
         lower, comp, instructions, fusions = _measure(fn, args, a.repeats)
         rows.append((name, lower, comp, instructions, fusions))
         print(f"{name}: lower {lower:.2f} CPU-s, compile {comp:.2f} CPU-s", flush=True)
-    calls, eager = _eager_calls()
     first = []
-    for name, args in calls.items():
-        first.append((name, _first_call(eager, args, a.repeats)))
+    for name, thunk in _eager_calls().items():
+        first.append((name, _first_call(thunk, a.repeats)))
         print(f"eager {name}: first call {first[-1][1]:.2f} CPU-s", flush=True)
     lines = [
         "# Compile time per program",
@@ -166,8 +186,9 @@ def main(argv=None) -> str:
         )
     lines += [
         "",
-        "Eager calls (`jaxcable.solve` on NumPy input, padded to a size bucket): the first "
-        "call's CPU seconds, tracing and compilation included.",
+        "Eager calls (`jaxcable.solve` on NumPy input, padded to a size bucket, and two robot "
+        "functions, whose Newton loops compile once per shape): the first call's CPU seconds, "
+        "tracing and compilation included.",
         "",
         "| eager call | first call (CPU-s) | / anchor |",
         "| --- | ---: | ---: |",
