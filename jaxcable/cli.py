@@ -1123,8 +1123,9 @@ def _is_broken_pipe(e: BaseException) -> bool:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``jaxcable`` console script; returns the exit code (the table
-    in the module docstring and ``jaxcable solve --help``).
+    """Run the ``jaxcable`` command on ``argv`` (``sys.argv[1:]`` when None); returns the
+    exit code (the table in the module docstring and ``jaxcable solve --help``). The
+    console script calls it through ``run``.
 
     Usage errors (bad option values, unreadable or malformed files, missing or conflicting
     columns) print one line on stderr and return 2; problems with single rows are data
@@ -1166,6 +1167,24 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signum, handler)
 
 
+def run() -> int:
+    """Entry point of the ``jaxcable`` console script and of ``python -m jaxcable.cli``:
+    ``main`` on ``sys.argv``, then its exit code, for a process that ends next.
+
+    Before the process ends, the objects alive are frozen (``gc.freeze``), so that Python's
+    shutdown frees them by their reference counts without first searching all of JAX's
+    objects for reference cycles, the largest part of a short run's exit. Call ``main``
+    instead to run the command inside a process that goes on.
+
+    Example (a shell; ``jaxcable`` is this function)::
+
+        $ jaxcable solve -i cables.csv -o forces.csv --mu 0.079 --E 100e9 --A 1.2566e-5
+    """
+    code = main()
+    gc.freeze()
+    return code
+
+
 #: Whether the cyclic garbage collector was on when ``main`` paused it (empty: not paused).
 _GC_HELD: list[bool] = []
 
@@ -1186,4 +1205,4 @@ def _silence_stdout() -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run())

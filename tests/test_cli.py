@@ -2,6 +2,7 @@
 and flagged, exit codes and one-line messages, stdin/stdout piping, Parquet, one cable, plot."""
 
 import csv
+import gc
 import io
 import json
 import math
@@ -344,6 +345,32 @@ def test_console_module_pipes_stdin_to_stdout(tmp_path, capsys):
     assert "Traceback" not in err
     # The persistent compilation cache is on by default: the kernel was stored.
     assert any(cache.iterdir())
+
+
+def test_console_script_runs_main_and_freezes_the_heap_for_exit(monkeypatch, tmp_path, capsys):
+    """The installed ``jaxcable`` script is ``cli.run``: ``main`` on ``sys.argv``, its exit
+    code, then the live objects frozen (the exit's garbage collection skips them); ``main``
+    itself, for callers whose process goes on, freezes nothing."""
+    from importlib.metadata import entry_points
+
+    from jaxcable import cli
+
+    (script,) = entry_points(group="console_scripts", name="jaxcable")
+    assert script.value == "jaxcable.cli:run"
+    path = tmp_path / "c.csv"
+    path.write_text("x,z,L\n5,-2,8\n-1,2,3\n")
+    argv = ["solve", "-i", str(path), *STEEL_FLAGS, "-q", "--no-cache"]
+    assert cli.main(argv) == 1
+    expected = capsys.readouterr().out
+    assert gc.get_freeze_count() == 0
+    monkeypatch.setattr(sys, "argv", ["jaxcable", *argv])
+    try:
+        assert cli.run() == 1
+        frozen = gc.get_freeze_count()
+    finally:
+        gc.unfreeze()
+    assert frozen > 0
+    assert capsys.readouterr().out == expected
 
 
 _NO_JAX = """
