@@ -46,7 +46,7 @@ def test_workspace_matches_per_pose_solves_over_chunks_and_wrench_sets():
     ws = cdpr.wrench_feasible_workspace(robot, poses, T_MIN, T_MAX, wrenches=wrenches, chunk=3)
     assert ws.feasible.shape == ws.margin.shape == ws.feasible_straight.shape == (6,)
     # One pose and wrench per call of one jitted program (eager calls run the code around
-    # the Newton loop op by op, and a program batched over the 15 lanes compiles more slowly).
+    # the Newton loop op by op, and a program batched over the 18 lanes compiles more slowly).
     inverse = jax.jit(
         lambda r, p, w: cdpr.inverse_kinetostatics(r, p, T_MIN, T_MAX, external=w, max_steps=40)
     )
