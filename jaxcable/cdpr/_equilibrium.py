@@ -10,18 +10,15 @@ with ``dense_solve``, so autodiff never sees the loop and ``jvp``, ``grad``, ``j
 from __future__ import annotations
 
 import dataclasses
-from functools import partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike, DTypeLike
 
-from .._fast import lean_jit
-from .._implicit import dense_solve, implicit_root
 from .._options import check_tol
 from .._solution import Status
-from ._newton import damped_newton
+from ._newton import damped_newton, robot_root
 from ._robot import (
     CableRobot,
     check_cable_model,
@@ -174,11 +171,8 @@ def _pose_residual(pose, theta, opts):
 
 
 # The shared implicit rule with a dense solve: d pose = -J^{-1} (dW/d(robot, lengths) . d),
-# J = dW/dpose at the solution. Compiled (opts static): the loop's closures are rebuilt on
-# every call, so an eager while_loop would be traced and compiled again for each call;
-# with the lean emitters (``_fast.lean_jit``), as a robot's program is always small.
-@partial(lean_jit, static_argnums=(1,))
-@implicit_root(_pose_residual, dense_solve)
+# J = dW/dpose at the solution.
+@robot_root(_pose_residual)
 def _pose_root(theta, opts):
     cable_model, tol, max_steps = opts
     return _newton(cable_model, tol, max_steps, *theta)

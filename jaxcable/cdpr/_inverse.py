@@ -22,20 +22,17 @@ package's one rule, ``_implicit.implicit_root`` with ``dense_solve``.
 from __future__ import annotations
 
 import dataclasses
-from functools import partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike
 
-from .._fast import lean_jit
-from .._implicit import dense_solve, implicit_root
 from .._inputs import is_concrete
 from .._options import check_tol
 from .._solution import Status
 from ._equilibrium import default_equilibrium_tol, wrench_scale
-from ._newton import damped_newton
+from ._newton import damped_newton, robot_root
 from ._robot import (
     UP,
     CableRobot,
@@ -236,10 +233,7 @@ def _lengths_residual(z, theta, opts):
 
 
 # The shared implicit rule with a dense solve: dz = -(dF/dz)^{-1} (dF/dtheta . dtheta).
-# Compiled (opts static): an eager while_loop would be compiled again for each call; with
-# the lean emitters (``_fast.lean_jit``), as a robot's program is always small.
-@partial(lean_jit, static_argnums=(1,))
-@implicit_root(_lengths_residual, dense_solve)
+@robot_root(_lengths_residual)
 def _lengths_root(theta, opts):
     cable_model, tol, max_steps = opts
     return _newton(cable_model, tol, max_steps, *theta)

@@ -11,7 +11,8 @@ norm starts at inf). A lane stops when the norm meets ``tol``, when its count re
 ``max_count``, when the line search is exhausted or a step is not finite (``stalled``), or when
 the caller's ``stop`` says the lane is decided (at an accepted iterate after the start).
 ``damped_newton_batch`` runs a batch of lanes with the slow ones gathered into groups. The
-loop has no derivative of its own: callers wrap it in ``jaxcable._implicit.implicit_root``.
+loop has no derivative of its own: callers wrap it in ``robot_root`` (the package's
+``_implicit.implicit_root``, compiled for eager calls).
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+
+from .._fast import lean_jit
+from .._implicit import dense_solve, implicit_root
 
 #: Line-search trials: step lengths 1, 1/2, ..., 1/2048.
 HALVINGS = 12
@@ -39,6 +43,16 @@ class NewtonState(NamedTuple):
     passes: jax.Array  # evaluations (int32)
     stalled: jax.Array  # line search exhausted, or a non-finite step
     stopped: jax.Array  # the caller's ``stop`` decided the lane
+
+
+def robot_root(residual: Callable) -> Callable:
+    """Decorator of a robot's root ``loop(theta, opts)``: its derivatives from
+    ``implicit_root(residual, dense_solve)``, and the root compiled with ``_fast.lean_jit``,
+    ``opts`` (hashable) static. Compiled, since the loop's closures are new on every call
+    and an eager ``while_loop`` would be traced and compiled again for each call; with the
+    lean emitters, as a robot's program is always small (one pose, a few cables)."""
+    rule = implicit_root(residual, dense_solve)
+    return lambda loop: lean_jit(rule(loop), static_argnums=(1,))
 
 
 def _check_count(count):

@@ -41,7 +41,6 @@ wheel swivels after it.
 from __future__ import annotations
 
 import dataclasses
-from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -49,10 +48,9 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from .._cable import FIELDS, Cable
-from .._fast import lean_jit
-from .._implicit import dense_solve, implicit_root
 from .._inputs import is_concrete
 from .._spatial import cable_forces_3d
+from ._newton import robot_root
 
 _MAX_ITER = 30
 
@@ -244,10 +242,7 @@ def _flat_residual(y_flat, theta, tol):
 
 
 # The shared implicit rule: dy = -(dR/dy)^{-1} (dR/dtheta . dtheta), dR/dy block diagonal.
-# Compiled (tol static): an eager while_loop would be compiled again for each call; with
-# the lean emitters (``_fast.lean_jit``), as a robot's program is always small.
-@partial(lean_jit, static_argnums=(1,))
-@implicit_root(_flat_residual, dense_solve)
+@robot_root(_flat_residual)
 def _root(theta, tol):
     *cables, up, y0 = theta
     y, ok = _newton(tuple(cables), y0, up, tol)
