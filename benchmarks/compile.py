@@ -101,12 +101,27 @@ def _eager_calls():
     def pulley():
         cdpr.pulley_geometry(A, B, L, wire, tilted).wrap.block_until_ready()
 
+    chain = jc.Cable(mu=100.0, E=1e9, A=1e-2)
+
+    def seabed(x):
+        return lambda: jc.solve(x, 40.0, 100.0, chain, seabed=jc.Seabed()).Fx.block_until_ready()
+
+    def length():
+        jc.length_for_tension(5.0, -2.0, 300.0, steel).block_until_ready()
+
+    def catenary():
+        jc.moorpy.catenary(400.0, 200.0, 500.0, 1e9, 500.0, CB=0.3)[0].block_until_ready()
+
     return {
         "solve, scalar (bucket of 256)": fx(5.0),
         "solve, 37 cables (bucket of 256)": fx(np.linspace(4.0, 6.0, 37)),
         "solve, 1,000 cables (bucket of 1,024)": fx(np.linspace(4.0, 6.0, 1000)),
         "cdpr.inverse_kinetostatics, building robot, one pose": inverse,
         "cdpr.pulley_geometry, one cable, tilted axis": pulley,
+        "solve with a seabed, one line": seabed(80.0),
+        "solve with a seabed, 37 lines (bucket of 256)": seabed(np.linspace(70.0, 90.0, 37)),
+        "length_for_tension, one end": length,
+        "moorpy.catenary, one line": catenary,
     }
 
 

@@ -31,11 +31,12 @@ from jax.typing import ArrayLike
 
 from ._cable import Cable
 from ._engine import NESTED, STATIONARY, Evaluation, bracketed_root, default_tol
+from ._fast import lean_jit
 from ._implicit import implicit_root
 from ._inputs import EndInputs, is_concrete
 from ._options import Options, check_max_iter
 from ._solution import Status
-from ._solve import check_cable, check_tol, friendly_arguments, solve
+from ._solve import check_cable, check_tol, friendly_arguments, in_buckets, solve
 
 
 @dataclasses.dataclass(frozen=True)
@@ -221,12 +222,16 @@ def _length_residual(L, end: EndInputs, opts):
     return _tension_fn(end, opts)(L) - end.T
 
 
-# Compiled (opts static): the loop's closures are rebuilt on every call, so an eager
-# while_loop would be traced and compiled again each time.
-@partial(jax.jit, static_argnums=(1,))
 @implicit_root(_length_residual)
 def _length_root(end: EndInputs, opts):
     return _length_loop(end, opts)
+
+
+# Compiled (opts static): the loop's closures are rebuilt on every call, so an eager
+# while_loop would be traced and compiled again each time. Eager calls go through
+# ``_solve.in_buckets``, whose small sizes take the ``lean_jit`` build.
+length_root = jax.jit(_length_root, static_argnums=(1,))
+length_root_small = lean_jit(_length_root, static_argnums=(1,))
 
 
 def _min_residual(L, end: EndInputs, opts):
@@ -399,7 +404,9 @@ def length_for_tension(
     check_cable("length_for_tension", cable)
     inputs = EndInputs.prepare("length_for_tension", x, z, cable, T)
     valid, end = inputs.valid, inputs.sanitized()
-    L, iterations, status = _length_root(end, opts)
+    L, iterations, status = in_buckets(
+        length_root, end, opts, small=length_root_small, pad_scalars=False
+    )
     status = jnp.where(valid, status, Status.INVALID_INPUT).astype(jnp.int8)
     out_of_range = valid & (status == Status.OUT_OF_RANGE)
     concrete = all(is_concrete(a) for a in jax.tree.leaves(inputs))

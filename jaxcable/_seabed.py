@@ -21,7 +21,7 @@ from jax.typing import ArrayLike
 
 from ._cable import Cable
 from ._engine import DIRECT, Evaluation, bracketed_root, default_tol
-from ._fast import FAST
+from ._fast import FAST, lean_jit
 from ._implicit import implicit_root
 from ._solution import Status
 
@@ -627,12 +627,14 @@ def _solve_wet(x, z, L, cable, options):
     mirror image (``z -> -z``, ``w -> -w``) of a hanging one. ``psi`` is the mirrored
     line's (> 0) and ``chi`` is negated with it, so ``Fz = Fx sinh(+-(chi + psi))``."""
 
+    from ._solve import in_buckets
+
     inputs = MooringInputs.prepare("solve", x, z, L, cable, Seabed(), seabed_given=False)
-    return _wet_arrays(inputs, tuple(sorted(options.items())))
+    options = tuple(sorted(options.items()))
+    return in_buckets(_wet_arrays, inputs, options, small=_wet_arrays_small, pad_scalars=False)
 
 
-@partial(jax.jit, static_argnums=(1,))
-def _wet_arrays(inputs: MooringInputs, options):
+def _wet(inputs: MooringInputs, options):
     from ._solution import Solution
     from ._solve import solve
 
@@ -705,13 +707,21 @@ def solve_seabed(
     check_tol(tol)
     if not (isinstance(max_iter, int) and max_iter >= 1):
         raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
+    from ._solve import in_buckets
+
     inputs = MooringInputs.prepare("solve", x, z, L, cable, seabed)
     options = None if _options is None else tuple(sorted(_options.items()))
-    return _solve_arrays(inputs, tol, max_iter, options)
+    return in_buckets(
+        _solve_arrays,
+        inputs,
+        (tol, max_iter, options),
+        small=_solve_arrays_small,
+        pad_scalars=False,
+    )
 
 
-@partial(jax.jit, static_argnums=(1, 2, 3))
-def _solve_arrays(inputs: MooringInputs, tol, max_iter, options) -> SeabedSolution:
+def _on_seabed(inputs: MooringInputs, static) -> SeabedSolution:
+    tol, max_iter, options = static
     valid = inputs.valid
     s = inputs.sanitized()
     out = line_forces(
@@ -734,6 +744,13 @@ def _solve_arrays(inputs: MooringInputs, tol, max_iter, options) -> SeabedSoluti
 
 
 _DISCRETE = ("touchdown", "iterations", "status")
+
+# Compiled (options static); eager calls go through ``_solve.in_buckets``, whose small sizes
+# take the ``lean_jit`` builds (the same bits: tests/test_seabed.py).
+_wet_arrays = jax.jit(_wet, static_argnums=(1,))
+_wet_arrays_small = lean_jit(_wet, static_argnums=(1,))
+_solve_arrays = jax.jit(_on_seabed, static_argnums=(1,))
+_solve_arrays_small = lean_jit(_on_seabed, static_argnums=(1,))
 
 
 # ---------------------------------------------------------------------------------------

@@ -265,31 +265,42 @@ def bucket_size(n: int) -> int:
     return -(-rows // step) * step * CHUNK
 
 
-def in_buckets(kernel, inputs: CableInputs, opts, small=None):
+def in_buckets(kernel, inputs, opts, small=None, pad_scalars=True):
     """``kernel(inputs, opts)`` for an eager call, its lanes padded to ``bucket_size`` by
     repeating the last cable (the padding rule of the batch pipeline) and cut back.
 
-    Each cable's bits do not depend on the other lanes of the call (tests/test_lanes.py), so
-    the answer is the unpadded one. Traced calls (``jit``, ``vmap``, ``grad``) have static
-    shapes and call ``kernel`` as they are. ``small``, if given, is the same function
-    compiled for calls padded to at most ``SMALL`` lanes (``_fast.lean_jit``: the same
-    bits, less compilation).
+    ``inputs`` is a pytree of arrays of one shape (``CableInputs``, or another input
+    layer's prepared inputs); every output has that shape, possibly followed by axes of its
+    own. Each cable's bits do not depend on the other lanes of the call
+    (tests/test_lanes.py), so the answer is the unpadded one. Traced calls (``jit``,
+    ``vmap``, ``grad``) have static shapes and call ``kernel`` as they are. ``small``, if
+    given, is the same function compiled for calls padded to at most ``SMALL`` lanes
+    (``_fast.lean_jit``: less compilation; the solve's bits). ``pad_scalars=False`` runs
+    scalar inputs as they are: for kernels whose scalar program (without the lane
+    machinery of arrays) compiles in much less time than the padded one.
     """
     leaves = jax.tree.leaves(inputs)
-    if not all(is_concrete(leaf) for leaf in leaves):
+    if not leaves or not all(is_concrete(leaf) for leaf in leaves):
         return kernel(inputs, opts)
-    shape = inputs.x.shape
-    n = inputs.x.size
+    shape = np.shape(leaves[0])
+    if any(np.shape(leaf) != shape for leaf in leaves):
+        return kernel(inputs, opts)
+    n = int(np.prod(shape))
     size = bucket_size(n)
     if small is not None and 0 < size <= SMALL:
         kernel = small
-    if n == 0 or (size == n and len(shape) == 1):
+    if n == 0 or (size == n and len(shape) == 1) or (shape == () and not pad_scalars):
         return kernel(inputs, opts)
     # On the host: padding and cutting in JAX would compile two programs per length.
     padded = jax.tree.map(lambda a: np.pad(np.ravel(a), (0, size - n), mode="edge"), inputs)
     out = kernel(padded, opts)
-    # device_put, not jnp.asarray: the latter compiles a copy per shape and dtype.
-    return jax.tree.map(lambda a: jax.device_put(np.asarray(a)[:n].reshape(shape)), out)
+
+    def cut(a):
+        a = np.asarray(a)
+        # device_put, not jnp.asarray: the latter compiles a copy per shape and dtype.
+        return jax.device_put(a[:n].reshape(shape + a.shape[1:]))
+
+    return jax.tree.map(cut, out)
 
 
 def _solve_inputs(inputs: CableInputs, opts: Options) -> Solution:

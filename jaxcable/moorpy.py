@@ -10,8 +10,6 @@ through the implicit root), and no answer is an approximation: each line has a s
 
 from __future__ import annotations
 
-from functools import partial
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -19,6 +17,7 @@ from jax.typing import ArrayLike
 
 from ._seabed import line_forces, line_points, low_point_drop
 from ._solution import Status
+from ._solve import in_buckets
 
 __all__ = ["catenary", "PROFILE_U"]
 
@@ -110,7 +109,7 @@ def catenary(
     arrays = {k: jnp.broadcast_to(a, shape) for k, a in arrays.items()}
     if _concrete(arrays):
         _check_eager({k: np.asarray(v) for k, v in arrays.items()})
-    return _catenary(arrays, int(nNodes))
+    return in_buckets(_catenary, arrays, int(nNodes), pad_scalars=False)
 
 
 def _rules(a):
@@ -147,8 +146,7 @@ def _forces(XF, ZF, seabed, a):
     return forces, out
 
 
-@partial(jax.jit, static_argnums=(1,))
-def _catenary(a, nNodes):
+def _lines(a, nNodes):
     ok = jnp.ones(a["XF"].shape, bool)
     for good, _ in _rules(a).values():
         ok &= good
@@ -253,3 +251,8 @@ def _catenary(a, nNodes):
         error=status != Status.OK,
     )
     return clean(fAH), clean(fAV), clean(fBH), clean(fBV), info
+
+
+# Compiled (nNodes static); eager calls of arrays go through ``_solve.in_buckets``'s sizes.
+# Not the lean build of small calls: its stiffness matrices differ in the last bit.
+_catenary = jax.jit(_lines, static_argnums=(1,))

@@ -1,6 +1,7 @@
 """Shared test helpers: the reference file, steel, mpmath derivatives of eq. (15.1), the
 touchdown switch of a mooring line, the straight-cable closed form of a cable robot, a
-record of XLA compilations, and the XLA flags of the scripts' smoke runs."""
+record of XLA compilations, the check of eager calls against a jitted one, and the XLA
+flags of the scripts' smoke runs."""
 
 from __future__ import annotations
 
@@ -64,6 +65,26 @@ def compilations():
         yield names
     finally:
         jax.monitoring.unregister_event_duration_listener(listen)
+
+
+def check_eager_against_jitted(fn, arrays, program: str, lane: int = 7):
+    """Eager calls ``fn(*prefixes)`` of 1-D ``arrays`` (3, 9 and all of their lanes) share
+    one compiled program named like ``program`` (the size bucket of ``_solve.in_buckets``),
+    and every output leaf has the bits of ``jax.jit(fn)`` on the whole arrays; so has a
+    scalar call on lane ``lane``. Returns the jitted call's output."""
+    full = jax.jit(fn)(*arrays)
+    wanted = jax.tree.leaves(full)
+    with compilations() as compiled:
+        parts = {k: fn(*(a[:k] for a in arrays)) for k in (3, 9, len(arrays[0]))}
+    # Only the kernel: the slices and pads of the eager calls compile programs of their own.
+    assert len([name for name in compiled if program in name]) <= 1, compiled
+    for k, out in parts.items():
+        for got, want in zip(jax.tree.leaves(out), wanted, strict=True):
+            np.testing.assert_array_equal(np.asarray(got), np.asarray(want)[:k])
+    scalar = fn(*(float(a[lane]) for a in arrays))
+    for got, want in zip(jax.tree.leaves(scalar), wanted, strict=True):
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want)[lane])
+    return full
 
 
 def straight_distribution(robot, pose, reference: float, external=None) -> np.ndarray:

@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import mpmath as mp
 import numpy as np
 import pytest
+from helpers import check_eager_against_jitted
 
 from jaxcable import Status
 from jaxcable.moorpy import PROFILE_U, catenary
@@ -118,3 +119,21 @@ def test_agrees_with_moorpy_where_it_converges():
         scale = max(abs(v) for v in ref[:4])
         np.testing.assert_allclose(got, ref[:4], atol=1e-7 * scale)
         assert int(np.asarray(ours[4]["ProfileType"])[i]) == ref[4]["ProfileType"]
+
+
+def test_eager_calls_share_a_small_program_with_a_jitted_calls_bits():
+    """Eager calls of up to 256 lines are padded to one size (``_solve.in_buckets``);
+    every output, the stiffness matrices and node coordinates included, has the bits of
+    a jitted call on the unpadded arrays."""
+    rng = np.random.default_rng(2)
+    n = 37
+    XF = rng.uniform(360.0, 480.0, n)
+    ZF = rng.uniform(150.0, 250.0, n)
+    W = rng.uniform(600.0, 1000.0, n)
+    CB = rng.uniform(0.0, 1.0, n)
+
+    def lines(XF, ZF, W, CB):
+        return catenary(XF, ZF, 500.0, 5e9, W, CB=CB)
+
+    full = check_eager_against_jitted(lines, (XF, ZF, W, CB), "_lines")
+    assert np.all(np.asarray(full[4]["status"]) == 0)

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import mpmath as mp
 import numpy as np
 import pytest
-from helpers import touchdown_switch
+from helpers import check_eager_against_jitted, touchdown_switch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -26,9 +26,9 @@ def cable(w, EA):
     return jaxcable.Cable(mu=w / G, E=EA, A=1.0, g=G)
 
 
-#: Lanes of the batched seabed calls below (eager, float64): a seabed program costs
-#: seconds to compile per input shape, so every batched call pads its inputs to this many
-#: lanes (the sweep's) and they share one program (lanes are independent: test_lanes.py).
+#: Lanes of the jitted derivative programs below: a seabed program costs seconds to compile
+#: per input shape, so they pad their inputs to this many lanes and share one program
+#: (lanes are independent: test_lanes.py). Eager calls are padded by jaxcable itself.
 LANES = 16
 
 
@@ -45,11 +45,12 @@ def _padded(*arrays):
 
 
 def solve_lanes(x, z, L, w, EA, friction=0.0, depth=0.0):
-    """``jaxcable.solve(..., seabed=)`` of up to ``LANES`` lines in one padded eager call;
-    the fields of the ``SeabedSolution`` as NumPy arrays of the real lanes."""
-    (x, z, L, w, EA, friction, depth), n = _padded(x, z, L, w, EA, friction, depth)
+    """``jaxcable.solve(..., seabed=)`` of lines in one eager call (padded by jaxcable to
+    one size for every call of at most 256 lines, repeating the last line); the fields of
+    the ``SeabedSolution`` as NumPy arrays."""
+    x, z, L, w, EA, friction, depth = np.broadcast_arrays(x, z, L, w, EA, friction, depth)
     sol = jaxcable.solve(x, z, L, cable(w, EA), seabed=jaxcable.Seabed(friction, depth))
-    return {k: np.asarray(getattr(sol, k))[:n] for k in _FIELDS}
+    return {k: np.asarray(getattr(sol, k)) for k in _FIELDS}
 
 
 _FIELDS = ("Fx", "Fz", "Fx_O", "Fz_O", "laid_length", "touchdown", "iterations", "status")
@@ -414,7 +415,7 @@ def test_a_line_does_not_depend_on_whether_its_batch_has_suspended_lines():
     landed = np.array([80.0, 60.0, 95.0, 85.0])
     mixed = np.array([80.0, 60.0, 95.0, 99.0])  # the last line is fully suspended
     friction = np.array([0.5, 0.0, 3.0, 0.5])
-    # Padded to the file's lanes with the last line: all lanes touch down in ``a``.
+    # Padded by jaxcable with the last line: all lanes touch down in ``a``.
     a = solve_lanes(landed, z, L, w, EA, friction)
     b = solve_lanes(mixed, z, L, w, EA, friction)
     assert np.all(a["touchdown"]) and not b["touchdown"][3]
@@ -423,3 +424,23 @@ def test_a_line_does_not_depend_on_whether_its_batch_has_suspended_lines():
     assert b["Fz_O"][3] > 0  # suspended: the plain solve's answer, anchor tension up
     plain = jaxcable.solve(99.0, 40.0, L, cable(w, EA))
     assert b["Fx"][3] == float(plain.Fx) and b["Fz"][3] == float(plain.Fz)
+
+
+def test_eager_calls_share_a_small_program_with_a_jitted_calls_bits():
+    """Eager seabed calls of up to 256 lines are padded to one size and built with the
+    lean CPU emitters (``_solve.in_buckets``, ``_fast.lean_jit``); each line's answer,
+    laid or suspended, has the bits of a jitted call on the unpadded array."""
+    rng = np.random.default_rng(11)
+    n = 37
+    x = rng.uniform(20.0, 120.0, n)
+    z = rng.uniform(5.0, 80.0, n)
+    L = np.hypot(x, z) * rng.uniform(1.0, 1.6, n)
+    mu = rng.uniform(50.0, 150.0, n)  # not w / g: XLA and NumPy round that differently
+    friction = rng.uniform(0.0, 1.0, n)
+
+    def lines(x, z, L, mu, friction):
+        chain = jaxcable.Cable(mu=mu, E=1e9, A=1.0)
+        return jaxcable.solve(x, z, L, chain, seabed=jaxcable.Seabed(friction))
+
+    full = check_eager_against_jitted(lines, (x, z, L, mu, friction), "_on_seabed")
+    assert 0 < np.mean(np.asarray(full.touchdown)) < 1
