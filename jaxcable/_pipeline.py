@@ -7,8 +7,9 @@ cables from host memory) hand this module blocks of rows; it
   most ``chunk_size`` rows (the only meaning of "chunk" on the host side);
 * pads each chunk to its **width** (``chunk_width``): a full chunk is ``chunk_size`` wide,
   a shorter one (the last of a batch, or a batch shorter than a chunk) is padded to the
-  next bucket, a power of two up to an eighth of a chunk, then a multiple of an eighth of
-  a chunk, so a stream of any length compiles a handful of programs;
+  next bucket, 256 rows (the small bucket of eager ``solve`` calls) or a power of two up to
+  an eighth of a chunk, then a multiple of an eighth of a chunk, so a stream of any length
+  compiles a handful of programs, and every small table shares one;
 * pads with **one rule** (``padded``): the chunk's last row is repeated. A copy of a row
   of the chunk converges exactly as that row does, so padding never makes the slowest
   lane of the chunk slower (a stand-in cable or NaN rows could), and the padding is
@@ -39,7 +40,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._cable import Cable
 from ._seabed import Seabed
-from ._solve import solve
+from ._solve import SMALL, solve
 
 #: Name of the batch axis of the meshes built here.
 BATCH_AXIS = "batch"
@@ -87,19 +88,24 @@ def check_mesh(caller: str, mesh: Mesh) -> None:
 
 def chunk_width(rows: int, chunk_size: int, n_dev: int = 1) -> int:
     """Width a chunk of ``rows`` rows (1 <= rows <= chunk_size) is padded to: the
-    smallest bucket >= ``rows``, the buckets being the powers of two below an eighth of
-    ``chunk_size``, then the multiples of an eighth of ``chunk_size`` up to
-    ``chunk_size``; rounded up to a multiple of ``n_dev``.
+    smallest bucket >= ``rows``, the buckets being ``SMALL`` (256, as eager ``solve``
+    calls; every shorter chunk shares its program), then the powers of two below an
+    eighth of ``chunk_size``, then the multiples of an eighth of ``chunk_size`` up to
+    ``chunk_size``; at most ``chunk_size``, rounded up to a multiple of ``n_dev``.
 
     Examples:
         >>> from jaxcable._pipeline import chunk_width
-        >>> [chunk_width(r, 64) for r in (1, 3, 8, 9, 63, 64)]
-        [1, 4, 8, 16, 64, 64]
+        >>> [chunk_width(r, 65_536) for r in (1, 256, 257, 1000, 8192, 8193, 65_536)]
+        [256, 256, 512, 1024, 8192, 16384, 65536]
+        >>> [chunk_width(r, 64) for r in (1, 3, 64)]
+        [64, 64, 64]
     """
     if not 1 <= rows <= chunk_size:
         raise ValueError(f"chunk_width: need 1 <= rows <= chunk_size, got {rows}, {chunk_size}")
     eighth = -(-chunk_size // 8)
-    if rows < eighth:
+    if rows <= SMALL:
+        width = SMALL
+    elif rows < eighth:
         width = min(1 << (rows - 1).bit_length(), eighth)
     else:
         width = -(-rows // eighth) * eighth

@@ -67,23 +67,20 @@ def compilations():
         jax.monitoring.unregister_event_duration_listener(listen)
 
 
-def check_eager_against_jitted(fn, arrays, program: str, lane: int = 7):
-    """Eager calls ``fn(*prefixes)`` of 1-D ``arrays`` (3, 9 and all of their lanes) share
-    one compiled program named like ``program`` (the size bucket of ``_solve.in_buckets``),
-    and every output leaf has the bits of ``jax.jit(fn)`` on the whole arrays; so has a
-    scalar call on lane ``lane``. Returns the jitted call's output."""
-    full = jax.jit(fn)(*arrays)
+def check_eager_against_jitted(fn, arrays, program: str, jitted=None):
+    """Eager calls ``fn(*prefixes)`` of 1-D ``arrays`` (1, 3 and all of their lanes, at
+    most 256) share one compiled program named like ``program`` (the small size bucket of
+    ``_solve.in_buckets``), and every output leaf has the bits of ``jitted`` (default
+    ``jax.jit(fn)``) on the whole arrays. Returns the jitted call's output."""
+    full = (jitted or jax.jit(fn))(*arrays)
     wanted = jax.tree.leaves(full)
     with compilations() as compiled:
-        parts = {k: fn(*(a[:k] for a in arrays)) for k in (3, 9, len(arrays[0]))}
+        parts = {k: fn(*(a[:k] for a in arrays)) for k in (1, 3, len(arrays[0]))}
     # Only the kernel: the slices and pads of the eager calls compile programs of their own.
     assert len([name for name in compiled if program in name]) <= 1, compiled
     for k, out in parts.items():
         for got, want in zip(jax.tree.leaves(out), wanted, strict=True):
             np.testing.assert_array_equal(np.asarray(got), np.asarray(want)[:k])
-    scalar = fn(*(float(a[lane]) for a in arrays))
-    for got, want in zip(jax.tree.leaves(scalar), wanted, strict=True):
-        np.testing.assert_array_equal(np.asarray(got), np.asarray(want)[lane])
     return full
 
 

@@ -62,9 +62,10 @@ def test_round_trip_and_shape():
     np.testing.assert_allclose(np.asarray(zb), z, rtol=1e-9, atol=1e-12)
 
 
-def test_last_chunk_padded_to_an_eighth_of_a_chunk(monkeypatch):
-    # 2 full chunks of 64 and 10 cables left: the last chunk is 16 wide (the next power of
-    # two, below an eighth of 64), not 64, and the results are still those of the
+def test_last_chunk_padded_to_a_bucket(monkeypatch):
+    # 2 full chunks of 64 and 10 cables left: the last chunk is padded to 64 (the small
+    # bucket of 256 rows, capped at the chunk size; tests/test_pipeline.py has the rule),
+    # one compiled width for the whole batch, and the results are still those of the
     # unchunked solve.
     from jaxcable._pipeline import Pipeline
 
@@ -80,7 +81,7 @@ def test_last_chunk_padded_to_an_eighth_of_a_chunk(monkeypatch):
     n = 2 * 64 + 10
     args = (geo["x"][:n], geo["z"][:n], geo["L"][:n])
     sol = solve_batched(*args, jax.tree.map(lambda a: a[:n], cable), chunk_size=64)
-    assert widths == [64, 64, 16]
+    assert widths == [64, 64, 64]
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(sol, name), np.asarray(getattr(whole, name))[:n])
 

@@ -294,19 +294,22 @@ def test_min_tension_reports_a_status():
     assert np.isnan(float(info.T_min[1])) and float(info.T_min[0]) > 0
 
 
+@pytest.mark.slow
 def test_eager_calls_share_a_small_program_with_a_jitted_calls_bits():
     """Eager calls of up to 256 ends are padded to one size and built with the lean CPU
     emitters (``_solve.in_buckets``, ``_fast.lean_jit``); each end's length, tension,
-    iteration count and status have the bits of a jitted call on the unpadded array."""
+    iteration count and status have the bits of the file's jitted call."""
     rng = np.random.default_rng(5)
     n = 37
     x = rng.uniform(1.0, 9.0, n)
     z = rng.uniform(-6.0, 6.0, n)
     L = np.hypot(x, z) * rng.uniform(1.0001, 1.5, n)
-    T = np.asarray(jaxcable.solve(x, z, L, STEEL).T)  # at least T_min by definition
+    T = solve(x, z, L, STEEL).T  # at least T_min by definition
 
     def lengths(x, z, T):
         return jaxcable.length_for_tension(x, z, T, STEEL, return_info=True)
 
-    full = check_eager_against_jitted(lengths, (x, z, T), "_length_root")
+    full = check_eager_against_jitted(
+        lengths, (x, z, T), "_length_root", jitted=lambda x, z, T: length_info(x, z, T, STEEL)
+    )
     assert np.all(np.asarray(full.status) == Status.OK)

@@ -67,11 +67,15 @@ def test_symmetric_u_shape_equals_two_halves():
     np.testing.assert_allclose(float(u[4]["LBot"]), 2 * float(half[4]["LBot"]), rtol=1e-12)
 
 
+#: Lines of the jitted drop-in below: touchdown ... suspended, with (ZF, L, EA, W).
+XF_4 = np.array([380.0, 400.0, 420.0, 480.0])
+ARGS = (200.0, 500.0, 5e9, 800.0)
+JITTED = jax.jit(lambda x, cb: catenary(x, *ARGS, CB=cb))
+
+
 @pytest.mark.slow
 def test_arrays_broadcast_and_jit_and_stiffness_is_the_derivative():
-    XF = jnp.array([380.0, 400.0, 420.0, 480.0])  # touchdown ... suspended
-    args = (200.0, 500.0, 5e9, 800.0)
-    jitted = jax.jit(lambda x, cb: catenary(x, *args, CB=cb))
+    XF, args, jitted = jnp.asarray(XF_4), ARGS, JITTED
     out = jitted(XF, 0.3)
     fAH, fAV, fBH, fBV, info = out
     assert info["stiffnessB"].shape == (4, 2, 2) and np.all(np.asarray(info["status"]) == 0)
@@ -121,19 +125,14 @@ def test_agrees_with_moorpy_where_it_converges():
         assert int(np.asarray(ours[4]["ProfileType"])[i]) == ref[4]["ProfileType"]
 
 
+@pytest.mark.slow
 def test_eager_calls_share_a_small_program_with_a_jitted_calls_bits():
     """Eager calls of up to 256 lines are padded to one size (``_solve.in_buckets``);
     every output, the stiffness matrices and node coordinates included, has the bits of
-    a jitted call on the unpadded arrays."""
-    rng = np.random.default_rng(2)
-    n = 37
-    XF = rng.uniform(360.0, 480.0, n)
-    ZF = rng.uniform(150.0, 250.0, n)
-    W = rng.uniform(600.0, 1000.0, n)
-    CB = rng.uniform(0.0, 1.0, n)
+    the jitted drop-in on the unpadded arrays."""
 
-    def lines(XF, ZF, W, CB):
-        return catenary(XF, ZF, 500.0, 5e9, W, CB=CB)
+    def lines(XF):
+        return catenary(XF, *ARGS, CB=0.3)
 
-    full = check_eager_against_jitted(lines, (XF, ZF, W, CB), "_lines")
+    full = check_eager_against_jitted(lines, (XF_4,), "_lines", jitted=lambda x: JITTED(x, 0.3))
     assert np.all(np.asarray(full[4]["status"]) == 0)

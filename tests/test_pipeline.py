@@ -9,13 +9,16 @@ from jaxcable._pipeline import batch_mesh, check_mesh, chunk_width, padded
 
 
 def _buckets(chunk_size):
-    """The rule as written: powers of two below an eighth, then multiples of the eighth."""
+    """The rule as written: 256 (or the whole chunk if smaller), then the powers of two
+    below an eighth, then multiples of the eighth."""
     eighth = -(-chunk_size // 8)
+    floor = min(256, chunk_size)
     powers = [1 << k for k in range(64) if (1 << k) < eighth]
-    return sorted({*powers, *range(eighth, chunk_size + eighth, eighth)})
+    above = {*powers, *range(eighth, chunk_size + eighth, eighth)}
+    return sorted({floor, *(b for b in above if b > floor)})
 
 
-@pytest.mark.parametrize("chunk_size", [1, 7, 64, 100, 65_536])
+@pytest.mark.parametrize("chunk_size", [1, 7, 64, 100, 300, 2_000, 65_536])
 @pytest.mark.parametrize("n_dev", [1, 3])
 def test_chunk_width_is_the_smallest_bucket(chunk_size, n_dev):
     buckets = _buckets(chunk_size)
