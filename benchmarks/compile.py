@@ -201,9 +201,10 @@ def main(argv=None) -> str:
         )
     lines += [
         "",
-        "Eager calls (`jaxcable.solve` on NumPy input, padded to a size bucket, and two robot "
-        "functions, whose Newton loops compile once per shape): the first call's CPU seconds, "
-        "tracing and compilation included.",
+        "Eager calls (`jaxcable.solve` on NumPy input, padded to a size bucket; two robot "
+        "functions, whose Newton loops compile once per shape; the mooring solve, "
+        "`length_for_tension` and the MoorPy drop-in, whose scalar calls run a scalar "
+        "program): the first call's CPU seconds, tracing and compilation included.",
         "",
         "| eager call | first call (CPU-s) | / anchor |",
         "| --- | ---: | ---: |",
