@@ -229,7 +229,7 @@ def _length_root(end: EndInputs, opts):
 
 # Compiled (opts static): the loop's closures are rebuilt on every call, so an eager
 # while_loop would be traced and compiled again each time. Eager calls go through
-# ``_solve.in_buckets``, whose small sizes take the ``lean_jit`` build.
+# ``_solve.in_buckets``, whose small sizes take the ``lean_jit`` build (rarely 1 ulp off).
 length_root = jax.jit(_length_root, static_argnums=(1,))
 length_root_small = lean_jit(_length_root, static_argnums=(1,))
 
