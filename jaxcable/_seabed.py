@@ -702,13 +702,11 @@ def solve_seabed(
         >>> print(f"Fx = {float(sol.Fx):.1f} N, Fz = {float(sol.Fz):.1f} N")
         Fx = 22566.9 N, Fz = 57363.1 N
     """
-    from ._solve import check_tol
+    from ._solve import check_tol, in_buckets
 
     check_tol(tol)
     if not (isinstance(max_iter, int) and max_iter >= 1):
         raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
-    from ._solve import in_buckets
-
     inputs = MooringInputs.prepare("solve", x, z, L, cable, seabed)
     options = None if _options is None else tuple(sorted(_options.items()))
     return in_buckets(
