@@ -386,18 +386,21 @@ class SpatialInputs:
         for name, value in (("P", P), ("B", B), ("up", up)):
             named.update(_components(caller, name, value))
         a, valid = prepare_inputs(caller, **named, L=L, **_fields(cable))
-        up_norm = jnp.linalg.norm(cls._point(a, "up"), axis=-1)
+        # Host values stay on the host, as in prepare_inputs (every value obeys the rule).
+        xp = np if isinstance(valid, np.ndarray) else jnp
+        up_norm = xp.linalg.norm(cls._point(a, "up", xp), axis=-1)
         valid &= require(caller, "up", up_norm > 0, "must be a non-zero vector")
-        a = sanitize(a, valid)
-        u = cls._point(a, "up")
-        u = u / jnp.linalg.norm(u, axis=-1, keepdims=True)
+        if xp is jnp:
+            a = sanitize(a, valid)
+        u = cls._point(a, "up", xp)
+        u = u / xp.linalg.norm(u, axis=-1, keepdims=True)
         fluid = {k: getattr(cable, k) for k in ("rho_fluid", "A_displaced")}
         material = dataclasses.replace(_material(a), **fluid)
-        return cls(cls._point(a, "P"), cls._point(a, "B"), a["L"], material, u, valid)
+        return cls(cls._point(a, "P", xp), cls._point(a, "B", xp), a["L"], material, u, valid)
 
     @staticmethod
-    def _point(a: dict[str, jax.Array], name: str) -> jax.Array:
-        return jnp.stack([a[f"{name}[{i}]"] for i in range(3)], axis=-1)
+    def _point(a: dict[str, jax.Array], name: str, xp=jnp) -> jax.Array:
+        return xp.stack([a[f"{name}[{i}]"] for i in range(3)], axis=-1)
 
     @property
     def d(self) -> jax.Array:

@@ -319,15 +319,26 @@ def min_tension(
     opts = _options(tol, max_iter, solve_options)
     check_cable("min_tension", cable)
     inputs = EndInputs.prepare("min_tension", x, z, cable)
+    info = in_buckets(min_tension_inputs, inputs, opts, pad_scalars=False, inline=True)
+    return info if return_info else (info.T_min, info.L_star)
+
+
+def _min_tension(inputs: EndInputs, opts: LengthOptions) -> MinTension:
+    """``min_tension`` of prepared inputs (``EndInputs.prepare``): the stationary root and
+    the tension there, NaN and a status where there is none."""
     valid, end = inputs.valid, inputs.sanitized()
     L_star, iterations, status = _min_root(end, opts)
     good = valid & (status == Status.OK)
     T_min = _tension_fn(end, opts)(jnp.where(good, L_star, 1.0))
     T_min, L_star = jnp.where(good, T_min, jnp.nan), jnp.where(good, L_star, jnp.nan)
-    if not return_info:
-        return T_min, L_star
     status = jnp.where(valid, status, Status.INVALID_INPUT).astype(jnp.int8)
     return MinTension(T_min, L_star, iterations, status)
+
+
+# Compiled (opts static), so that eager calls run one program; arrays go through
+# ``_solve.in_buckets``'s sizes (default emitters: the lean ones change its iteration
+# paths); traced calls inline it.
+min_tension_inputs = jax.jit(_min_tension, static_argnums=(1,))
 
 
 @friendly_arguments

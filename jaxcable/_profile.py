@@ -21,9 +21,10 @@ from jax.typing import ArrayLike
 from ._cable import Cable, is_dry
 from ._inputs import CableInputs, TensionInputs
 from ._model import arc_position, asinh_diff, sinh_minus_x
+from ._options import Options
 from ._seabed import Seabed, SeabedSolution, line_points
 from ._solution import Solution, Status
-from ._solve import check_cable, solve
+from ._solve import check_cable, in_buckets, solve
 
 # ---------------------------------------------------------------------------------------
 # Cancellation-free building blocks (shared by profile, strained length and cable_state).
@@ -308,8 +309,15 @@ def cable_state(
     """
     if seabed is not None or not is_dry(cable):  # mooring lines: docs/mooring.md
         return _mooring_state(x, z, L, cable, seabed, solve_options)
-    sol = solve(x, z, L, cable, **solve_options)
+    opts = Options.of(solve_options.pop("options", None), **solve_options)
+    check_cable("cable_state", cable)
     inputs = CableInputs.prepare("cable_state", x, z, L, cable)
+    return in_buckets(cable_state_inputs, inputs, opts, inline=True)
+
+
+def _cable_state(inputs: CableInputs, opts: Options) -> CableState:
+    """``cable_state`` of prepared inputs (``CableInputs.prepare``) of a cable in air."""
+    sol = solve(inputs.x, inputs.z, inputs.L, inputs.cable, options=opts)
     valid, a = inputs.valid, inputs.sanitized()
     x, z, L = a.x, a.z, a.L
     w, EA = a.w, a.cable.E * a.cable.A
@@ -353,6 +361,11 @@ def cable_state(
         sag=(sag, s_sag, x_sag, z_sag),
         strained_length=strained,
     )
+
+
+# Compiled (opts static), so that eager calls run one program; arrays go through
+# ``_solve.in_buckets``'s sizes (traced calls inline it).
+cable_state_inputs = jax.jit(_cable_state, static_argnums=(1,))
 
 
 def _state(

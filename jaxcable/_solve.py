@@ -265,25 +265,41 @@ def bucket_size(n: int) -> int:
     return -(-rows // step) * step * CHUNK
 
 
-def in_buckets(kernel, inputs, opts, small=None, pad_scalars=True):
+def is_eager(inputs) -> bool:
+    """Whether every leaf of ``inputs`` (a pytree) is a concrete value: an eager call, not
+    one under ``jit``, ``vmap`` or ``grad``."""
+    leaves = jax.tree.leaves(inputs)
+    return bool(leaves) and all(is_concrete(leaf) for leaf in leaves)
+
+
+def in_buckets(kernel, inputs, opts, small=None, pad_scalars=True, shape=None, inline=False):
     """``kernel(inputs, opts)`` for an eager call, its lanes padded to ``bucket_size`` by
     repeating the last cable (the padding rule of the batch pipeline) and cut back.
 
     ``inputs`` is a pytree of arrays of one shape (``CableInputs``, or another input
-    layer's prepared inputs); every output has that shape, possibly followed by axes of its
-    own. Each cable's bits do not depend on the other lanes of the call
+    layer's prepared inputs), or, where ``shape`` is given, of arrays whose shapes start
+    with ``shape`` (e.g. points ``(..., 3)`` beside lengths ``(...)``); every output has
+    that shape, possibly followed by axes of its own. Each cable's bits do not depend on
+    the other lanes of the call
     (tests/test_lanes.py), so the answer is the unpadded one. Traced calls (``jit``,
     ``vmap``, ``grad``) have static shapes and call ``kernel`` as they are. ``small``, if
     given, is the same function compiled for calls padded to at most ``SMALL`` lanes
     (``_fast.lean_jit``: less compilation; the solve's bits). ``pad_scalars=False`` runs
     scalar inputs as they are: for kernels whose scalar program (without the lane
-    machinery of arrays) compiles in much less time than the padded one.
+    machinery of arrays) compiles in much less time than the padded one. ``inline=True``
+    runs a traced call as the kernel's Python function (``kernel.__wrapped__``, of a
+    ``jax.jit`` kernel) in the caller's trace, as code that was never compiled on its own.
     """
+    if not is_eager(inputs):
+        return (kernel.__wrapped__ if inline else kernel)(inputs, opts)
     leaves = jax.tree.leaves(inputs)
-    if not leaves or not all(is_concrete(leaf) for leaf in leaves):
-        return kernel(inputs, opts)
-    shape = np.shape(leaves[0])
-    if any(np.shape(leaf) != shape for leaf in leaves):
+    if shape is None:
+        shape = np.shape(leaves[0])
+        uniform = all(np.shape(leaf) == shape for leaf in leaves)
+    else:
+        shape = tuple(shape)
+        uniform = all(np.shape(leaf)[: len(shape)] == shape for leaf in leaves)
+    if not uniform:
         return kernel(inputs, opts)
     n = int(np.prod(shape))
     size = bucket_size(n)
@@ -291,8 +307,13 @@ def in_buckets(kernel, inputs, opts, small=None, pad_scalars=True):
         kernel = small
     if n == 0 or (size == n and len(shape) == 1) or (shape == () and not pad_scalars):
         return kernel(inputs, opts)
+
+    def pad(a):
+        a = np.reshape(a, (n, *np.shape(a)[len(shape) :]))
+        return np.pad(a, [(0, size - n)] + [(0, 0)] * (a.ndim - 1), mode="edge")
+
     # On the host: padding and cutting in JAX would compile two programs per length.
-    padded = jax.tree.map(lambda a: np.pad(np.ravel(a), (0, size - n), mode="edge"), inputs)
+    padded = jax.tree.map(pad, inputs)
     out = kernel(padded, opts)
 
     def cut(a):

@@ -9,6 +9,7 @@ gravity, ``d = B - P``, ``z = d . up``, ``d_h = d - z up``, ``x = |d_h|`` and ``
 from __future__ import annotations
 
 import dataclasses
+from functools import partial
 from typing import Any
 
 import jax
@@ -18,9 +19,10 @@ from jax.typing import ArrayLike
 
 from ._cable import Cable, is_dry
 from ._inputs import CableInputs, SpatialInputs
+from ._options import Options
 from ._seabed import MooringInputs, Seabed, SeabedSolution
 from ._solution import Solution, Status
-from ._solve import check_cable, solve
+from ._solve import check_cable, in_buckets, solve
 
 
 def _vertical_floor(L: jax.Array) -> jax.Array:
@@ -168,6 +170,14 @@ def cable_forces_3d(
     """
     check_cable("cable_forces_3d", cable)
     inputs = SpatialInputs.prepare("cable_forces_3d", P, B, L, cable, up)
+    if seabed is not None or not is_dry(cable):
+        return _forces_3d(inputs, solve_options, seabed)
+    opts = Options.of(solve_options.pop("options", None), **solve_options)
+    return in_buckets(forces_3d_in_air, inputs, opts, shape=np.shape(inputs.L), inline=True)
+
+
+def _forces_3d(inputs: SpatialInputs, solve_options, seabed=None):
+    """``cable_forces_3d`` of prepared inputs."""
     f_on_B, f_on_P, sol = _forces(inputs, solve_options, seabed)
     valid = inputs.valid
 
@@ -190,6 +200,13 @@ def cable_forces_3d(
             status=status,
         )
     return out(f_on_B), out(f_on_P), sol
+
+
+@partial(jax.jit, static_argnums=(1,))
+def forces_3d_in_air(inputs: SpatialInputs, opts: Options):
+    """``_forces_3d`` of a cable in air, compiled: eager calls run one program, their
+    arrays padded to ``_solve.in_buckets``'s sizes (traced calls inline it)."""
+    return _forces_3d(inputs, {"options": opts})
 
 
 def _jvp_columns(fun, primal: jax.Array, tangents: jax.Array) -> tuple[jax.Array, Any]:
@@ -270,13 +287,20 @@ def stiffness(
     """
     check_cable("stiffness", cable)
     inputs = CableInputs.prepare("stiffness", x, z, L, cable)
-    valid, a = inputs.valid, inputs.sanitized()
-    material = a.cable
     if seabed is not None or not is_dry(cable):  # mooring lines: docs/mooring.md
         # Their rules (z above the seabed, friction >= 0, a net weight): eager values raise
         # here; a traced lane that breaks one comes back INVALID_INPUT from the solve below.
         MooringInputs.prepare("stiffness", x, z, L, cable, seabed, seabed_given=seabed is not None)
-        material = cable
+        return _stiffness(inputs, solve_options, seabed, cable)
+    opts = Options.of(solve_options.pop("options", None), **solve_options)
+    return in_buckets(stiffness_in_air, inputs, opts, inline=True)
+
+
+def _stiffness(inputs: CableInputs, solve_options, seabed=None, material=None) -> jax.Array:
+    """``stiffness`` of prepared inputs; ``material``: a mooring line's own ``Cable``
+    (default: the inputs' sanitised material)."""
+    valid, a = inputs.valid, inputs.sanitized()
+    material = a.cable if material is None else material
 
     def forces(q):
         sol = solve(q[0], q[1], a.L, material, seabed=seabed, **solve_options)
@@ -288,6 +312,12 @@ def stiffness(
     K = jnp.moveaxis(cols, (0, 1), (-1, -2))
     valid = valid & (status != Status.INVALID_INPUT)
     return jnp.where(valid[..., None, None], K, jnp.nan)
+
+
+@partial(jax.jit, static_argnums=(1,))
+def stiffness_in_air(inputs: CableInputs, opts: Options) -> jax.Array:
+    """``_stiffness`` of a cable in air, compiled (as ``forces_3d_in_air``)."""
+    return _stiffness(inputs, {"options": opts})
 
 
 def stiffness_3d(
@@ -351,7 +381,6 @@ def stiffness_3d(
     """
     check_cable("stiffness_3d", cable)
     inputs = SpatialInputs.prepare("stiffness_3d", P, B, L, cable, up)
-    valid, B = inputs.valid, inputs.B
     if seabed is not None or not is_dry(cable):
         # The mooring rules on the planar line (B above the seabed, friction >= 0, a net
         # weight), as for ``stiffness``; they do not involve the horizontal span (here 1).
@@ -365,6 +394,14 @@ def stiffness_3d(
             seabed,
             seabed_given=seabed is not None,
         )
+        return _stiffness_3d(inputs, solve_options, seabed)
+    opts = Options.of(solve_options.pop("options", None), **solve_options)
+    return in_buckets(stiffness_3d_in_air, inputs, opts, shape=np.shape(inputs.L), inline=True)
+
+
+def _stiffness_3d(inputs: SpatialInputs, solve_options, seabed=None) -> jax.Array:
+    """``stiffness_3d`` of prepared inputs."""
+    valid, B = inputs.valid, inputs.B
 
     def force(b):
         f_on_B, _, sol = _forces(dataclasses.replace(inputs, B=b), solve_options, seabed)
@@ -375,3 +412,9 @@ def stiffness_3d(
     J = jnp.moveaxis(cols, 0, -1)
     valid = valid & (status != Status.INVALID_INPUT)
     return jnp.where(valid[..., None, None], J, jnp.nan)
+
+
+@partial(jax.jit, static_argnums=(1,))
+def stiffness_3d_in_air(inputs: SpatialInputs, opts: Options) -> jax.Array:
+    """``_stiffness_3d`` of a cable in air, compiled (as ``forces_3d_in_air``)."""
+    return _stiffness_3d(inputs, {"options": opts})

@@ -296,9 +296,10 @@ def test_min_tension_reports_a_status():
 
 @pytest.mark.slow
 def test_eager_calls_share_a_small_program_with_a_jitted_calls_bits():
-    """Eager calls of up to 256 ends are padded to one size and built with the lean CPU
-    emitters (``_solve.in_buckets``, ``_fast.lean_jit``); each end's length, tension,
-    iteration count and status have the bits of the file's jitted call."""
+    """Eager calls of up to 256 ends are padded to one size (``_solve.in_buckets``), those
+    of ``length_for_tension`` built with the lean CPU emitters (``_fast.lean_jit``); each
+    end's length, tension, iteration count and status (and minimum tension) have the bits
+    of the file's jitted call."""
     rng = np.random.default_rng(5)
     n = 37
     x = rng.uniform(1.0, 9.0, n)
@@ -313,3 +314,12 @@ def test_eager_calls_share_a_small_program_with_a_jitted_calls_bits():
         lengths, (x, z, T), "_length_root", jitted=lambda x, z, T: length_info(x, z, T, STEEL)
     )
     assert np.all(np.asarray(full.status) == Status.OK)
+    # min_tension's eager arrays too (default emitters), against the file's jitted call.
+    least = check_eager_against_jitted(
+        lambda x, z: jaxcable.min_tension(x, z, STEEL, return_info=True),
+        (x, z),
+        "_min_tension",
+        jitted=lambda x, z: _min_info(x, z, STEEL),
+    )
+    assert np.all(np.asarray(least.status) == Status.OK)
+    assert np.all(np.asarray(least.T_min) <= np.asarray(T))

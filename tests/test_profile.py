@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import mpmath
 import numpy as np
 import pytest
+from helpers import compilations
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -351,6 +352,35 @@ def test_jit_vmap_options_and_invalid_lanes(sampled):
     np.testing.assert_allclose(np.asarray(bad.sag)[good], np.asarray(mapped.sag)[good], rtol=1e-9)
     with pytest.raises(ValueError):
         cable_state(-1.0, 0.0, 1.0, STEEL)
+
+
+@pytest.mark.slow
+def test_eager_calls_share_a_program_and_agree_with_a_jitted_call(sampled):
+    """Eager ``cable_state`` calls of up to 256 cables in air are padded to one size
+    (``_solve.in_buckets``): a new array length compiles nothing, and a cable's answer does
+    not depend on the size of the call. The solution has the bits of a jitted call; the
+    read-off quantities (fused differently in a program of another size) agree to rounding."""
+    geo, _, jitted = sampled  # every regime, the chapter's first
+
+    def first(k):
+        x, z, L, mu, E, A, g = (geo[f][:k] for f in "x z L mu E A g".split())
+        return cable_state(x, z, L, Cable(mu, E, A, g))
+
+    with compilations() as compiled:
+        parts = {k: first(k) for k in (1, 3, 37)}
+    assert len([name for name in compiled if "_cable_state" in name]) <= 1, compiled
+    whole = jax.tree.leaves(parts[37])
+    for k, part in parts.items():
+        for got, want in zip(jax.tree.leaves(part), whole, strict=True):
+            np.testing.assert_array_equal(np.asarray(got), np.asarray(want)[:k])
+    for field in ("Fx", "Fz", "Fz_O", "psi", "chi", "iterations", "status"):
+        np.testing.assert_array_equal(
+            getattr(parts[37].solution, field), np.asarray(getattr(jitted.solution, field))[:37]
+        )
+    for field in ("T_O", "angle_O", "lowest_x", "lowest_z", "sag", "sag_z", "strained_length"):
+        want = np.asarray(getattr(jitted, field))[:37]
+        atol = 1e-13 * np.max(np.abs(want))
+        np.testing.assert_allclose(getattr(parts[37], field), want, rtol=1e-13, atol=atol)
 
 
 @pytest.mark.slow

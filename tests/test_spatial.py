@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import touchdown_switch
+from helpers import check_eager_against_jitted, touchdown_switch
 
 import jaxcable
 from jaxcable import Cable, testsets
@@ -507,3 +507,31 @@ def test_3d_buoyant_line_uses_its_net_weight():
     np.testing.assert_allclose(np.asarray(f_B), -(ref.Fx * e + ref.Fz * up), rtol=1e-9)
     # The supports carry the net weight, which pulls them up.
     np.testing.assert_allclose(np.asarray(f_B + f_P), -float(rope.w) * 40.0 * up, atol=1e-6)
+
+
+@pytest.mark.slow
+def test_eager_calls_share_a_program_per_function_with_a_jitted_calls_bits():
+    """Eager calls of ``stiffness``, ``cable_forces_3d`` and ``stiffness_3d`` on arrays of
+    up to 256 cables in air are padded to one size (``_solve.in_buckets``): a new array
+    length compiles nothing, and every output has the bits of a jitted call."""
+    rng = np.random.default_rng(3)
+    n = 37
+    x, z = rng.uniform(1.0, 9.0, n), rng.uniform(-6.0, 6.0, n)
+    L = np.hypot(x, z) * rng.uniform(0.8, 1.5, n)  # taut and slack
+    K = check_eager_against_jitted(
+        lambda x, z, L: jaxcable.stiffness(x, z, L, STEEL), (x, z, L), "stiffness_in_air"
+    )
+    assert np.all(np.isfinite(K)) and K.shape == (n, 2, 2)
+    angle = rng.uniform(0.0, 2.0 * np.pi, n)
+    B = np.stack([x * np.cos(angle), x * np.sin(angle), z], axis=-1)
+    P = np.zeros((n, 3))
+    f_on_B, f_on_P, sol = check_eager_against_jitted(
+        lambda P, B, L: jaxcable.cable_forces_3d(P, B, L, STEEL), (P, B, L), "forces_3d_in_air"
+    )
+    assert f_on_B.shape == (n, 3) and np.all(np.asarray(sol.status) == 0)
+    J = check_eager_against_jitted(
+        lambda P, B, L: jaxcable.stiffness_3d(P, B, L, STEEL), (P, B, L), "stiffness_3d_in_air"
+    )
+    assert J.shape == (n, 3, 3)
+    # The vertical entry is minus the planar K_zz (the docstring's relation).
+    np.testing.assert_allclose(J[:, 2, 2], -K[:, 1, 1], rtol=1e-12)
