@@ -8,7 +8,8 @@ cache is off, so every program is compiled here. Then eager calls (no ``jit`` of
 caller's: the scalar and 37 cables, both padded to the one small bucket of 256, 1,000
 cables, padded to 1,024, the building robot's ``cdpr.inverse_kinetostatics`` at one pose and
 a tilted pulley's ``cdpr.pulley_geometry``), the CPU seconds of their first call,
-compilation included. CPU seconds
+compilation included; and for the functions built on ``solve``, the first eager call and
+what a call on a new array length then costs (CPU seconds and programs compiled). CPU seconds
 (``time.process_time``) rather than wall time, so that other load on the machine matters
 less; the anchor timed in the same run is ``jnp.sin`` on one array (the smallest program
 XLA compiles).
@@ -125,6 +126,70 @@ def _eager_calls():
     }
 
 
+def _new_lengths():
+    """Eager calls of ``n`` cables of the functions built on ``solve``, ``n -> thunk``."""
+    import numpy as np
+
+    import jaxcable as jc
+
+    steel = jc.Cable(mu=0.079, E=100e9, A=1.2566e-5)
+    chain = jc.Cable(mu=100.0, E=1e9, A=1e-2)
+    sea = jc.Seabed(friction=0.5)
+
+    def x(n):
+        return np.linspace(4.0, 6.0, n)
+
+    def points(n):
+        return np.stack([x(n), np.zeros(n), np.full(n, -2.0)], axis=-1)
+
+    calls = {
+        "solve": lambda n: jc.solve(x(n), -2.0, 8.0, steel).Fx,
+        "cable_state": lambda n: jc.cable_state(x(n), -2.0, 8.0, steel).T_max,
+        "stiffness": lambda n: jc.stiffness(x(n), -2.0, 8.0, steel),
+        "cable_forces_3d": lambda n: jc.cable_forces_3d(points(n), np.zeros(3), 8.0, steel)[0],
+        "stiffness_3d": lambda n: jc.stiffness_3d(points(n), np.zeros(3), 8.0, steel),
+        "min_tension": lambda n: jc.min_tension(x(n), -2.0, steel)[0],
+        "length_for_tension": lambda n: jc.length_for_tension(x(n), -2.0, 30.0, steel),
+        "solve with a seabed": lambda n: jc.solve(16 * x(n), 40.0, 100.0, chain, seabed=sea).Fx,
+        "stiffness with a seabed": lambda n: jc.stiffness(
+            16 * x(n), 40.0, 100.0, chain, seabed=sea
+        ),
+        "cable_state with a seabed": lambda n: (
+            jc.cable_state(16 * x(n), 40.0, 100.0, chain, seabed=sea).T_max
+        ),
+    }
+    return {name: (lambda n, f=f: f(n).block_until_ready()) for name, f in calls.items()}
+
+
+#: Backend compilations seen since ``_new_length`` last started counting (None: not counting).
+_COMPILED: list | None = None
+
+
+def _count(event, duration, **kwargs):
+    if _COMPILED is not None and event.endswith("backend_compile_duration"):
+        _COMPILED.append(duration)
+
+
+def _new_length(call) -> tuple[float, float, int]:
+    """CPU seconds of ``call(3)`` with nothing compiled, then the CPU seconds and the
+    programs compiled of ``call(5)`` (``_count`` registered as a listener of JAX's compile
+    events)."""
+    global _COMPILED
+    import jax
+
+    jax.clear_caches()
+    c0 = time.process_time()
+    call(3)
+    first = time.process_time() - c0
+    _COMPILED = []
+    try:
+        c0 = time.process_time()
+        call(5)
+        return first, time.process_time() - c0, len(_COMPILED)
+    finally:
+        _COMPILED = None
+
+
 def _first_call(thunk, repeats=1):
     import jax
 
@@ -180,6 +245,14 @@ def main(argv=None) -> str:
     for name, thunk in _eager_calls().items():
         first.append((name, _first_call(thunk, a.repeats)))
         print(f"eager {name}: first call {first[-1][1]:.2f} CPU-s", flush=True)
+    from jax import monitoring
+
+    monitoring.register_event_duration_secs_listener(_count)
+    lengths = []
+    for name, call in _new_lengths().items():
+        lengths.append((name, _new_length(call)))
+        first_call, seconds, programs = lengths[-1][1]
+        print(f"{name}: first {first_call:.2f} CPU-s, new length {seconds:.2f} ({programs})")
     lines = [
         "# Compile time per program",
         "",
@@ -211,6 +284,17 @@ def main(argv=None) -> str:
     ]
     for name, seconds in first:
         lines.append(f"| {name} | {seconds:.2f} | {seconds / (anchor[0] + anchor[1]):.0f}x |")
+    lines += [
+        "",
+        "The functions built on `solve`, eager calls (NumPy input): the CPU seconds of a "
+        "first call on 3 cables (with nothing compiled), then of a call on 5 cables (a new "
+        "array length) and the programs that second call compiled.",
+        "",
+        "| eager call | first call, 3 cables (CPU-s) | then 5 cables (CPU-s) | programs compiled |",
+        "| --- | ---: | ---: | ---: |",
+    ]
+    for name, (first_call, seconds, programs) in lengths:
+        lines.append(f"| {name} | {first_call:.2f} | {seconds:.2f} | {programs} |")
     text = "\n".join(lines) + "\n"
     path = _common.output_path(a, "compile.md")
     os.makedirs(os.path.dirname(path), exist_ok=True)

@@ -33,10 +33,10 @@ from ._cable import Cable
 from ._engine import NESTED, STATIONARY, Evaluation, bracketed_root, default_tol
 from ._fast import lean_jit
 from ._implicit import implicit_root
-from ._inputs import EndInputs, is_concrete
+from ._inputs import EndInputs
 from ._options import Options, check_max_iter
 from ._solution import Status
-from ._solve import check_cable, check_tol, friendly_arguments, in_buckets, solve
+from ._solve import check_cable, check_tol, friendly_arguments, in_buckets, is_eager, solve
 
 
 @dataclasses.dataclass(frozen=True)
@@ -414,14 +414,17 @@ def length_for_tension(
     opts = _options(tol, max_iter, solve_options, branch)
     check_cable("length_for_tension", cable)
     inputs = EndInputs.prepare("length_for_tension", x, z, cable, T)
-    valid, end = inputs.valid, inputs.sanitized()
+    # An eager call's inputs obey the rules (else prepare raised), so nothing needs a stand-in
+    # and the steps around the root run on the host: a new array length compiles nothing.
+    concrete = is_eager(inputs)
+    xp = np if concrete else jnp
+    valid, end = inputs.valid, inputs if concrete else inputs.sanitized()
     L, iterations, status = in_buckets(
         length_root, end, opts, small=length_root_small, pad_scalars=False
     )
-    status = jnp.where(valid, status, Status.INVALID_INPUT).astype(jnp.int8)
+    status = xp.where(valid, status, Status.INVALID_INPUT).astype(np.int8)
     out_of_range = valid & (status == Status.OUT_OF_RANGE)
-    concrete = all(is_concrete(a) for a in jax.tree.leaves(inputs))
-    if concrete and bool(jnp.any(out_of_range)):
+    if concrete and bool(np.any(out_of_range)):
         index = tuple(int(i) for i in np.argwhere(np.asarray(out_of_range))[0])
         lane = end.lane(index)
         T_min, _ = min_tension(lane.x, lane.z, lane.cable, options=opts.solve)
@@ -432,15 +435,17 @@ def length_for_tension(
             f"{float(lane.T):.6g} N{where}"
         )
     ok = status == Status.OK
-    L_out = jnp.where(ok, L, jnp.nan)
+    # device_put, not jnp.asarray: the latter compiles a copy per shape and dtype.
+    out = jax.device_put if concrete else (lambda value: value)
+    L_out = out(xp.where(ok, L, np.nan))
     if not return_info:
         return L_out
     # The tension at the found length (a harmless stand-in length elsewhere, so that an
     # eager call never reaches solve's own input checks).
-    T_found = _tension_fn(end, opts)(jnp.where(ok, L, 1.0))
+    T_found = _tension_fn(end, opts)(xp.where(ok, L, 1.0))
     return LengthSolution(
         L=L_out,
-        T=jnp.where(ok, T_found, jnp.nan),
+        T=out(xp.where(ok, T_found, np.nan)),
         iterations=iterations,
-        status=status,
+        status=out(status),
     )

@@ -12,19 +12,22 @@ cancel.
 from __future__ import annotations
 
 import dataclasses
+from functools import partial
 from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax.typing import ArrayLike
 
 from ._cable import Cable, is_dry
+from ._fast import lean_jit
 from ._inputs import CableInputs, TensionInputs
 from ._model import arc_position, asinh_diff, sinh_minus_x
 from ._options import Options
 from ._seabed import Seabed, SeabedSolution, line_points
 from ._solution import Solution, Status
-from ._solve import check_cable, in_buckets, solve
+from ._solve import check_cable, in_buckets, is_eager, on_host, solve
 
 # ---------------------------------------------------------------------------------------
 # Cancellation-free building blocks (shared by profile, strained length and cable_state).
@@ -307,12 +310,17 @@ def cable_state(
         >>> print(f"touchdown at x = {st.lowest_x:.2f} m, s = {st.lowest_s:.2f} m")
         touchdown at x = 41.49 m, s = 41.43 m
     """
-    if seabed is not None or not is_dry(cable):  # mooring lines: docs/mooring.md
-        return _mooring_state(x, z, L, cable, seabed, solve_options)
     opts = Options.of(solve_options.pop("options", None), **solve_options)
     check_cable("cable_state", cable)
     inputs = CableInputs.prepare("cable_state", x, z, L, cable)
-    return in_buckets(cable_state_inputs, inputs, opts, inline=True)
+    if seabed is None and is_dry(cable):
+        return in_buckets(cable_state_inputs, inputs, opts, small=cable_state_small, inline=True)
+    # Mooring lines (docs/mooring.md): eager ones as one program too, their fields on the host.
+    if not is_eager((inputs, cable, seabed)):
+        return _mooring_state(x, z, L, cable, seabed, {"options": opts})
+    shape, dtype = np.shape(inputs.x), inputs.x.dtype
+    line = (inputs, on_host(cable, shape, dtype), on_host(seabed, shape, dtype))
+    return in_buckets(mooring_state_inputs, line, opts, small=mooring_state_small)
 
 
 def _cable_state(inputs: CableInputs, opts: Options) -> CableState:
@@ -412,6 +420,19 @@ def _state(
         laid_length=None if seabed is None else out(seabed[0]),
         touchdown=None if seabed is None else seabed[1],
     )
+
+
+@partial(jax.jit, static_argnums=(1,))
+def mooring_state_inputs(line: tuple[CableInputs, Cable, Seabed | None], opts: Options):
+    """``_mooring_state`` of an eager mooring line (its inputs, ``Cable`` and seabed on the
+    host), compiled."""
+    inputs, cable, seabed = line
+    return _mooring_state(inputs.x, inputs.z, inputs.L, cable, seabed, {"options": opts})
+
+
+# The small buckets of eager calls compile with the lean CPU emitters (the same bits).
+cable_state_small = lean_jit(_cable_state, static_argnums=(1,))
+mooring_state_small = lean_jit(mooring_state_inputs.__wrapped__, static_argnums=(1,))
 
 
 def _stretch_integral(H, V_top, length, w):

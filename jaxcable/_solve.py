@@ -272,6 +272,12 @@ def is_eager(inputs) -> bool:
     return bool(leaves) and all(is_concrete(leaf) for leaf in leaves)
 
 
+def on_host(tree, shape, dtype):
+    """The leaves of ``tree`` (an eager call's material or seabed, whose fields may be
+    scalars) broadcast to ``shape`` as NumPy arrays of ``dtype``, for ``in_buckets``."""
+    return jax.tree.map(lambda v: np.broadcast_to(np.asarray(v, dtype), shape), tree)
+
+
 def in_buckets(kernel, inputs, opts, small=None, pad_scalars=True, shape=None, inline=False):
     """``kernel(inputs, opts)`` for an eager call, its lanes padded to ``bucket_size`` by
     repeating the last cable (the padding rule of the batch pipeline) and cut back.

@@ -18,11 +18,12 @@ import numpy as np
 from jax.typing import ArrayLike
 
 from ._cable import Cable, is_dry
+from ._fast import lean_jit
 from ._inputs import CableInputs, SpatialInputs
 from ._options import Options
 from ._seabed import MooringInputs, Seabed, SeabedSolution
 from ._solution import Solution, Status
-from ._solve import check_cable, in_buckets, solve
+from ._solve import check_cable, in_buckets, is_eager, on_host, solve
 
 
 def _vertical_floor(L: jax.Array) -> jax.Array:
@@ -170,10 +171,14 @@ def cable_forces_3d(
     """
     check_cable("cable_forces_3d", cable)
     inputs = SpatialInputs.prepare("cable_forces_3d", P, B, L, cable, up)
-    if seabed is not None or not is_dry(cable):
-        return _forces_3d(inputs, solve_options, seabed)
     opts = Options.of(solve_options.pop("options", None), **solve_options)
-    return in_buckets(forces_3d_in_air, inputs, opts, shape=np.shape(inputs.L), inline=True)
+    if seabed is None and is_dry(cable):
+        kernels = dict(small=forces_3d_in_air_small, inline=True)
+        return in_buckets(forces_3d_in_air, inputs, opts, shape=np.shape(inputs.L), **kernels)
+    if not is_eager((inputs, seabed)):
+        return _forces_3d(inputs, {"options": opts}, seabed)
+    line, small = _on_host(inputs, seabed), forces_3d_moored_small
+    return in_buckets(forces_3d_moored, line, opts, small=small, shape=np.shape(inputs.L))
 
 
 def _forces_3d(inputs: SpatialInputs, solve_options, seabed=None):
@@ -207,6 +212,26 @@ def forces_3d_in_air(inputs: SpatialInputs, opts: Options):
     """``_forces_3d`` of a cable in air, compiled: eager calls run one program, their
     arrays padded to ``_solve.in_buckets``'s sizes (traced calls inline it)."""
     return _forces_3d(inputs, {"options": opts})
+
+
+@partial(jax.jit, static_argnums=(1,))
+def forces_3d_moored(line: tuple[SpatialInputs, Seabed | None], opts: Options):
+    """``_forces_3d`` of a mooring line (``_on_host``'s inputs), compiled for eager calls."""
+    return _forces_3d(line[0], {"options": opts}, line[1])
+
+
+# The small buckets of eager calls compile with the lean CPU emitters (the same bits: tests).
+forces_3d_in_air_small = lean_jit(forces_3d_in_air.__wrapped__, static_argnums=(1,))
+forces_3d_moored_small = lean_jit(forces_3d_moored.__wrapped__, static_argnums=(1,))
+
+
+def _on_host(inputs: SpatialInputs, seabed: Seabed | None):
+    """An eager mooring line's inputs with its fluid and seabed fields as arrays of the
+    inputs' shape (``in_buckets`` pads them with the rest)."""
+    shape, dtype = np.shape(inputs.L), inputs.L.dtype
+    return dataclasses.replace(inputs, cable=on_host(inputs.cable, shape, dtype)), on_host(
+        seabed, shape, dtype
+    )
 
 
 def _jvp_columns(fun, primal: jax.Array, tangents: jax.Array) -> tuple[jax.Array, Any]:
@@ -291,9 +316,14 @@ def stiffness(
         # Their rules (z above the seabed, friction >= 0, a net weight): eager values raise
         # here; a traced lane that breaks one comes back INVALID_INPUT from the solve below.
         MooringInputs.prepare("stiffness", x, z, L, cable, seabed, seabed_given=seabed is not None)
-        return _stiffness(inputs, solve_options, seabed, cable)
     opts = Options.of(solve_options.pop("options", None), **solve_options)
-    return in_buckets(stiffness_in_air, inputs, opts, inline=True)
+    if seabed is None and is_dry(cable):
+        return in_buckets(stiffness_in_air, inputs, opts, small=stiffness_in_air_small, inline=True)
+    if not is_eager((inputs, cable, seabed)):
+        return _stiffness(inputs, {"options": opts}, seabed, cable)
+    shape, dtype = np.shape(inputs.x), inputs.x.dtype
+    line = (inputs, on_host(cable, shape, dtype), on_host(seabed, shape, dtype))
+    return in_buckets(stiffness_moored, line, opts, small=stiffness_moored_small)
 
 
 def _stiffness(inputs: CableInputs, solve_options, seabed=None, material=None) -> jax.Array:
@@ -318,6 +348,19 @@ def _stiffness(inputs: CableInputs, solve_options, seabed=None, material=None) -
 def stiffness_in_air(inputs: CableInputs, opts: Options) -> jax.Array:
     """``_stiffness`` of a cable in air, compiled (as ``forces_3d_in_air``)."""
     return _stiffness(inputs, {"options": opts})
+
+
+@partial(jax.jit, static_argnums=(1,))
+def stiffness_moored(line: tuple[CableInputs, Cable, Seabed | None], opts: Options):
+    """``_stiffness`` of a mooring line (its inputs, ``Cable`` and seabed on the host),
+    compiled for eager calls."""
+    inputs, cable, seabed = line
+    return _stiffness(inputs, {"options": opts}, seabed, cable)
+
+
+# As for the forces: the small buckets with the lean emitters (the same bits: tests).
+stiffness_in_air_small = lean_jit(stiffness_in_air.__wrapped__, static_argnums=(1,))
+stiffness_moored_small = lean_jit(stiffness_moored.__wrapped__, static_argnums=(1,))
 
 
 def stiffness_3d(
@@ -394,9 +437,13 @@ def stiffness_3d(
             seabed,
             seabed_given=seabed is not None,
         )
-        return _stiffness_3d(inputs, solve_options, seabed)
     opts = Options.of(solve_options.pop("options", None), **solve_options)
-    return in_buckets(stiffness_3d_in_air, inputs, opts, shape=np.shape(inputs.L), inline=True)
+    shape = np.shape(inputs.L)
+    if seabed is None and is_dry(cable):
+        return in_buckets(stiffness_3d_in_air, inputs, opts, shape=shape, inline=True)
+    if not is_eager((inputs, seabed)):
+        return _stiffness_3d(inputs, {"options": opts}, seabed)
+    return in_buckets(stiffness_3d_moored, _on_host(inputs, seabed), opts, shape=shape)
 
 
 def _stiffness_3d(inputs: SpatialInputs, solve_options, seabed=None) -> jax.Array:
@@ -416,5 +463,13 @@ def _stiffness_3d(inputs: SpatialInputs, solve_options, seabed=None) -> jax.Arra
 
 @partial(jax.jit, static_argnums=(1,))
 def stiffness_3d_in_air(inputs: SpatialInputs, opts: Options) -> jax.Array:
-    """``_stiffness_3d`` of a cable in air, compiled (as ``forces_3d_in_air``)."""
+    """``_stiffness_3d`` of a cable in air, compiled (as ``forces_3d_in_air``, but with the
+    default emitters only: the lean ones change some of its last bits)."""
     return _stiffness_3d(inputs, {"options": opts})
+
+
+@partial(jax.jit, static_argnums=(1,))
+def stiffness_3d_moored(line: tuple[SpatialInputs, Seabed | None], opts: Options):
+    """``_stiffness_3d`` of a mooring line (``_on_host``'s inputs), compiled for eager
+    calls (default emitters only: the lean ones change some of its last bits)."""
+    return _stiffness_3d(line[0], {"options": opts}, line[1])

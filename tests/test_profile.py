@@ -354,33 +354,62 @@ def test_jit_vmap_options_and_invalid_lanes(sampled):
         cable_state(-1.0, 0.0, 1.0, STEEL)
 
 
+def _eager_prefixes_share_a_program(call, program):
+    """``call(k)`` for 1, 3 and 37 lanes compiles at most one program named ``program``, and
+    the lanes of the shorter calls have the bits of the longest one; returns that one."""
+    with compilations() as compiled:
+        parts = {k: call(k) for k in (1, 3, 37)}
+    assert len([name for name in compiled if program in name]) <= 1, compiled
+    whole = jax.tree.leaves(parts[37])
+    for k, part in parts.items():
+        for got, want in zip(jax.tree.leaves(part), whole, strict=True):
+            np.testing.assert_array_equal(np.asarray(got), np.asarray(want)[:k])
+    return parts[37]
+
+
+def _agree_with_jitted(state, jitted, fields):
+    """The solution of ``state`` has the bits of ``jitted``'s; the read-off quantities (fused
+    differently in a program of another size) agree to rounding."""
+    for field in fields:
+        np.testing.assert_array_equal(
+            getattr(state.solution, field), np.asarray(getattr(jitted.solution, field))
+        )
+    for field in ("T_O", "angle_O", "lowest_x", "lowest_z", "sag", "sag_z", "strained_length"):
+        want = np.asarray(getattr(jitted, field))
+        atol = 1e-13 * np.max(np.abs(want))
+        np.testing.assert_allclose(getattr(state, field), want, rtol=1e-13, atol=atol)
+
+
 @pytest.mark.slow
 def test_eager_calls_share_a_program_and_agree_with_a_jitted_call(sampled):
-    """Eager ``cable_state`` calls of up to 256 cables in air are padded to one size
+    """Eager ``cable_state`` calls of up to 256 cables are padded to one size
     (``_solve.in_buckets``): a new array length compiles nothing, and a cable's answer does
-    not depend on the size of the call. The solution has the bits of a jitted call; the
-    read-off quantities (fused differently in a program of another size) agree to rounding."""
+    not depend on the size of the call; it agrees with a jitted call's. In air, and for
+    mooring lines on a seabed (friction given as a scalar)."""
     geo, _, jitted = sampled  # every regime, the chapter's first
 
     def first(k):
         x, z, L, mu, E, A, g = (geo[f][:k] for f in "x z L mu E A g".split())
         return cable_state(x, z, L, Cable(mu, E, A, g))
 
-    with compilations() as compiled:
-        parts = {k: first(k) for k in (1, 3, 37)}
-    assert len([name for name in compiled if "_cable_state" in name]) <= 1, compiled
-    whole = jax.tree.leaves(parts[37])
-    for k, part in parts.items():
-        for got, want in zip(jax.tree.leaves(part), whole, strict=True):
-            np.testing.assert_array_equal(np.asarray(got), np.asarray(want)[:k])
-    for field in ("Fx", "Fz", "Fz_O", "psi", "chi", "iterations", "status"):
-        np.testing.assert_array_equal(
-            getattr(parts[37].solution, field), np.asarray(getattr(jitted.solution, field))[:37]
-        )
-    for field in ("T_O", "angle_O", "lowest_x", "lowest_z", "sag", "sag_z", "strained_length"):
-        want = np.asarray(getattr(jitted, field))[:37]
-        atol = 1e-13 * np.max(np.abs(want))
-        np.testing.assert_allclose(getattr(parts[37], field), want, rtol=1e-13, atol=atol)
+    state = _eager_prefixes_share_a_program(first, "_cable_state")
+    fields = ("Fx", "Fz", "Fz_O", "psi", "chi", "iterations", "status")
+    _agree_with_jitted(state, jax.tree.map(lambda v: np.asarray(v)[:37], jitted), fields)
+
+    rng = np.random.default_rng(6)
+    x, z = rng.uniform(20.0, 120.0, 37), rng.uniform(5.0, 80.0, 37)
+    L = np.hypot(x, z) * rng.uniform(1.0, 1.6, 37)  # suspended and touching
+    chain, sea = Cable(mu=100.0, E=1e9, A=1e-2), jaxcable.Seabed(friction=0.5)
+
+    def moored(x, z, L):
+        return cable_state(x, z, L, chain, seabed=sea)
+
+    state = _eager_prefixes_share_a_program(
+        lambda k: moored(x[:k], z[:k], L[:k]), "mooring_state_inputs"
+    )
+    assert np.any(np.asarray(state.touchdown)) and not np.all(np.asarray(state.touchdown))
+    fields = ("Fx", "Fz", "Fx_O", "Fz_O", "laid_length", "iterations", "status")
+    _agree_with_jitted(state, jax.jit(moored)(x, z, L), fields)
 
 
 @pytest.mark.slow

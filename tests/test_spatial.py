@@ -535,3 +535,36 @@ def test_eager_calls_share_a_program_per_function_with_a_jitted_calls_bits():
     assert J.shape == (n, 3, 3)
     # The vertical entry is minus the planar K_zz (the docstring's relation).
     np.testing.assert_allclose(J[:, 2, 2], -K[:, 1, 1], rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_eager_mooring_calls_share_a_program_with_a_jitted_calls_bits():
+    """Eager ``stiffness`` and ``cable_forces_3d`` of mooring lines (a seabed with friction
+    given as a scalar, a buoyant line) run one padded program per function
+    (``_solve.in_buckets``, their fields broadcast on the host), with a jitted call's bits."""
+    rng = np.random.default_rng(4)
+    n = 37
+    x, z = rng.uniform(20.0, 120.0, n), rng.uniform(5.0, 80.0, n)
+    L = np.hypot(x, z) * rng.uniform(1.0, 1.6, n)  # touching
+    L[::6] = np.hypot(x, z)[::6] * 0.999  # stretched taut: suspended
+    chain, sea = Cable(mu=100.0, E=1e9, A=1.0), jaxcable.Seabed(friction=0.5)
+    K = check_eager_against_jitted(
+        lambda x, z, L: jaxcable.stiffness(x, z, L, chain, seabed=sea),
+        (x, z, L),
+        "stiffness_moored",
+    )
+    assert np.all(np.isfinite(K))
+    P = np.zeros((n, 3))
+    B = np.stack([x, np.zeros(n), z], axis=-1)
+    f_on_B, _, sol = check_eager_against_jitted(
+        lambda P, B, L: jaxcable.cable_forces_3d(P, B, L, chain, seabed=sea),
+        (P, B, L),
+        "forces_3d_moored",
+    )
+    assert np.any(np.asarray(sol.touchdown)) and not np.all(np.asarray(sol.touchdown))
+    # The planar line's end force is the 3-D one in the plane y = 0.
+    np.testing.assert_array_equal(np.asarray(f_on_B)[:, 0], -np.asarray(sol.Fx))
+    rope = Cable.submerged(mu=4.0, E=3e9, A=3e-3, A_displaced=4.2e-3)  # buoyant
+    check_eager_against_jitted(
+        lambda x, z, L: jaxcable.stiffness(x, -z, L, rope), (x, z, L), "stiffness_moored"
+    )
