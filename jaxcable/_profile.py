@@ -17,7 +17,6 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jax.typing import ArrayLike
 
 from ._cable import Cable, is_dry
@@ -318,8 +317,7 @@ def cable_state(
     # Mooring lines (docs/mooring.md): eager ones as one program too, their fields on the host.
     if not is_eager((inputs, cable, seabed)):
         return _mooring_state(x, z, L, cable, seabed, {"options": opts})
-    shape, dtype = np.shape(inputs.x), inputs.x.dtype
-    line = (inputs, on_host(cable, shape, dtype), on_host(seabed, shape, dtype))
+    line = (inputs, on_host(cable, inputs.x), on_host(seabed, inputs.x))
     return in_buckets(mooring_state_inputs, line, opts, small=mooring_state_small)
 
 

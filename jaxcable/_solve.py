@@ -272,9 +272,11 @@ def is_eager(inputs) -> bool:
     return bool(leaves) and all(is_concrete(leaf) for leaf in leaves)
 
 
-def on_host(tree, shape, dtype):
+def on_host(tree, like):
     """The leaves of ``tree`` (an eager call's material or seabed, whose fields may be
-    scalars) broadcast to ``shape`` as NumPy arrays of ``dtype``, for ``in_buckets``."""
+    scalars) broadcast to the shape of the array ``like`` as NumPy arrays of its dtype, for
+    ``in_buckets``."""
+    shape, dtype = np.shape(like), like.dtype
     return jax.tree.map(lambda v: np.broadcast_to(np.asarray(v, dtype), shape), tree)
 
 

@@ -173,12 +173,23 @@ def cable_forces_3d(
     inputs = SpatialInputs.prepare("cable_forces_3d", P, B, L, cable, up)
     opts = Options.of(solve_options.pop("options", None), **solve_options)
     if seabed is None and is_dry(cable):
-        kernels = dict(small=forces_3d_in_air_small, inline=True)
-        return in_buckets(forces_3d_in_air, inputs, opts, shape=np.shape(inputs.L), **kernels)
+        return in_buckets(
+            forces_3d_in_air,
+            inputs,
+            opts,
+            small=forces_3d_in_air_small,
+            shape=np.shape(inputs.L),
+            inline=True,
+        )
     if not is_eager((inputs, seabed)):
         return _forces_3d(inputs, {"options": opts}, seabed)
-    line, small = _on_host(inputs, seabed), forces_3d_moored_small
-    return in_buckets(forces_3d_moored, line, opts, small=small, shape=np.shape(inputs.L))
+    return in_buckets(
+        forces_3d_moored,
+        _on_host(inputs, seabed),
+        opts,
+        small=forces_3d_moored_small,
+        shape=np.shape(inputs.L),
+    )
 
 
 def _forces_3d(inputs: SpatialInputs, solve_options, seabed=None):
@@ -228,10 +239,8 @@ forces_3d_moored_small = lean_jit(forces_3d_moored.__wrapped__, static_argnums=(
 def _on_host(inputs: SpatialInputs, seabed: Seabed | None):
     """An eager mooring line's inputs with its fluid and seabed fields as arrays of the
     inputs' shape (``in_buckets`` pads them with the rest)."""
-    shape, dtype = np.shape(inputs.L), inputs.L.dtype
-    return dataclasses.replace(inputs, cable=on_host(inputs.cable, shape, dtype)), on_host(
-        seabed, shape, dtype
-    )
+    cable = on_host(inputs.cable, inputs.L)
+    return dataclasses.replace(inputs, cable=cable), on_host(seabed, inputs.L)
 
 
 def _jvp_columns(fun, primal: jax.Array, tangents: jax.Array) -> tuple[jax.Array, Any]:
@@ -321,8 +330,7 @@ def stiffness(
         return in_buckets(stiffness_in_air, inputs, opts, small=stiffness_in_air_small, inline=True)
     if not is_eager((inputs, cable, seabed)):
         return _stiffness(inputs, {"options": opts}, seabed, cable)
-    shape, dtype = np.shape(inputs.x), inputs.x.dtype
-    line = (inputs, on_host(cable, shape, dtype), on_host(seabed, shape, dtype))
+    line = (inputs, on_host(cable, inputs.x), on_host(seabed, inputs.x))
     return in_buckets(stiffness_moored, line, opts, small=stiffness_moored_small)
 
 

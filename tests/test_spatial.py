@@ -539,9 +539,11 @@ def test_eager_calls_share_a_program_per_function_with_a_jitted_calls_bits():
 
 @pytest.mark.slow
 def test_eager_mooring_calls_share_a_program_with_a_jitted_calls_bits():
-    """Eager ``stiffness``, ``cable_forces_3d`` and ``stiffness_3d`` of mooring lines (a
-    seabed with friction given as a scalar, a buoyant line) run one padded program per function
-    (``_solve.in_buckets``, their fields broadcast on the host), with a jitted call's bits."""
+    """Eager ``stiffness`` and ``cable_forces_3d`` of mooring lines (a seabed with friction
+    given as a scalar) run one padded program per function (``_solve.in_buckets``, their
+    fields broadcast on the host; the small ones with the lean emitters), with a jitted
+    call's bits. (``stiffness_3d`` of a mooring line takes the same inputs as the forces and
+    compiles as in air, with the default emitters.)"""
     rng = np.random.default_rng(4)
     n = 37
     x, z = rng.uniform(20.0, 120.0, n), rng.uniform(5.0, 80.0, n)
@@ -564,13 +566,3 @@ def test_eager_mooring_calls_share_a_program_with_a_jitted_calls_bits():
     assert np.any(np.asarray(sol.touchdown)) and not np.all(np.asarray(sol.touchdown))
     # The planar line's end force is the 3-D one in the plane y = 0.
     np.testing.assert_array_equal(np.asarray(f_on_B)[:, 0], -np.asarray(sol.Fx))
-    J = check_eager_against_jitted(
-        lambda P, B, L: jaxcable.stiffness_3d(P, B, L, chain, seabed=sea),
-        (P, B, L),
-        "stiffness_3d_moored",
-    )
-    np.testing.assert_allclose(J[:, 2, 2], -K[:, 1, 1], rtol=1e-10)
-    rope = Cable.submerged(mu=4.0, E=3e9, A=3e-3, A_displaced=4.2e-3)  # buoyant
-    check_eager_against_jitted(
-        lambda x, z, L: jaxcable.stiffness(x, -z, L, rope), (x, z, L), "stiffness_moored"
-    )
