@@ -24,7 +24,7 @@ from ._fast import lean_jit
 from ._inputs import CableInputs, TensionInputs
 from ._model import arc_position, asinh_diff, sinh_minus_x
 from ._options import Options
-from ._seabed import Seabed, SeabedSolution, line_points
+from ._seabed import MooringInputs, Seabed, SeabedSolution, line_points
 from ._solution import Solution, Status
 from ._solve import check_cable, in_buckets, is_eager, on_host, solve
 
@@ -317,6 +317,8 @@ def cable_state(
     # Mooring lines (docs/mooring.md): eager ones as one program too, their fields on the host.
     if not is_eager((inputs, cable, seabed)):
         return _mooring_state(x, z, L, cable, seabed, {"options": opts})
+    # Their rules (the end above the seabed, friction >= 0, a net weight): raise here.
+    MooringInputs.prepare("cable_state", x, z, L, cable, seabed, seabed_given=seabed is not None)
     line = (inputs, on_host(cable, inputs.x), on_host(seabed, inputs.x))
     return in_buckets(mooring_state_inputs, line, opts, small=mooring_state_small)
 

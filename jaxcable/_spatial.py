@@ -183,6 +183,7 @@ def cable_forces_3d(
         )
     if not is_eager((inputs, seabed)):
         return _forces_3d(inputs, {"options": opts}, seabed)
+    _check_mooring_rules("cable_forces_3d", inputs, cable, seabed)  # eager: raise here
     return in_buckets(
         forces_3d_moored,
         _on_host(inputs, seabed),
@@ -234,6 +235,17 @@ def forces_3d_moored(line: tuple[SpatialInputs, Seabed | None], opts: Options):
 # The small buckets of eager calls compile with the lean CPU emitters (the same bits: tests).
 forces_3d_in_air_small = lean_jit(forces_3d_in_air.__wrapped__, static_argnums=(1,))
 forces_3d_moored_small = lean_jit(forces_3d_moored.__wrapped__, static_argnums=(1,))
+
+
+def _check_mooring_rules(caller: str, inputs: SpatialInputs, cable: Cable, seabed) -> None:
+    """The mooring rules on the planar line (B above the seabed, friction >= 0, a net
+    weight; ``ValueError`` for eager values that break one, naming ``caller``), as for
+    ``stiffness``; they do not involve the horizontal span (here 1). Eager inputs are
+    checked on the host."""
+    xp = np if isinstance(inputs.L, np.ndarray) else jnp
+    z = xp.sum((xp.asarray(inputs.B) - xp.asarray(inputs.P)) * xp.asarray(inputs.up), axis=-1)
+    given = seabed is not None
+    MooringInputs.prepare(caller, xp.ones_like(z), z, inputs.L, cable, seabed, seabed_given=given)
 
 
 def _on_host(inputs: SpatialInputs, seabed: Seabed | None):
@@ -433,18 +445,9 @@ def stiffness_3d(
     check_cable("stiffness_3d", cable)
     inputs = SpatialInputs.prepare("stiffness_3d", P, B, L, cable, up)
     if seabed is not None or not is_dry(cable):
-        # The mooring rules on the planar line (B above the seabed, friction >= 0, a net
-        # weight), as for ``stiffness``; they do not involve the horizontal span (here 1).
-        z = inputs.z
-        MooringInputs.prepare(
-            "stiffness_3d",
-            jnp.ones_like(z),
-            z,
-            inputs.L,
-            cable,
-            seabed,
-            seabed_given=seabed is not None,
-        )
+        # Eager values that break a mooring rule raise here; a traced lane that breaks one
+        # comes back INVALID_INPUT from the solve.
+        _check_mooring_rules("stiffness_3d", inputs, cable, seabed)
     opts = Options.of(solve_options.pop("options", None), **solve_options)
     shape = np.shape(inputs.L)
     if seabed is None and is_dry(cable):

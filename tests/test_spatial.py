@@ -402,6 +402,15 @@ def test_seabed_stiffness_holds_one_solve_and_checks_the_mooring_rules():
         jaxcable.stiffness(80.0, 40.0, 100.0, CHAIN, seabed=jaxcable.Seabed(friction=-0.1))
     with pytest.raises(ValueError, match="stiffness_3d: z"):
         jaxcable.stiffness_3d(np.zeros(3), np.array([80.0, 0.0, -1.0]), 100.0, CHAIN, seabed=sea)
+    # The eager calls padded to a size bucket check the same rules first.
+    with pytest.raises(ValueError, match="cable_forces_3d: z"):
+        jaxcable.cable_forces_3d(np.zeros(3), np.array([80.0, 0.0, -1.0]), 100.0, CHAIN, seabed=sea)
+    with pytest.raises(ValueError, match="cable_state: z"):
+        jaxcable.cable_state(
+            np.array([80.0, 70.0]), np.array([40.0, -1.0]), 100.0, CHAIN, seabed=sea
+        )
+    with pytest.raises(ValueError, match="cable_state: friction"):
+        jaxcable.cable_state(80.0, 40.0, 100.0, CHAIN, seabed=jaxcable.Seabed(friction=-0.1))
 
 
 def test_stiffness_with_seabed_against_finite_differences():
