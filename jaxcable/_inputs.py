@@ -409,8 +409,8 @@ class SpatialInputs:
 
     @property
     def z(self) -> jax.Array:
-        """Height of B above P, ``d . up``, m."""
-        return jnp.sum(self.d * self.up, axis=-1)
+        """Height of B above P, ``d . up``, m (NumPy for host inputs)."""
+        return (self.d * self.up).sum(axis=-1)
 
     @property
     def d_h(self) -> jax.Array:

@@ -288,9 +288,9 @@ def in_buckets(kernel, inputs, opts, small=None, pad_scalars=True, shape=None, i
     layer's prepared inputs), or, where ``shape`` is given, of arrays whose shapes start
     with ``shape`` (e.g. points ``(..., 3)`` beside lengths ``(...)``); every output has
     that shape, possibly followed by axes of its own. Each cable's bits do not depend on
-    the other lanes of the call
-    (tests/test_lanes.py), so the answer is the unpadded one. Traced calls (``jit``,
-    ``vmap``, ``grad``) have static shapes and call ``kernel`` as they are. ``small``, if
+    the other lanes of the call (tests/test_lanes.py), so the answer is the unpadded one.
+    Traced calls (``jit``, ``vmap``, ``grad``) have static shapes and call ``kernel`` as
+    they are. ``small``, if
     given, is the same function compiled for calls padded to at most ``SMALL`` lanes
     (``_fast.lean_jit``: less compilation; the solve's bits). ``pad_scalars=False`` runs
     scalar inputs as they are: for kernels whose scalar program (without the lane

@@ -242,10 +242,10 @@ def _check_mooring_rules(caller: str, inputs: SpatialInputs, cable: Cable, seabe
     weight; ``ValueError`` for eager values that break one, naming ``caller``), as for
     ``stiffness``; they do not involve the horizontal span (here 1). Eager inputs are
     checked on the host."""
-    xp = np if isinstance(inputs.L, np.ndarray) else jnp
-    z = xp.sum((xp.asarray(inputs.B) - xp.asarray(inputs.P)) * xp.asarray(inputs.up), axis=-1)
+    z = inputs.z
+    span = (np if isinstance(z, np.ndarray) else jnp).ones_like(z)
     given = seabed is not None
-    MooringInputs.prepare(caller, xp.ones_like(z), z, inputs.L, cable, seabed, seabed_given=given)
+    MooringInputs.prepare(caller, span, z, inputs.L, cable, seabed, seabed_given=given)
 
 
 def _on_host(inputs: SpatialInputs, seabed: Seabed | None):

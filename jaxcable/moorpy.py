@@ -17,17 +17,13 @@ from jax.typing import ArrayLike
 
 from ._seabed import line_forces, line_points, low_point_drop
 from ._solution import Status
-from ._solve import in_buckets
+from ._solve import in_buckets, is_eager
 
 __all__ = ["catenary", "PROFILE_U"]
 
 #: ``info["ProfileType"]`` of a line resting on the seabed between two raised ends (MoorPy's
 #: ``"U"``; an integer here, so that profile types form an array).
 PROFILE_U = 9
-
-
-def _concrete(value) -> bool:
-    return not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(value))
 
 
 def catenary(
@@ -92,7 +88,7 @@ def catenary(
         >>> print(f"{float(fBH):.1f} {float(fBV):.1f} {float(info['LBot']):.3f}")
         -96643.5 -237751.8 202.810
     """
-    if _concrete(alpha) and np.any(np.asarray(alpha) != 0):
+    if is_eager(alpha) and np.any(np.asarray(alpha) != 0):
         raise ValueError(
             "catenary: alpha (seabed slope) must be 0; sloped seabeds are not supported"
         )
@@ -107,7 +103,7 @@ def catenary(
     arrays = {k: jnp.asarray(v, dtype) for k, v in args.items()}
     shape = jnp.broadcast_shapes(*(a.shape for a in arrays.values()))
     arrays = {k: jnp.broadcast_to(a, shape) for k, a in arrays.items()}
-    if _concrete(arrays):
+    if is_eager(arrays):
         _check_eager({k: np.asarray(v) for k, v in arrays.items()})
     return in_buckets(_catenary, arrays, int(nNodes), pad_scalars=False)
 

@@ -67,20 +67,31 @@ def compilations():
         jax.monitoring.unregister_event_duration_listener(listen)
 
 
-def check_eager_against_jitted(fn, arrays, program: str, jitted=None):
+def eager_prefixes(fn, arrays, program: str):
     """Eager calls ``fn(*prefixes)`` of 1-D ``arrays`` (1, 3 and all of their lanes, at
     most 256) share one compiled program named like ``program`` (the small size bucket of
-    ``_solve.in_buckets``), and every output leaf has the bits of ``jitted`` (default
-    ``jax.jit(fn)``) on the whole arrays. Returns the jitted call's output."""
-    full = (jitted or jax.jit(fn))(*arrays)
-    wanted = jax.tree.leaves(full)
+    ``_solve.in_buckets``), and the lanes of the shorter calls have the bits of the call on
+    all of them. Returns that call's output."""
+    n = len(arrays[0])
     with compilations() as compiled:
-        parts = {k: fn(*(a[:k] for a in arrays)) for k in (1, 3, len(arrays[0]))}
+        parts = {k: fn(*(a[:k] for a in arrays)) for k in (1, 3, n)}
     # Only the kernel: the slices and pads of the eager calls compile programs of their own.
     assert len([name for name in compiled if program in name]) <= 1, compiled
+    whole = jax.tree.leaves(parts[n])
     for k, out in parts.items():
-        for got, want in zip(jax.tree.leaves(out), wanted, strict=True):
+        for got, want in zip(jax.tree.leaves(out), whole, strict=True):
             np.testing.assert_array_equal(np.asarray(got), np.asarray(want)[:k])
+    return parts[n]
+
+
+def check_eager_against_jitted(fn, arrays, program: str, jitted=None):
+    """``eager_prefixes(fn, arrays, program)``, and every output leaf has the bits of
+    ``jitted`` (default ``jax.jit(fn)``) on the whole arrays. Returns the jitted call's
+    output."""
+    full = (jitted or jax.jit(fn))(*arrays)
+    eager = eager_prefixes(fn, arrays, program)
+    for got, want in zip(jax.tree.leaves(eager), jax.tree.leaves(full), strict=True):
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
     return full
 
 

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import mpmath
 import numpy as np
 import pytest
-from helpers import compilations
+from helpers import eager_prefixes
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -354,19 +354,6 @@ def test_jit_vmap_options_and_invalid_lanes(sampled):
         cable_state(-1.0, 0.0, 1.0, STEEL)
 
 
-def _eager_prefixes_share_a_program(call, program):
-    """``call(k)`` for 1, 3 and 37 lanes compiles at most one program named ``program``, and
-    the lanes of the shorter calls have the bits of the longest one; returns that one."""
-    with compilations() as compiled:
-        parts = {k: call(k) for k in (1, 3, 37)}
-    assert len([name for name in compiled if program in name]) <= 1, compiled
-    whole = jax.tree.leaves(parts[37])
-    for k, part in parts.items():
-        for got, want in zip(jax.tree.leaves(part), whole, strict=True):
-            np.testing.assert_array_equal(np.asarray(got), np.asarray(want)[:k])
-    return parts[37]
-
-
 def _agree_with_jitted(state, jitted, fields):
     """The solution of ``state`` has the bits of ``jitted``'s; the read-off quantities (fused
     differently in a program of another size) agree to rounding."""
@@ -388,11 +375,11 @@ def test_eager_calls_share_a_program_and_agree_with_a_jitted_call(sampled):
     mooring lines on a seabed (friction given as a scalar)."""
     geo, _, jitted = sampled  # every regime, the chapter's first
 
-    def first(k):
-        x, z, L, mu, E, A, g = (geo[f][:k] for f in "x z L mu E A g".split())
+    def state_of(x, z, L, mu, E, A, g):
         return cable_state(x, z, L, Cable(mu, E, A, g))
 
-    state = _eager_prefixes_share_a_program(first, "_cable_state")
+    lanes = tuple(np.asarray(geo[f][:37]) for f in "x z L mu E A g".split())
+    state = eager_prefixes(state_of, lanes, "_cable_state")
     fields = ("Fx", "Fz", "Fz_O", "psi", "chi", "iterations", "status")
     _agree_with_jitted(state, jax.tree.map(lambda v: np.asarray(v)[:37], jitted), fields)
 
@@ -404,9 +391,7 @@ def test_eager_calls_share_a_program_and_agree_with_a_jitted_call(sampled):
     def moored(x, z, L):
         return cable_state(x, z, L, chain, seabed=sea)
 
-    state = _eager_prefixes_share_a_program(
-        lambda k: moored(x[:k], z[:k], L[:k]), "mooring_state_inputs"
-    )
+    state = eager_prefixes(moored, (x, z, L), "mooring_state_inputs")
     assert np.any(np.asarray(state.touchdown)) and not np.all(np.asarray(state.touchdown))
     fields = ("Fx", "Fz", "Fx_O", "Fz_O", "laid_length", "iterations", "status")
     _agree_with_jitted(state, jax.jit(moored)(x, z, L), fields)
