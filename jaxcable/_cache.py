@@ -13,11 +13,14 @@ back, so library users opt in with one line::
 While that cache is on, jaxcable also keeps the programs it compiles for eager calls and
 for the command line's chunks in the same directory (``programs/``), as portable StableHLO
 (``jax.export``) keyed by the JAX and jaxlib versions, jaxcable's own source, the backend,
-the argument shapes and dtypes, the options and the compiler options. A later process
-loads such a program instead of tracing and lowering the Python code again; XLA compiles
-it (or loads it from JAX's cache) as any other program. A program that cannot be read or
-loaded is traced again, as without the store. The files are Python pickles: like JAX's
-own cache, the directory must be writable by its user only.
+the argument shapes and dtypes, the options and the compiler options, and beside each
+XLA's compilation of it (``.xla``; XLA's CPU code is built for the host's processor, so
+these are also keyed by the processor model and features and by ``XLA_FLAGS``). A later
+process loads the compiled program, neither tracing the Python code nor lowering the
+export; where there is none, it loads the export and XLA compiles that (or loads it from
+JAX's cache) as any other program. A file that cannot be read or used is deleted and
+built again, as without the store. The files are Python pickles: like JAX's own cache,
+the directory must be writable by its user only.
 
 Importing this module imports nothing of JAX.
 """
@@ -28,6 +31,7 @@ import contextlib
 import hashlib
 import os
 import pickle
+import platform
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -158,8 +162,32 @@ def _key(name: str, static: str, args: Sequence[Any], compiler_options: tuple) -
         str(tree),
         tuple(str(jax.typeof(leaf)) for leaf in leaves),
         compiler_options,
+        os.environ.get("XLA_FLAGS", ""),
+        _machine(),
     )
     return hashlib.sha256(repr(parts).encode()).hexdigest()[:40]
+
+
+def _machine() -> str:
+    """The processor that compiled programs are built for: XLA's CPU code uses the host's
+    instruction set, so a compiled program is kept per processor model and feature list
+    (a home directory shared by machines of several kinds keeps one per kind)."""
+    global _MACHINE
+    if _MACHINE is None:
+        info = ""
+        with contextlib.suppress(OSError):
+            with open("/proc/cpuinfo") as cpuinfo:
+                # The first processor's model and flags (Linux); the same for every core.
+                for line in cpuinfo:
+                    if not line.strip():
+                        break
+                    if line.startswith(("vendor_id", "model name", "flags", "Features")):
+                        info += line.strip()
+        _MACHINE = f"{platform.machine()} {platform.processor()} {info}"
+    return _MACHINE
+
+
+_MACHINE: str | None = None
 
 
 def stored_program(
@@ -175,12 +203,13 @@ def stored_program(
     store is off (``program_dir``) or failed (the caller then traces as usual).
 
     ``name`` and ``static`` (a stable text of everything else the program depends on,
-    e.g. its options) are part of the key. A stored program is loaded without calling
-    ``make``; else ``make()`` is exported (traced and lowered once) and stored. Either
-    way the program compiled is that export, called under ``jax.jit`` with
-    ``compiler_options``: the same program run to run, compiled by XLA (or loaded from
-    JAX's cache) like any other, here, before anything runs (a stored program that does
-    not compile is deleted, and None returned)."""
+    e.g. its options) are part of the key. The program is that of ``make()``'s export
+    (traced and lowered once, then stored), called under ``jax.jit`` with
+    ``compiler_options``: the same program run to run. XLA's compilation of it is stored
+    too (``.xla``, for this processor and these ``XLA_FLAGS``) and loaded by later
+    processes without lowering the export; without it, the export is compiled by XLA (or
+    loaded from JAX's cache) like any other program, here, before anything runs. A stored
+    file that cannot be used is deleted and built again."""
     folder = program_dir()
     if folder is None:
         return None
@@ -191,9 +220,28 @@ def stored_program(
     program = _LOADED.get(key)
     if program is not None:
         return program
+    paths = (folder / f"{name}-{key}.jaxexport", folder / f"{name}-{key}.xla")
+
+    def build():
+        return _from_export(*paths, make, args, compiler_options)
+
+    program = _read_compiled(paths[1])
+    program = build() if program is None else _checked(program, paths[1], build)
+    if program is None:
+        return None
+    if len(_LOADED) >= _MAX_LOADED:
+        _LOADED.pop(next(iter(_LOADED)))
+    _LOADED[key] = program
+    return program
+
+
+def _from_export(path: Path, compiled_path: Path, make, args, compiler_options):
+    """The program compiled from the export stored at ``path`` (exported from ``make()``
+    and stored first if absent or unreadable), its compilation stored at ``compiled_path``;
+    None where exporting or compiling failed (a stored export that does not compile is
+    deleted)."""
     import jax
 
-    path = folder / f"{name}-{key}.jaxexport"
     exported = _read(path)
     stored = exported is not None
     if not stored:
@@ -201,7 +249,8 @@ def stored_program(
             exported = jax.export.export(make())(*args)  # for the default backend
         except Exception:
             return None
-        _write(path, exported)
+        _write(path, _dump_export(exported))
+    hits = _cache_hits()
     try:
         callee = _without_lapack(exported)
         program = jax.jit(callee.call, compiler_options=dict(compiler_options) or None)
@@ -211,10 +260,57 @@ def stored_program(
             with contextlib.suppress(OSError):
                 path.unlink()
         return None
-    if len(_LOADED) >= _MAX_LOADED:
-        _LOADED.pop(next(iter(_LOADED)))
-    _LOADED[key] = program
+    # XLA cannot serialise again a program it loaded from JAX's cache (the copy misses
+    # kernels), so only a program compiled here is stored.
+    if _cache_hits() == hits:
+        _write(compiled_path, _dump_compiled(program))
     return program
+
+
+def _checked(program, path: Path, build):
+    """``program`` (loaded from ``path``), whose first call is checked: if XLA fails to run
+    it, ``path`` is deleted and the call (and every later one) goes to ``build()``."""
+    state = {"program": program, "checked": False}
+
+    def call(*args):
+        if state["checked"]:
+            return state["program"](*args)
+        import jax
+
+        try:
+            out = jax.block_until_ready(state["program"](*args))
+        except Exception:
+            with contextlib.suppress(OSError):
+                path.unlink()
+            state["program"] = build()
+            if state["program"] is None:
+                raise
+            out = state["program"](*args)
+        state["checked"] = True
+        return out
+
+    return call
+
+
+#: Persistent-cache hits counted by ``_cache_hits``'s listener (JAX's own event).
+_HITS = [0]
+_LISTENING = False
+
+
+def _cache_hits() -> int:
+    """How many programs JAX has loaded from its persistent cache so far in this process
+    (counted from the first call on; a listener of ``jax.monitoring``'s events)."""
+    global _LISTENING
+    if not _LISTENING:
+        import jax
+
+        def listener(event, *args, **kwargs):
+            if event == "/jax/compilation_cache/cache_hits":
+                _HITS[0] += 1
+
+        jax.monitoring.register_event_listener(listener)
+        _LISTENING = True
+    return _HITS[0]
 
 
 def _without_lapack(exported):
@@ -251,13 +347,51 @@ def _read(path: Path):
         return None
 
 
-def _write(path: Path, exported) -> None:
-    """Store ``exported`` at ``path`` atomically (a failure to write only costs speed)."""
+def _dump_export(exported) -> bytes | None:
+    """``exported`` as bytes to store (None: it cannot be pickled)."""
     import dataclasses
 
     try:
         # Its derivative rule is a closure (not picklable); stored programs are only called.
-        data = pickle.dumps(dataclasses.replace(exported, _get_vjp=None))
+        return pickle.dumps(dataclasses.replace(exported, _get_vjp=None))
+    except Exception:
+        return None
+
+
+def _dump_compiled(program) -> bytes | None:
+    """XLA's compiled ``program`` (a ``jax.stages.Compiled``) as bytes to store, with its
+    argument and result structure (None: this backend or JAX cannot serialise it)."""
+    try:
+        from jax.experimental import serialize_executable
+
+        return pickle.dumps(serialize_executable.serialize(program))
+    except Exception:
+        return None
+
+
+def _read_compiled(path: Path):
+    """The compiled program stored at ``path`` by ``_dump_compiled``, loaded onto the
+    default backend, or None (absent, unreadable or refused by XLA: the file is deleted and
+    the program built again from its export)."""
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    try:
+        from jax.experimental import serialize_executable
+
+        return serialize_executable.deserialize_and_load(*pickle.loads(data))
+    except Exception:
+        with contextlib.suppress(OSError):
+            path.unlink()
+        return None
+
+
+def _write(path: Path, data: bytes | None) -> None:
+    """Store ``data`` at ``path`` atomically (a failure to write only costs speed)."""
+    if data is None:
+        return
+    try:
         path.parent.mkdir(parents=True, exist_ok=True)
         temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         try:

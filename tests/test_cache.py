@@ -24,17 +24,24 @@ STEEL = jaxcable.Cable(mu=0.079, E=100e9, A=1.2566e-5)
 
 @pytest.fixture
 def store(tmp_path):
-    """``enable_compilation_cache(tmp_path)`` for one test; JAX's cache settings and the
-    store's state put back afterwards."""
-    before = (jax.config.jax_compilation_cache_dir, jax.config.jax_enable_compilation_cache)
+    """``enable_compilation_cache(tmp_path)`` for one test, JAX caching every program it
+    compiles; JAX's cache settings and the store's state put back afterwards."""
+    config = jax.config
+    before = (
+        config.jax_compilation_cache_dir,
+        config.jax_enable_compilation_cache,
+        config.jax_persistent_cache_min_compile_time_secs,
+    )
     state = (_cache._ENABLED_DIR, dict(_cache._LOADED))
     _cache._LOADED.clear()
     try:
         _cache.enable_compilation_cache(tmp_path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
         yield tmp_path / "programs"
     finally:
         jax.config.update("jax_compilation_cache_dir", before[0])
         jax.config.update("jax_enable_compilation_cache", before[1])
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", before[2])
         _cache._ENABLED_DIR = state[0]
         _cache._LOADED.clear()
         _cache._LOADED.update(state[1])
@@ -60,32 +67,90 @@ def test_store_follows_the_cache_jaxcable_turned_on(store):
 
 
 def test_stored_programs_give_the_traced_bits(store, monkeypatch):
-    exports = []
-    export = jax.export.export
+    exports, reads = [], []
+    export, read = jax.export.export, _cache._read
     monkeypatch.setattr(jax.export, "export", lambda *a, **k: exports.append(1) or export(*a, **k))
+    monkeypatch.setattr(_cache, "_read", lambda path: reads.append(1) or read(path))
     s = paper_set(200, seed=3)
     args = (s.x, s.z, s.L, STEEL)
-    stored = _fields(jaxcable.solve(*args))  # exported and stored
+
+    def fresh():  # a call as from a new process: nothing loaded yet
+        _cache._LOADED.clear()
+        return _fields(jaxcable.solve(*args))
+
+    def clear_jax_cache():  # JAX's own entries, beside the store's folder
+        for entry in store.parent.iterdir():
+            if entry.is_file():
+                entry.unlink()
+
+    stored = _fields(jaxcable.solve(*args))  # exported, compiled, both stored
     files = sorted(store.glob("*.jaxexport"))
-    assert len(files) == 1 and len(exports) == 1
-    _cache._LOADED.clear()
-    loaded = _fields(jaxcable.solve(*args))  # read back from the file, not traced
-    assert len(exports) == 1
-    for file in files:  # an unreadable program (here cut short): traced again
+    compiled = sorted(store.glob("*.xla"))
+    assert len(files) == 1 and len(compiled) == 1 and len(exports) == 1
+    loaded = fresh()  # XLA's compiled program read back: neither traced nor exported
+    assert len(exports) == 1 and len(reads) == 1  # (the first call's look for an export)
+    # Cut short: deleted, and the program compiled from the export (not traced again).
+    compiled[0].write_bytes(compiled[0].read_bytes()[:100])
+    rebuilt = fresh()  # JAX's cache had it: XLA cannot serialise that copy, so none stored
+    assert len(exports) == 1 and len(reads) == 2 and not compiled[0].exists()
+    clear_jax_cache()  # without JAX's cache: compiled here, and stored
+    recompiled = fresh()
+    assert len(exports) == 1 and len(reads) == 3 and compiled[0].exists()
+    reloaded = fresh()
+    assert len(exports) == 1 and len(reads) == 3
+    for file in (*files, *compiled):  # both unreadable: traced again, both stored anew
         file.write_bytes(file.read_bytes()[:100])
-    _cache._LOADED.clear()
-    again = _fields(jaxcable.solve(*args))
-    assert len(exports) == 2 and sorted(store.glob("*.jaxexport")) == files  # stored anew
-    # A readable program that does not compile: traced, and the file deleted.
-    junk = dataclasses.replace(_cache._read(files[0]), mlir_module_serialized=b"not StableHLO")
+    clear_jax_cache()
+    again = fresh()
+    assert len(exports) == 2 and sorted(store.glob("*.jaxexport")) == files
+    assert compiled[0].stat().st_size > 100
+    # A readable export that does not compile (and no compiled program): traced, the
+    # export deleted.
+    junk = dataclasses.replace(read(files[0]), mlir_module_serialized=b"not StableHLO")
     files[0].write_bytes(pickle.dumps(junk))
-    _cache._LOADED.clear()
-    broken = _fields(jaxcable.solve(*args))
+    compiled[0].unlink()
+    broken = fresh()
     assert not files[0].exists() and len(exports) == 2
     jax.config.update("jax_enable_compilation_cache", False)  # the store off: traced
     traced = _fields(jaxcable.solve(*args))
-    for other in (loaded, again, broken, traced):
+    for other in (loaded, rebuilt, recompiled, reloaded, again, broken, traced):
         _assert_same_bits(stored, other)
+
+
+def test_a_stored_program_xla_cannot_run_is_built_again(store, monkeypatch):
+    """A compiled program that loads but fails at its first call: the file is deleted and
+    the call answered by the program built from the export."""
+    from jax.experimental import serialize_executable
+
+    s = paper_set(50, seed=4)
+    args = (s.x, s.z, s.L, STEEL)
+    expected = _fields(jaxcable.solve(*args))
+    (compiled,) = store.glob("*.xla")
+
+    def unrunnable(*args, **kwargs):
+        def run(*values):
+            raise RuntimeError("INTERNAL: a kernel of the stored program is missing")
+
+        return run
+
+    monkeypatch.setattr(serialize_executable, "deserialize_and_load", unrunnable)
+    _cache._LOADED.clear()
+    _assert_same_bits(expected, _fields(jaxcable.solve(*args)))
+    assert not compiled.exists()
+    _assert_same_bits(expected, _fields(jaxcable.solve(*args)))  # the rebuilt program kept
+
+
+def test_compiled_programs_are_kept_per_machine_and_xla_flags(store, monkeypatch):
+    """XLA's CPU code is built for the host's processor and flags: a program compiled
+    under other ``XLA_FLAGS`` or on another processor has another key, so it is not loaded."""
+    spec = [jax.ShapeDtypeStruct((4,), np.float64)]
+    key = _cache._key("p", "", spec, ())
+    monkeypatch.setenv("XLA_FLAGS", "--xla_backend_optimization_level=0")
+    assert _cache._key("p", "", spec, ()) != key
+    monkeypatch.delenv("XLA_FLAGS")
+    assert _cache._key("p", "", spec, ()) == key
+    monkeypatch.setattr(_cache, "_MACHINE", "another processor")
+    assert _cache._key("p", "", spec, ()) != key
 
 
 @pytest.mark.slow
