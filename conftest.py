@@ -6,16 +6,49 @@ runs the docstring examples in float64, as ``pytest tests`` runs the tests.
 Compiling the solver dominates the suite's time, and the xdist workers and the scripts the
 tests run in subprocesses compile many of the same programs: they share JAX's persistent
 compilation cache in ``.pytest_cache/jax`` (git-ignored; a rerun reuses it). Set
-``JAX_COMPILATION_CACHE_DIR`` to use another folder.
+``JAX_COMPILATION_CACHE_DIR`` to use another folder. The run's programs are built with
+XLA's older CPU emitters (``_lean_xla_flags``), which compile faster.
 """
 
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import jax
 import pytest
 
+from jaxcable._fast import LEAN_COMPILER_OPTIONS
+
 jax.config.update("jax_enable_x64", True)
+
+
+def _lean_xla_flags() -> str:
+    """``XLA_FLAGS`` that build every program of the run with XLA's older CPU emitters
+    (``LEAN_COMPILER_OPTIONS``, the options of jaxcable's small eager programs), where this
+    XLA knows them: a third less compilation, most of the suite's time. The emitters change
+    no bit of the solve (the eager tests compare its lean programs with ones built with
+    the default emitters, ``helpers.default_jit``) and at most the last digit of other
+    programs, far below every tolerance of the other tests. ``JAXCABLE_TESTS_LEAN_XLA=0``
+    runs the suite with XLA's defaults."""
+    flags = " ".join(f"--{k}={str(v).lower()}" for k, v in LEAN_COMPILER_OPTIONS.items())
+    known = os.environ.get("JAXCABLE_TESTS_LEAN_XLA")
+    if known is None:
+        # An unknown flag in XLA_FLAGS aborts the process: ask a child (once; the xdist
+        # workers and the tests' subprocesses inherit the answer and the flags).
+        child = subprocess.run(
+            [sys.executable, "-c", "import jax.numpy as j; j.zeros(1).block_until_ready()"],
+            env={**os.environ, "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} {flags}"},
+            capture_output=True,
+        )
+        known = "1" if child.returncode == 0 else "0"
+        os.environ["JAXCABLE_TESTS_LEAN_XLA"] = known
+    return flags if known == "1" else ""
+
+
+LEAN_XLA_FLAGS = _lean_xla_flags()
+if LEAN_XLA_FLAGS and LEAN_XLA_FLAGS not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {LEAN_XLA_FLAGS}".strip()
 
 # Environment variables, so that subprocesses (examples, benchmarks, the CLI) share it too.
 os.environ.setdefault(

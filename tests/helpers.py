@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import functools
+import os
 from pathlib import Path
 
 import jax
@@ -84,11 +85,27 @@ def eager_prefixes(fn, arrays, program: str):
     return parts[n]
 
 
+#: Compiler options that put XLA's default CPU emitters back for one program, where the
+#: run builds its programs with the lean ones (conftest.py's ``XLA_FLAGS``).
+DEFAULT_EMITTERS = (
+    {k: not v for k, v in LEAN_COMPILER_OPTIONS.items()}
+    if os.environ.get("JAXCABLE_TESTS_LEAN_XLA") == "1"
+    else {}
+)
+
+
+def default_jit(fn):
+    """``jax.jit(fn)`` as a user's program is built: XLA's default CPU emitters, also in a
+    run whose other programs use the lean ones (the reference of the eager tests, whose
+    small programs are lean)."""
+    return jax.jit(fn, compiler_options=DEFAULT_EMITTERS or None)
+
+
 def check_eager_against_jitted(fn, arrays, program: str, jitted=None):
     """``eager_prefixes(fn, arrays, program)``, and every output leaf has the bits of
-    ``jitted`` (default ``jax.jit(fn)``) on the whole arrays. Returns the jitted call's
+    ``jitted`` (default ``default_jit(fn)``) on the whole arrays. Returns the jitted call's
     output."""
-    full = (jitted or jax.jit(fn))(*arrays)
+    full = (jitted or default_jit(fn))(*arrays)
     eager = eager_prefixes(fn, arrays, program)
     for got, want in zip(jax.tree.leaves(eager), jax.tree.leaves(full), strict=True):
         np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
@@ -126,10 +143,11 @@ SMOKE_XLA_IF_KNOWN = LEAN_COMPILER_OPTIONS
 def smoke_xla_flags(env: dict[str, str]) -> str:
     """``env``'s ``XLA_FLAGS`` with :data:`SMOKE_XLA` (and the known flags of
     :data:`SMOKE_XLA_IF_KNOWN`) added, for a script run only to see it finish."""
+    given = env.get("XLA_FLAGS", "")
     flags = [*SMOKE_XLA]
     if _xla_knows(tuple(SMOKE_XLA_IF_KNOWN.items())):
         flags += [f"--{k}={str(v).lower()}" for k, v in SMOKE_XLA_IF_KNOWN.items()]
-    return " ".join([env.get("XLA_FLAGS", ""), *flags]).strip()
+    return " ".join([given, *(f for f in flags if f not in given.split())]).strip()
 
 
 @functools.cache

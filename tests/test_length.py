@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import check_eager_against_jitted
+from helpers import check_eager_against_jitted, default_jit
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
@@ -21,10 +21,10 @@ STEEL = Cable(mu=0.079, E=100e9, A=4e-6 * np.pi)
 LANES = 512
 
 
-def _in_lanes(fn):
-    """``fn`` (jitted) on inputs broadcast to 1-D and padded to ``LANES`` lanes by
+def _in_lanes(fn, jit=jax.jit):
+    """``fn`` (``jit``-ted) on inputs broadcast to 1-D and padded to ``LANES`` lanes by
     repeating the last one; results sliced back to the inputs' broadcast shape."""
-    jitted = jax.jit(fn)
+    jitted = jit(fn)
 
     def call(*args):
         leaves, tree = jax.tree.flatten(args)
@@ -43,9 +43,10 @@ def _in_lanes(fn):
 
 
 solve = _in_lanes(jaxcable.solve)
-_min_info = _in_lanes(lambda x, z, c: jaxcable.min_tension(x, z, c, return_info=True))
+# Also the eager test's references, so built as a user's jitted program is.
+_min_info = _in_lanes(lambda x, z, c: jaxcable.min_tension(x, z, c, return_info=True), default_jit)
 length_info = _in_lanes(
-    lambda x, z, T, c: jaxcable.length_for_tension(x, z, T, c, return_info=True)
+    lambda x, z, T, c: jaxcable.length_for_tension(x, z, T, c, return_info=True), default_jit
 )
 slack_info = _in_lanes(
     lambda x, z, T, c: jaxcable.length_for_tension(x, z, T, c, branch="slack", return_info=True)

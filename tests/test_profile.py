@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import mpmath
 import numpy as np
 import pytest
-from helpers import eager_prefixes
+from helpers import default_jit, eager_prefixes
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -27,7 +27,7 @@ REFERENCE = Path(__file__).resolve().parent / "data" / "reference_tensions.csv"
 STEEL = Cable(mu=0.079, E=100e9, A=4e-6 * np.pi)
 
 profile_jit = jax.jit(profile)
-state_jit = jax.jit(cable_state)
+state_jit = default_jit(cable_state)  # also the eager tests' reference
 
 
 def _reference():
@@ -394,7 +394,7 @@ def test_eager_calls_share_a_program_and_agree_with_a_jitted_call(sampled):
     state = eager_prefixes(moored, (x, z, L), "mooring_state_inputs")
     assert np.any(np.asarray(state.touchdown)) and not np.all(np.asarray(state.touchdown))
     fields = ("Fx", "Fz", "Fx_O", "Fz_O", "laid_length", "iterations", "status")
-    _agree_with_jitted(state, jax.jit(moored)(x, z, L), fields)
+    _agree_with_jitted(state, default_jit(moored)(x, z, L), fields)
 
 
 @pytest.mark.slow

@@ -7,7 +7,14 @@ import jax.numpy as jnp
 import mpmath as mp
 import numpy as np
 import pytest
-from helpers import STEEL, cable_from_w_EA, compilations, load_reference, relative_force_error
+from helpers import (
+    STEEL,
+    cable_from_w_EA,
+    compilations,
+    default_jit,
+    load_reference,
+    relative_force_error,
+)
 
 import jaxcable
 from jaxcable.reference import reference_tension
@@ -284,7 +291,7 @@ def test_eager_calls_are_padded_to_a_few_sizes_with_unchanged_bits():
     x = rng.uniform(1.0, 9.0, 37)
     z = rng.uniform(-6.0, 6.0, 37)
     L = np.hypot(x, z) * rng.uniform(1.0001, 1.5, 37)
-    full = jax.jit(lambda x, z, L: jaxcable.solve(x, z, L, STEEL_CABLE))(x, z, L)
+    full = default_jit(lambda x, z, L: jaxcable.solve(x, z, L, STEEL_CABLE))(x, z, L)
     with compilations() as compiled:
         parts = [jaxcable.solve(x[:n], z[:n], L[:n], STEEL_CABLE) for n in (3, 5, 9, 16)]
         scalar = jaxcable.solve(float(x[7]), float(z[7]), float(L[7]), STEEL_CABLE)
