@@ -26,7 +26,7 @@ jax.config.update("jax_enable_x64", True)
 def _lean_xla_flags() -> str:
     """``XLA_FLAGS`` that build every program of the run with XLA's older CPU emitters
     (``LEAN_COMPILER_OPTIONS``, the options of jaxcable's small eager programs), where this
-    XLA knows them: a third less compilation, most of the suite's time. The emitters change
+    XLA knows them: less compilation, most of the suite's time. The emitters change
     no bit of the solve (the eager tests compare its lean programs with ones built with
     the default emitters, ``helpers.default_jit``) and at most the last digit of other
     programs, far below every tolerance of the other tests. ``JAXCABLE_TESTS_LEAN_XLA=0``

@@ -13,6 +13,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
+from jax._src import compilation_cache  # reset_cache: no public name
 
 import jaxcable
 from jaxcable import _cache
@@ -37,11 +38,14 @@ def store(tmp_path):
     try:
         _cache.enable_compilation_cache(tmp_path)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        # JAX opens its cache's folder once per process: open it again here (and after).
+        compilation_cache.reset_cache()
         yield tmp_path / "programs"
     finally:
         jax.config.update("jax_compilation_cache_dir", before[0])
         jax.config.update("jax_enable_compilation_cache", before[1])
         jax.config.update("jax_persistent_cache_min_compile_time_secs", before[2])
+        compilation_cache.reset_cache()
         _cache._ENABLED_DIR = state[0]
         _cache._LOADED.clear()
         _cache._LOADED.update(state[1])
@@ -145,9 +149,10 @@ def test_compiled_programs_are_kept_per_machine_and_xla_flags(store, monkeypatch
     under other ``XLA_FLAGS`` or on another processor has another key, so it is not loaded."""
     spec = [jax.ShapeDtypeStruct((4,), np.float64)]
     key = _cache._key("p", "", spec, ())
-    monkeypatch.setenv("XLA_FLAGS", "--xla_backend_optimization_level=0")
+    given = os.environ.get("XLA_FLAGS", "")
+    monkeypatch.setenv("XLA_FLAGS", f"{given} --xla_backend_optimization_level=0")
     assert _cache._key("p", "", spec, ()) != key
-    monkeypatch.delenv("XLA_FLAGS")
+    monkeypatch.setenv("XLA_FLAGS", given)
     assert _cache._key("p", "", spec, ()) == key
     monkeypatch.setattr(_cache, "_MACHINE", "another processor")
     assert _cache._key("p", "", spec, ()) != key
