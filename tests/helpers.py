@@ -103,8 +103,10 @@ def default_jit(fn):
 
 def check_eager_against_jitted(fn, arrays, program: str, jitted=None):
     """``eager_prefixes(fn, arrays, program)``, and every output leaf has the bits of
-    ``jitted`` (default ``default_jit(fn)``) on the whole arrays. Returns the jitted call's
-    output."""
+    ``jitted`` on the whole arrays: by default ``default_jit(fn)``, a user's jitted program,
+    for kernels built by ``_fast.lean_jit``; pass ``jax.jit(fn)`` for a kernel built by a
+    plain ``jax.jit``, whose emitters follow the run's ``XLA_FLAGS`` as that reference's
+    do. Returns the jitted call's output."""
     full = (jitted or default_jit(fn))(*arrays)
     eager = eager_prefixes(fn, arrays, program)
     for got, want in zip(jax.tree.leaves(eager), jax.tree.leaves(full), strict=True):

@@ -43,8 +43,8 @@ def _in_lanes(fn, jit=jax.jit):
 
 
 solve = _in_lanes(jaxcable.solve)
-# Also the eager test's references, so built as a user's jitted program is.
-_min_info = _in_lanes(lambda x, z, c: jaxcable.min_tension(x, z, c, return_info=True), default_jit)
+_min_info = _in_lanes(lambda x, z, c: jaxcable.min_tension(x, z, c, return_info=True))
+# Also the reference of the eager test, whose small program is lean: a user's jitted one.
 length_info = _in_lanes(
     lambda x, z, T, c: jaxcable.length_for_tension(x, z, T, c, return_info=True), default_jit
 )
@@ -315,7 +315,7 @@ def test_eager_calls_share_a_small_program_with_a_jitted_calls_bits():
         lengths, (x, z, T), "_length_root", jitted=lambda x, z, T: length_info(x, z, T, STEEL)
     )
     assert np.all(np.asarray(full.status) == Status.OK)
-    # min_tension's eager arrays too (default emitters), against the file's jitted call.
+    # min_tension's eager arrays too (a kernel of plain jax.jit), against the file's jitted call.
     least = check_eager_against_jitted(
         lambda x, z: jaxcable.min_tension(x, z, STEEL, return_info=True),
         (x, z),

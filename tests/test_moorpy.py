@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import mpmath as mp
 import numpy as np
 import pytest
-from helpers import check_eager_against_jitted, default_jit
+from helpers import check_eager_against_jitted
 
 from jaxcable import Status
 from jaxcable.moorpy import PROFILE_U, catenary
@@ -70,7 +70,7 @@ def test_symmetric_u_shape_equals_two_halves():
 #: Lines of the jitted drop-in below: touchdown ... suspended, with (ZF, L, EA, W).
 XF_4 = np.array([380.0, 400.0, 420.0, 480.0])
 ARGS = (200.0, 500.0, 5e9, 800.0)
-JITTED = default_jit(lambda x, cb: catenary(x, *ARGS, CB=cb))  # as a user's jit
+JITTED = jax.jit(lambda x, cb: catenary(x, *ARGS, CB=cb))
 
 
 @pytest.mark.slow

@@ -538,8 +538,11 @@ def test_eager_calls_share_a_program_per_function_with_a_jitted_calls_bits():
         lambda P, B, L: jaxcable.cable_forces_3d(P, B, L, STEEL), (P, B, L), "forces_3d_in_air"
     )
     assert f_on_B.shape == (n, 3) and np.all(np.asarray(sol.status) == 0)
-    J = check_eager_against_jitted(
-        lambda P, B, L: jaxcable.stiffness_3d(P, B, L, STEEL), (P, B, L), "stiffness_3d_in_air"
+    J = check_eager_against_jitted(  # a kernel of plain jax.jit (helpers' docstring)
+        lambda P, B, L: jaxcable.stiffness_3d(P, B, L, STEEL),
+        (P, B, L),
+        "stiffness_3d_in_air",
+        jitted=jax.jit(lambda P, B, L: jaxcable.stiffness_3d(P, B, L, STEEL)),
     )
     assert J.shape == (n, 3, 3)
     # The vertical entry is minus the planar K_zz (the docstring's relation).
