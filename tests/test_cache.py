@@ -13,7 +13,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
-from jax._src import compilation_cache  # reset_cache: no public name
+from jax.experimental.compilation_cache import compilation_cache
 
 import jaxcable
 from jaxcable import _cache
